@@ -1,0 +1,259 @@
+"""The depth camera model: RealSense-style intrinsics plus a mount on the robot.
+
+The camera file (YAML) read and written by every tool here::
+
+    width: 848            # px
+    height: 480           # px
+    fx: 426.0             # px
+    fy: 426.0             # px
+    ppx: 424.0            # px, principal point column
+    ppy: 240.0            # px, principal point row
+    model: brown_conrady  # RealSense distortion model name
+    coeffs: [0, 0, 0, 0, 0]
+    depth_scale: 0.001    # metres per depth unit (z16 millimetres)
+    mount:                # robot frame: x forward, y left, z up; pitch positive down
+      x: 0.915
+      y: 0.0
+      z: 0.50
+      pitch_deg: 30.0
+      yaw_deg: 0.0
+      roll_deg: 0.0
+
+Frames. The optical frame is RealSense's: z along the optical axis, x right, y down in the image.
+A depth pixel holds z (along the optical axis), not the ray length. The mount rotation is
+``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` in the robot frame (pitch about +y tips the view down), applied
+after the fixed turn from the optical frame to a level forward-looking camera.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from gh_bt.config import Section
+from gh_bt.errors import ConfigError, InputError
+
+DISTORTION_MODELS = (
+    "none",
+    "brown_conrady",
+    "modified_brown_conrady",
+    "inverse_brown_conrady",
+    "kannala_brandt4",
+    "ftheta",
+)
+
+#: Optical frame (x right, y down, z forward) to a level forward camera in the robot frame.
+R_ROBOT_FROM_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics with RealSense's field names (pixels)."""
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    ppx: float
+    ppy: float
+    model: str = "brown_conrady"
+    coeffs: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+    @staticmethod
+    def d435(width: int = 848, height: int = 480) -> Intrinsics:
+        """Typical D435i depth intrinsics (fx = fy = 426 px at 848x480), scaled to the resolution.
+
+        A unit's own values come from the camera (``rs-enumerate-devices -c``) or its camera file.
+        """
+
+        fx = 426.0 * width / 848.0
+        return Intrinsics(width, height, fx, fx, (width - 1) / 2.0, (height - 1) / 2.0)
+
+    @property
+    def has_distortion(self) -> bool:
+        return self.model != "none" and any(abs(c) > 0.0 for c in self.coeffs)
+
+
+@dataclass(frozen=True)
+class Mount:
+    """Camera pose on the robot: position (m) and pitch/yaw/roll (rad), pitch positive down."""
+
+    x: float = 0.915
+    y: float = 0.0
+    z: float = 0.50
+    pitch: float = math.radians(30.0)
+    yaw: float = 0.0
+    roll: float = 0.0
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """Rotation from the optical frame to the robot frame (3x3)."""
+
+        return rot_z(self.yaw) @ rot_y(self.pitch) @ rot_x(self.roll) @ R_ROBOT_FROM_OPTICAL
+
+    @property
+    def translation(self) -> np.ndarray:
+        return np.array([self.x, self.y, self.z])
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Intrinsics, mount and depth scale: everything needed to turn depth pixels into 3-D."""
+
+    intrinsics: Intrinsics = field(default_factory=Intrinsics.d435)
+    mount: Mount = field(default_factory=Mount)
+    depth_scale: float = 0.001
+
+    @property
+    def width(self) -> int:
+        return self.intrinsics.width
+
+    @property
+    def height(self) -> int:
+        return self.intrinsics.height
+
+    @cached_property
+    def optical_rays(self) -> np.ndarray:
+        """Per-pixel rays in the optical frame with z = 1, shape (H, W, 3), float32.
+
+        Pixel centres are at integer coordinates (RealSense convention). Distortion is removed
+        with OpenCV when the model has non-zero coefficients.
+        """
+
+        k = self.intrinsics
+        u, v = np.meshgrid(
+            np.arange(k.width, dtype=np.float64), np.arange(k.height, dtype=np.float64)
+        )
+        if k.has_distortion:
+            import cv2
+
+            cam = np.array([[k.fx, 0, k.ppx], [0, k.fy, k.ppy], [0, 0, 1]], dtype=np.float64)
+            pts = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
+            und = cv2.undistortPoints(pts, cam, np.asarray(k.coeffs, dtype=np.float64))
+            xn = und[:, 0, 0].reshape(u.shape)
+            yn = und[:, 0, 1].reshape(u.shape)
+        else:
+            xn = (u - k.ppx) / k.fx
+            yn = (v - k.ppy) / k.fy
+        rays = np.stack([xn, yn, np.ones_like(xn)], axis=-1)
+        return rays.astype(np.float32)
+
+    @cached_property
+    def robot_rays(self) -> np.ndarray:
+        """Per-pixel directions in the robot frame for unit optical depth, shape (H, W, 3).
+
+        A pixel with depth z (m) sees the robot-frame point ``mount.translation + z * ray``.
+        """
+
+        r = self.mount.rotation.astype(np.float32)
+        return self.optical_rays @ r.T
+
+    def points_robot(self, depth: np.ndarray) -> np.ndarray:
+        """Robot-frame points (H, W, 3) in metres for a depth image in depth units.
+
+        Invalid pixels (0) give NaN points.
+        """
+
+        z = depth.astype(np.float32) * np.float32(self.depth_scale)
+        z[depth == 0] = np.nan
+        return self.mount.translation.astype(np.float32) + z[..., None] * self.robot_rays
+
+    def project(self, points_robot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Project robot-frame points (N, 3) to pixel columns, rows and optical depth z (m).
+
+        No distortion is applied (the simulated camera has none). Points behind the camera get
+        z <= 0; callers must mask them.
+        """
+
+        p = (
+            np.asarray(points_robot, dtype=np.float64) - self.mount.translation
+        ) @ self.mount.rotation
+        z = p[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = self.intrinsics.fx * p[..., 0] / z + self.intrinsics.ppx
+            v = self.intrinsics.fy * p[..., 1] / z + self.intrinsics.ppy
+        return u, v, z
+
+    def with_mount(self, mount: Mount) -> CameraModel:
+        return CameraModel(self.intrinsics, mount, self.depth_scale)
+
+    # -- files -----------------------------------------------------------------------------
+    @staticmethod
+    def from_section(sec: Section) -> CameraModel:
+        width = sec.integer("width", min=8, max=8192)
+        height = sec.integer("height", min=8, max=8192)
+        fx = sec.positive("fx", unit="px")
+        fy = sec.positive("fy", unit="px")
+        ppx = sec.number("ppx", min=0.0, max=float(width), unit="px")
+        ppy = sec.number("ppy", min=0.0, max=float(height), unit="px")
+        model = sec.string("model", "brown_conrady", choices=DISTORTION_MODELS)
+        coeffs = tuple(sec.number_list("coeffs", [0.0] * 5, length=5))
+        depth_scale = sec.positive("depth_scale", 0.001, unit="m per unit", max=1.0)
+        m = sec.section("mount")
+        mount = Mount(
+            x=m.number("x", unit="m"),
+            y=m.number("y", unit="m"),
+            z=m.number("z", min=0.0, exclusive_min=True, unit="m"),
+            pitch=math.radians(m.number("pitch_deg", min=-90.0, max=90.0, unit="deg")),
+            yaw=math.radians(m.number("yaw_deg", 0.0, min=-180.0, max=180.0, unit="deg")),
+            roll=math.radians(m.number("roll_deg", 0.0, min=-90.0, max=90.0, unit="deg")),
+        )
+        m.finish()
+        sec.finish()
+        return CameraModel(
+            Intrinsics(width, height, fx, fy, ppx, ppy, model, coeffs), mount, depth_scale
+        )
+
+    @staticmethod
+    def load(path: str | Path) -> CameraModel:
+        """Read a camera file; raises :class:`~gh_bt.errors.ConfigError` naming file and line."""
+
+        return CameraModel.from_section(Section.from_file(path, ConfigError))
+
+    def to_dict(self) -> dict[str, object]:
+        k, m = self.intrinsics, self.mount
+        return {
+            "width": k.width,
+            "height": k.height,
+            "fx": round(float(k.fx), 6),
+            "fy": round(float(k.fy), 6),
+            "ppx": round(float(k.ppx), 6),
+            "ppy": round(float(k.ppy), 6),
+            "model": k.model,
+            "coeffs": [float(c) for c in k.coeffs],
+            "depth_scale": float(self.depth_scale),
+            "mount": {
+                "x": float(m.x),
+                "y": float(m.y),
+                "z": float(m.z),
+                "pitch_deg": round(math.degrees(m.pitch), 9),
+                "yaw_deg": round(math.degrees(m.yaw), 9),
+                "roll_deg": round(math.degrees(m.roll), 9),
+            },
+        }
+
+    def save(self, path: str | Path) -> None:
+        try:
+            Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False), encoding="utf-8")
+        except OSError as exc:
+            raise InputError(f"cannot write camera file: {exc.strerror}") from None

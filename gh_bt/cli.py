@@ -1,0 +1,64 @@
+"""The ``gh-bt`` command line.
+
+Each sub-command lives in its own module, which exposes ``register(subparsers)``; that adds one
+parser whose ``func(args) -> int`` does the work. Errors the user can cause (:class:`GhBtError`)
+are caught here, once: one readable line on stderr, exit status 2, no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from gh_bt import __version__
+from gh_bt.errors import GhBtError
+
+#: Modules that add sub-commands, in the order ``gh-bt --help`` lists them.
+COMMAND_MODULES: tuple[str, ...] = ()
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with exit status 2 and no usage dump on errors, like every other error here."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        self.exit(2, f"gh-bt: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="gh-bt",
+        description="Mission executive and control toolbox for pipe-rail greenhouse robots.",
+    )
+    parser.add_argument("--version", action="version", version=f"gh-bt {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.WARNING - 10 * min(args.verbose, 2),
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    func = getattr(args, "func", None)
+    if func is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(func(args) or 0)
+    except GhBtError as exc:
+        print(f"gh-bt: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("gh-bt: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
