@@ -1,0 +1,123 @@
+"""Robust floor-plane fit and the floor frame.
+
+The floor is fitted as ``z = a x + b y + c`` in the robot frame by iteratively re-weighted least
+squares (Tukey biweight, scale from the depth noise model), starting from the nominal level floor
+``z = 0``. A robot pitched or rolled by a few degrees, or a camera mount slightly off, shows up as
+a small ``a``, ``b`` or ``c``. Pipes, leaves and canopy stand above the floor and are rejected as
+outliers.
+
+The floor frame has its origin on the plane under the robot origin, z along the plane normal (up)
+and x along the robot's x axis projected onto the plane. Pipe heights are measured in it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class FloorPlane:
+    """The fitted floor ``z = a x + b y + c`` (robot frame, metres) and its floor frame.
+
+    Attributes:
+        coeffs: (a, b, c).
+        rotation: 3x3, columns are the floor frame's x, y, z axes in the robot frame.
+        origin: floor-frame origin in the robot frame (m), the plane point under the robot origin.
+        inliers: number of points that supported the fit.
+        rms_m: weighted RMS height residual of the inliers (m).
+    """
+
+    coeffs: tuple[float, float, float]
+    rotation: np.ndarray
+    origin: np.ndarray
+    inliers: int
+    rms_m: float
+
+    @staticmethod
+    def from_coeffs(a: float, b: float, c: float, inliers: int = 0, rms_m: float = 0.0):  # type: ignore[no-untyped-def]
+        n = np.array([-a, -b, 1.0])
+        n /= np.linalg.norm(n)
+        ex = np.array([1.0, 0.0, a])
+        ex /= np.linalg.norm(ex)
+        ey = np.cross(n, ex)
+        rot = np.stack([ex, ey, n], axis=1)
+        return FloorPlane((a, b, c), rot, np.array([0.0, 0.0, c]), inliers, rms_m)
+
+    def to_floor(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Robot-frame coordinates (arrays, m) to floor-frame coordinates (qx, qy, height)."""
+
+        r = self.rotation
+        dz = z - self.origin[2]
+        qx = r[0, 0] * x + r[2, 0] * dz
+        qy = r[0, 1] * x + r[1, 1] * y + r[2, 1] * dz
+        qz = r[0, 2] * x + r[1, 2] * y + r[2, 2] * dz
+        return qx, qy, qz
+
+    def dir_to_floor(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Robot-frame directions (arrays) to floor-frame directions (no translation)."""
+
+        r = self.rotation
+        return (
+            r[0, 0] * x + r[2, 0] * z,
+            r[0, 1] * x + r[1, 1] * y + r[2, 1] * z,
+            r[0, 2] * x + r[1, 2] * y + r[2, 2] * z,
+        )
+
+    def to_robot(self, q: np.ndarray) -> np.ndarray:
+        """Floor-frame points (..., 3) to the robot frame (m)."""
+
+        return np.asarray(q) @ self.rotation.T + self.origin
+
+
+def fit_floor(
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    sigma: np.ndarray,
+    *,
+    start_tolerance_m: float = 0.05,
+    iterations: int = 4,
+    min_points: int = 50,
+) -> FloorPlane | None:
+    """Fit the floor plane to robot-frame points (1-D float arrays, m).
+
+    ``sigma`` is each point's expected depth noise (m). Returns None when fewer than
+    ``min_points`` points lie near a plane, which means the floor is not in view.
+    """
+
+    a = b = c = 0.0
+    tol = np.maximum(start_tolerance_m, 3.0 * sigma)
+    w = (np.abs(z) < tol).astype(np.float64)
+    if w.sum() < min_points:
+        return None
+    rms = 0.0
+    inv_var = 1.0 / (sigma * sigma)
+    for it in range(iterations):
+        if (w > 0).sum() < min_points:
+            return None
+        w = w * inv_var
+        sw = w.sum()
+        wx, wy = w * x, w * y
+        m = np.array(
+            [
+                [wx @ x, wx @ y, wx.sum()],
+                [wx @ y, wy @ y, wy.sum()],
+                [wx.sum(), wy.sum(), sw],
+            ]
+        )
+        rhs = np.array([wx @ z, wy @ z, w @ z])
+        try:
+            a, b, c = np.linalg.solve(m, rhs)
+        except np.linalg.LinAlgError:
+            return None
+        r = z - (a * x + b * y + c)
+        k = 4.685 * (sigma if it else np.maximum(sigma, 0.01))
+        u = r / k
+        w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
+        rms = float(np.sqrt((w * r * r).sum() / max(float(w.sum()), 1e-12)))
+    n_in = int((w > 0).sum())
+    if n_in < min_points:
+        return None
+    return FloorPlane.from_coeffs(float(a), float(b), float(c), n_in, rms)

@@ -1,0 +1,280 @@
+"""Rail perception: one depth frame in, one :class:`~gh_bt.messages.RailMeasurement` out.
+
+Pipeline (all in numpy, no Python loop over pixels):
+
+1. Back-project a coarse grid of depth pixels to robot-frame 3-D with the camera model's
+   precomputed rays (:mod:`gh_bt.perception.tables`).
+2. Fit the floor plane robustly (:mod:`gh_bt.perception.floor`); the robot may be pitched or
+   rolled a little, so heights are measured from the fitted floor, not from z = 0.
+3. Find the rail pair as two raised ridges ``gauge`` apart at pipe height (coarse search), then
+   sample windows of pixels along the predicted pipe images and fit the pair of cylinders with
+   known radius, height and gauge robustly (:mod:`gh_bt.perception.rails`).
+4. From the fitted centreline (on the floor, midway between the pipe axes): lateral offset and
+   yaw in the robot frame; CX by projecting the centreline through the camera and intersecting
+   the reference row; VX by projecting the rail direction (its vanishing point).
+5. Ground boundary and ROI depth (:mod:`gh_bt.perception.boundary`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from gh_bt.camera import CameraModel
+from gh_bt.errors import ImageError
+from gh_bt.messages import Correction, DepthFrame, RailMeasurement
+from gh_bt.perception.boundary import estimate_boundary, roi_depth
+from gh_bt.perception.floor import FloorPlane, fit_floor
+from gh_bt.perception.params import PerceptionParams
+from gh_bt.perception.rails import PairFit, PairGuess, fit_pair, fit_pair_rays, search_pair
+from gh_bt.perception.tables import CameraTables
+
+
+class RailPerception:
+    """Measures the rail pair, its vanishing point and the ground boundary in depth frames.
+
+    Args:
+        camera: the camera model the frames come from (intrinsics and mount).
+        params: scene geometry and thresholds; the thesis's values by default.
+
+    The per-camera tables are built once here. ``measure`` is reentrant and keeps no state
+    between frames.
+    """
+
+    def __init__(self, camera: CameraModel, params: PerceptionParams | None = None) -> None:
+        self.camera = camera
+        self.params = params or PerceptionParams()
+        self.tables = CameraTables.build(camera, self.params)
+        k = camera.intrinsics
+        self._half_width = k.width / 2.0
+        self._offsets = np.arange(
+            -self.params.fine_half_width_px,
+            self.params.fine_half_width_px + 1,
+            self.params.fine_col_step,
+        )
+        self._fine_rows_all = np.arange(0, k.height, self.params.fine_row_step)
+
+    # -- public --------------------------------------------------------------------------
+    def measure(self, frame: DepthFrame, want: Correction | None = None) -> RailMeasurement:
+        """Measure one frame.
+
+        Args:
+            frame: the depth frame (uint16, camera.height x camera.width, 0 = invalid).
+            want: the correction asked for: ``Y`` computes the rail position and CX, ``YAW`` the
+                vanishing point and yaw, ``X`` the ground boundary and ROI depth; None computes
+                everything.
+
+        Returns:
+            The measurement; fields that were not asked for, or whose part of the scene was not
+            found, are None, and ``reason`` says why something asked for was not found.
+
+        Raises:
+            ImageError: the depth array has the wrong type or size for this camera.
+        """
+
+        depth = frame.depth
+        cam = self.camera
+        if depth.dtype != np.uint16 or depth.shape != (cam.height, cam.width):
+            raise ImageError(
+                f"depth frame is {depth.dtype} {depth.shape}, expected uint16 "
+                f"({cam.height}, {cam.width}) for this camera"
+            )
+        need_rail = want in (None, Correction.Y, Correction.YAW)
+        need_x = want in (None, Correction.X)
+        p = self.params
+        tb = self.tables
+        empty = RailMeasurement(stamp=frame.stamp, rail_found=False)
+
+        sub = depth[tb.coarse_rows, tb.coarse_cols].ravel()
+        valid = np.flatnonzero(sub)
+        frac = valid.size / sub.size
+        if frac < p.min_valid_fraction:
+            return replace(empty, reason=f"too few valid depth pixels ({100 * frac:.1f} %)")
+        z = sub[valid].astype(np.float32) * np.float32(cam.depth_scale)
+        x = tb.t[0] + z * tb.crx[valid]
+        y = tb.t[1] + z * tb.cry[valid]
+        zz = tb.t[2] + z * tb.crz[valid]
+        near = x < tb.t[0] + p.max_range_m
+        x, y, zz, z = x[near], y[near], zz[near], z[near]
+        sigma = p.sigma(z)
+        floor = fit_floor(x, y, zz, sigma)
+        roi = roi_depth(depth, tb.roi_flat, cam.depth_scale) if need_x else None
+        if floor is None:
+            return replace(empty, roi_depth_m=roi, reason="floor not found in view")
+        qx, qy, h = floor.to_floor(x, y, zz)
+
+        reasons: list[str] = []
+        out = replace(empty, roi_depth_m=roi)
+        pair: PairFit | None = None
+        pair_ok = False
+        guess = search_pair(qx, qy, h, sigma, p)
+        if guess is None:
+            if need_rail:
+                reasons.append("no rail pair in view")
+        else:
+            pair, why = self._fit(depth, floor, guess, float(qx.min()))
+            pair_ok = not why
+            if why and need_rail:
+                reasons.append(why)
+        if pair_ok and need_rail:
+            assert pair is not None
+            out = replace(out, **self._rail_fields(floor, pair, want))
+        elif pair_ok:
+            out = replace(out, rail_found=True, confidence=self._confidence(pair))
+        if need_x:
+            c, m = (pair.c, pair.m) if pair_ok and pair is not None else (0.0, 0.0)
+            bd, why = estimate_boundary(qx, qy, h, sigma, c, m, p)
+            if why:
+                reasons.append(why if pair_ok else f"{why} (rail not found: robot axes used)")
+            else:
+                out = replace(out, boundary_distance_m=bd)
+        return replace(out, reason="; ".join(reasons))
+
+    # -- steps ---------------------------------------------------------------------------
+    def _fit(
+        self, depth: np.ndarray, floor: FloorPlane, guess: PairGuess, qx_min: float
+    ) -> tuple[PairFit | None, str]:
+        p = self.params
+        fit: PairFit | None = None
+        for _ in range(2):
+            pts = self._pipe_windows(depth, floor, guess, qx_min)
+            if pts is None:
+                return None, "rail pair out of view"
+            qx, qy, h, sigma, side, z, rays = pts
+            fit = fit_pair(qx, qy, h, sigma, side, guess, p, iterations=4)
+            o = self.tables.t
+            origin = np.array(floor.to_floor(o[0], o[1], o[2]), dtype=np.float64)
+            fit = fit_pair_rays(origin, *rays, z, sigma, side, fit, p)
+            moved = abs(fit.c - guess.c) + abs(fit.m - guess.m) * 2.0
+            guess = PairGuess(fit.c, fit.m, guess.score)
+            if moved < 0.01:
+                break
+        assert fit is not None
+        names = ("left", "right")
+        for name, st in zip(names, fit.pipes, strict=True):
+            if st.inliers < p.min_pipe_inliers:
+                return fit, f"{name} pipe not found ({st.inliers} supporting points)"
+            if st.extent_m < p.min_pipe_extent_m:
+                return fit, f"{name} pipe seen over only {st.extent_m:.2f} m"
+            if st.raised_fraction > 0.35:
+                return fit, f"{name} pipe candidate is not a ridge (something tall stands on it)"
+        if abs(fit.c) > p.max_lateral_m + 0.05 or abs(fit.m) > math.tan(p.max_yaw) + 0.02:
+            return fit, "rail pair outside the search range"
+        return fit, ""
+
+    def _pipe_windows(
+        self, depth: np.ndarray, floor: FloorPlane, guess: PairGuess, qx_min: float
+    ) -> tuple[np.ndarray, ...] | None:
+        """Floor-frame points in windows along the predicted images of both pipes."""
+
+        p = self.params
+        cam = self.camera
+        k = cam.intrinsics
+        t = np.geomspace(max(qx_min - 0.2, 0.05), cam.mount.x + p.max_range_m, 32)
+        s = math.sqrt(1.0 + guess.m * guess.m)
+        flat_parts, side_parts = [], []
+        for sgn in (1.0, -1.0):
+            q = np.stack(
+                [
+                    t,
+                    guess.c + guess.m * t + sgn * p.gauge_m * s / 2.0,
+                    np.full_like(t, p.pipe_height_m),
+                ],
+                axis=1,
+            )
+            u, v, zc = cam.project(floor.to_robot(q))
+            ok = zc > 0.05
+            if ok.sum() < 2:
+                continue
+            u, v, zc = u[ok], v[ok], zc[ok]
+            order = np.argsort(v)
+            u, v, zc = u[order], v[order], zc[order]
+            rows = self._fine_rows_all[
+                (self._fine_rows_all >= v[0]) & (self._fine_rows_all <= v[-1])
+            ]
+            if rows.size == 0:
+                continue
+            ur = np.interp(rows, v, u)
+            zr = np.interp(rows, v, zc)
+            half = np.clip((p.pipe_radius_m + 0.035) * k.fx / zr, 6.0, p.fine_half_width_px)
+            cols = np.rint(ur)[:, None] + self._offsets[None, :]
+            inside = (
+                (np.abs(self._offsets)[None, :] <= half[:, None]) & (cols >= 0) & (cols < k.width)
+            )
+            rr = np.broadcast_to(rows[:, None], cols.shape)[inside]
+            flat_parts.append(rr * k.width + cols[inside].astype(np.intp))
+            side_parts.append(np.full(rr.size, sgn))
+        if len(flat_parts) < 2:
+            return None
+        flat = np.concatenate(flat_parts)
+        side = np.concatenate(side_parts)
+        d = depth.ravel()[flat]
+        good = d > 0
+        flat, side = flat[good], side[good]
+        z = d[good].astype(np.float64) * cam.depth_scale
+        tb = self.tables
+        rx, ry, rz = tb.rx.ravel()[flat], tb.ry.ravel()[flat], tb.rz.ravel()[flat]
+        x = tb.t[0] + z * rx
+        y = tb.t[1] + z * ry
+        zz = tb.t[2] + z * rz
+        qx, qy, h = floor.to_floor(x, y, zz)
+        rays = floor.dir_to_floor(rx, ry, rz)
+        return qx, qy, h, p.sigma(z), side, z, rays
+
+    def _confidence(self, fit: PairFit) -> float:
+        p = self.params
+        vals = []
+        for st in fit.pipes:
+            support = min(1.0, st.inliers / (4.0 * p.min_pipe_inliers))
+            extent = min(1.0, st.extent_m / (3.0 * p.min_pipe_extent_m))
+            quality = 1.0 / (1.0 + max(0.0, st.rms_sigma - 1.0))
+            vals.append(support * extent * quality * (1.0 - st.raised_fraction))
+        return float(min(vals))
+
+    def _rail_fields(self, floor: FloorPlane, fit: PairFit, want: Correction | None) -> dict:
+        """Measurements derived from the fitted centreline."""
+
+        cam = self.camera
+        k = cam.intrinsics
+        a = floor.to_robot(np.array([0.0, fit.c, 0.0]))
+        b = floor.to_robot(np.array([1.0, fit.c + fit.m, 0.0]))
+        d = b - a
+        fields: dict[str, float | bool | None] = {
+            "rail_found": True,
+            "confidence": self._confidence(fit),
+        }
+        if want in (None, Correction.Y):
+            lateral = float(a[1] - a[0] * d[1] / d[0])
+            fields["lateral_offset_m"] = lateral
+            cx = self._reference_column(a, d)
+            if cx is not None:
+                fields["cx_px"] = cx
+                fields["cx_error_px"] = self._half_width - cx
+        if want in (None, Correction.YAW):
+            fields["yaw_rad"] = float(math.atan2(d[1], d[0]))
+            do = cam.mount.rotation.T @ d
+            if do[2] > 1e-6:
+                vx = float(k.fx * do[0] / do[2] + k.ppx)
+                fields["vx_px"] = vx
+                fields["vx_error_px"] = self._half_width - vx
+        return fields
+
+    def _reference_column(self, a: np.ndarray, d: np.ndarray) -> float | None:
+        """Column where the image of the line ``a + s d`` (robot frame) crosses the reference row."""
+
+        cam = self.camera
+        k = cam.intrinsics
+        rot = cam.mount.rotation
+        ao = rot.T @ (a - cam.mount.translation)
+        do = rot.T @ d
+        yn = (self.tables.ref_row - k.ppy) / k.fy
+        den = do[1] - yn * do[2]
+        if abs(den) < 1e-12:
+            return None
+        s = (yn * ao[2] - ao[1]) / den
+        po = ao + s * do
+        if po[2] <= 1e-6:
+            return None
+        return float(k.fx * po[0] / po[2] + k.ppx)

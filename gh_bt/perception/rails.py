@@ -1,0 +1,290 @@
+"""Finding the pipe pair: a coarse pair search and a robust two-cylinder fit.
+
+Both work in the floor frame (:mod:`gh_bt.perception.floor`): ``qx`` forward, ``qy`` left,
+``h`` height above the floor (m). A rail pair is modelled as two horizontal cylinders of the known
+radius whose axes are at the known height, parallel, and ``gauge`` apart (perpendicular distance)::
+
+    left / right axis:   qy = c + m * qx + sign * gauge * sqrt(1 + m^2) / 2,   h = pipe_height + dh
+
+with ``c`` the centreline's offset at ``qx = 0``, ``m = tan(yaw)`` and ``dh`` a small height
+correction. ``search_pair`` finds a starting ``(c, m)`` from a histogram of raised points over a
+fan of slopes; ``fit_pair`` refines ``(c, m, dh)`` by Gauss-Newton on the point-to-surface
+distance with Tukey weights scaled by each point's depth noise, so leaves and stray points do not
+pull the fit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gh_bt.perception.params import PerceptionParams
+
+_BIN_M = 0.01
+_WINDOW_BINS = 6
+_TUKEY = 4.685
+
+
+@dataclass(frozen=True)
+class PairGuess:
+    """Coarse pair position in the floor frame: centreline offset (m), slope, support (points)."""
+
+    c: float
+    m: float
+    score: int
+
+
+@dataclass(frozen=True)
+class PipeStats:
+    """How well one pipe of the pair is supported by the data."""
+
+    inliers: int
+    extent_m: float
+    rms_sigma: float
+    raised_fraction: float
+
+
+@dataclass(frozen=True)
+class PairFit:
+    """Refined pair in the floor frame and per-pipe support (index 0 left, 1 right)."""
+
+    c: float
+    m: float
+    dh: float
+    pipes: tuple[PipeStats, PipeStats]
+    iterations: int
+
+
+def search_pair(
+    qx: np.ndarray, qy: np.ndarray, h: np.ndarray, sigma: np.ndarray, params: PerceptionParams
+) -> PairGuess | None:
+    """Coarse search for the rail pair nearest to the robot among raised floor-frame points.
+
+    Points at pipe height are binned by ``qy - m * qx`` for a fan of slopes ``m``; a pair shows
+    as two peaks ``gauge`` apart. Among the pairs within ``max_lateral_m`` whose support is at
+    least half the best one's, the one nearest the robot's centre is returned. None when no slope
+    gives two supported peaks.
+    """
+
+    r = params.pipe_radius_m
+    lo_h = params.pipe_height_m - r - 0.01
+    hi_h = params.pipe_height_m + r + 0.02 + 2.0 * sigma
+    band = (h > lo_h) & (h < hi_h)
+    if int(band.sum()) < 4:
+        return None
+    bx, by = qx[band], qy[band]
+    n_slopes = 2 * int(math.ceil(math.degrees(params.max_yaw))) + 1
+    slopes = np.tan(np.linspace(-params.max_yaw, params.max_yaw, n_slopes))
+    half_span = params.max_lateral_m + params.gauge_m / 2.0 + 0.1
+    n_bins = int(math.ceil(2.0 * half_span / _BIN_M))
+    off = by[None, :] - slopes[:, None] * bx[None, :]
+    b = np.floor((off + half_span) / _BIN_M).astype(np.int64)
+    ok = (b >= 0) & (b < n_bins)
+    k = np.broadcast_to(np.arange(n_slopes)[:, None], b.shape)
+    hist = np.bincount((k * n_bins + b)[ok], minlength=n_slopes * n_bins).reshape(n_slopes, n_bins)
+    cs = np.concatenate([np.zeros((n_slopes, 1), np.int64), np.cumsum(hist, axis=1)], axis=1)
+    win = cs[:, _WINDOW_BINS:] - cs[:, :-_WINDOW_BINS]  # win[k, j] = sum hist[k, j:j+W]
+    n_win = win.shape[1]
+    gap = np.rint(params.gauge_m * np.sqrt(1.0 + slopes * slopes) / _BIN_M).astype(np.int64)
+    j = np.arange(n_win)[None, :]
+    jl = j + gap[:, None]
+    valid = jl < n_win
+    left = np.take_along_axis(win, np.minimum(jl, n_win - 1), axis=1)
+    score = np.where(valid, np.minimum(win, left), 0)
+    centre = -half_span + (j + _WINDOW_BINS / 2.0 + gap[:, None] / 2.0) * _BIN_M
+    score = np.where(np.abs(centre) <= params.max_lateral_m, score, 0)
+    best = int(score.max())
+    if best < 3:
+        return None
+    cand = np.argwhere(score >= max(3, best // 2))
+    cc = centre[cand[:, 0], cand[:, 1]]
+    nearest = float(cc[np.argmin(np.abs(cc))])
+    near = np.abs(cc - nearest) < 0.1
+    sc = score[cand[:, 0], cand[:, 1]]
+    pick = int(np.argmax(np.where(near, sc, -1)))
+    kk, jj = cand[pick]
+    return PairGuess(float(cc[pick]), float(slopes[kk]), int(score[kk, jj]))
+
+
+def fit_pair(
+    qx: np.ndarray,
+    qy: np.ndarray,
+    h: np.ndarray,
+    sigma: np.ndarray,
+    side: np.ndarray,
+    guess: PairGuess,
+    params: PerceptionParams,
+    *,
+    iterations: int = 8,
+) -> PairFit:
+    """Refine the pair by robust Gauss-Newton on the distance of each point to its pipe surface.
+
+    Args:
+        qx, qy, h: floor-frame points near the predicted pipes (m).
+        sigma: each point's depth noise (m).
+        side: +1 for points near the left pipe, -1 near the right one.
+        guess: the starting pair.
+    """
+
+    r = params.pipe_radius_m
+    half_g = params.gauge_m / 2.0
+    c, m, dh = guess.c, guess.m, 0.0
+    s = math.sqrt(1.0 + m * m)
+    dhor_all = (qy - c - m * qx) / s - half_g * side
+    dver_all = h - params.pipe_height_m
+    # Gate: keep points within a few centimetres of the guessed pipe surfaces.
+    gate = np.abs(np.sqrt(dhor_all * dhor_all + dver_all * dver_all) - r) < 0.04 + 3.0 * sigma
+    gx, gy, gh, gs, gside = qx[gate], qy[gate], h[gate], sigma[gate], side[gate]
+    inv_var = 1.0 / (gs * gs)
+    prior_dh = 1.0 / (0.02**2)
+    half_g_side = half_g * gside
+    it = 0
+    w = np.zeros_like(gx)
+    e = np.zeros_like(gx)
+    for it in range(1, iterations + 1):
+        s = math.sqrt(1.0 + m * m)
+        lat = gy - c - m * gx
+        dhor = lat / s - half_g_side
+        dver = gh - (params.pipe_height_m + dh)
+        rho = np.sqrt(dhor * dhor + dver * dver) + 1e-9
+        e = rho - r
+        scale = np.maximum(gs, 0.03) if it == 1 else (np.maximum(gs, 0.01) if it == 2 else gs)
+        u = e / (_TUKEY * scale)
+        w = np.maximum(1.0 - u * u, 0.0)
+        w = w * w * inv_var
+        gcos = dhor / rho
+        jc = -gcos / s
+        jm = jc * gx - gcos * lat * m / (s * s * s)
+        jh = -dver / rho
+        wjc, wjm, wjh = w * jc, w * jm, w * jh
+        a = np.array(
+            [
+                [wjc @ jc, wjc @ jm, wjc @ jh],
+                [wjc @ jm, wjm @ jm, wjm @ jh],
+                [wjc @ jh, wjm @ jh, wjh @ jh + prior_dh],
+            ]
+        )
+        g = np.array([wjc @ e, wjm @ e, wjh @ e + prior_dh * dh])
+        try:
+            step = np.linalg.solve(a, -g)
+        except np.linalg.LinAlgError:
+            break
+        c += float(step[0])
+        m += float(step[1])
+        dh += float(step[2])
+        if it >= 3 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
+            break
+    stats = []
+    inlier = (w > 0) & (np.abs(e) < 2.5 * gs)
+    s = math.sqrt(1.0 + m * m)
+    dhor = (qy - c - m * qx) / s - half_g * side
+    footprint = (np.abs(dhor) < r) & np.isfinite(h)
+    tall = h > params.pipe_height_m + dh + r + 0.04
+    for sgn in (1.0, -1.0):
+        sel = inlier & (gside == sgn)
+        n = int(sel.sum())
+        if n >= 2:
+            xs = gx[sel]
+            extent = float(xs.max() - xs.min())
+            rms = float(np.sqrt(np.mean((e[sel] / gs[sel]) ** 2)))
+        else:
+            extent, rms = 0.0, float("inf")
+        over = footprint & (side == sgn)
+        n_over = int(over.sum())
+        raised = float((tall & over).sum()) / n_over if n_over else 1.0
+        stats.append(PipeStats(n, extent, rms, raised))
+    return PairFit(c, m, dh, (stats[0], stats[1]), it)
+
+
+def fit_pair_rays(
+    origin: np.ndarray,
+    dx: np.ndarray,
+    dy: np.ndarray,
+    dz: np.ndarray,
+    z: np.ndarray,
+    sigma: np.ndarray,
+    side: np.ndarray,
+    start: PairFit,
+    params: PerceptionParams,
+    *,
+    iterations: int = 6,
+) -> PairFit:
+    """Refine the pair by comparing measured depth with the depth the model predicts per pixel.
+
+    Each pixel's ray (floor frame: common ``origin``, directions ``dx, dy, dz`` per unit optical
+    depth) is intersected with its pipe's cylinder; where it hits, the predicted optical depth
+    is compared with the measured ``z`` (m). Unlike the point-to-surface distance this never
+    mistakes a floor pixel beside a pipe for a pipe pixel, which matters far away where the depth
+    noise is as large as the pipe. Gauss-Newton with Tukey weights on ``(z - predicted) / sigma``.
+    """
+
+    r = params.pipe_radius_m
+    half_g_side = (params.gauge_m / 2.0) * side
+    ox, oy, oz = (float(v) for v in origin)
+    c, m, dh = start.c, start.m, start.dh
+    prior_dh = 1.0 / (0.02**2)
+    inv_var = 1.0 / (sigma * sigma)
+    it = 0
+    ok = np.zeros(z.shape, bool)
+    e = np.zeros_like(z)
+    w = np.zeros_like(z)
+    lam = np.zeros_like(z)
+    for it in range(1, iterations + 1):
+        s = math.sqrt(1.0 + m * m)
+        u0 = (oy - c - m * ox) / s - half_g_side
+        du = (dy - m * dx) / s
+        w0 = oz - (params.pipe_height_m + dh)
+        a = du * du + dz * dz
+        b = u0 * du + w0 * dz
+        cc = u0 * u0 + (w0 * w0 - r * r)
+        disc = b * b - a * cc
+        ok = disc > (0.15 * r) ** 2 * a
+        sq = np.sqrt(np.where(ok, disc, 1.0))
+        lam = (-b - sq) / a
+        ok &= lam > 0
+        e = z - lam
+        scale = np.maximum(sigma, 0.02) if it == 1 else sigma
+        uu = e / (_TUKEY * scale)
+        w = np.maximum(1.0 - uu * uu, 0.0)
+        w = np.where(ok, w * w * inv_var, 0.0)
+        if not np.any(w > 0):
+            break
+        U = u0 + lam * du
+        W = w0 + lam * dz
+        px = ox + lam * dx
+        gc = U * (-1.0 / s) / sq
+        gm = U * (-px / s - (U + half_g_side) * m / (s * s)) / sq
+        gh = -W / sq
+        wgc, wgm, wgh = w * gc, w * gm, w * gh
+        mat = np.array(
+            [
+                [wgc @ gc, wgc @ gm, wgc @ gh],
+                [wgc @ gm, wgm @ gm, wgm @ gh],
+                [wgc @ gh, wgm @ gh, wgh @ gh + prior_dh],
+            ]
+        )
+        rhs = np.array([wgc @ e, wgm @ e, wgh @ e - prior_dh * dh])
+        try:
+            step = np.linalg.solve(mat, rhs)
+        except np.linalg.LinAlgError:
+            break
+        c += float(step[0])
+        m += float(step[1])
+        dh += float(step[2])
+        if it >= 2 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
+            break
+    inlier = ok & (w > 0) & (np.abs(e) < 2.5 * sigma)
+    stats = []
+    for k, sgn in enumerate((1.0, -1.0)):
+        sel = inlier & (side == sgn)
+        n = int(sel.sum())
+        if n >= 2:
+            xs = ox + lam[sel] * dx[sel]
+            extent = float(xs.max() - xs.min())
+            rms = float(np.sqrt(np.mean((e[sel] / sigma[sel]) ** 2)))
+        else:
+            extent, rms = 0.0, float("inf")
+        stats.append(PipeStats(n, extent, rms, start.pipes[k].raised_fraction))
+    return PairFit(c, m, dh, (stats[0], stats[1]), start.iterations + it)
