@@ -1,0 +1,262 @@
+"""What every mission behaviour shares: the mission context, the blackboard keys, the bases.
+
+Blackboard keys keep the thesis's topic names (:data:`gh_bt.messages.TOPICS`); the executive
+writes the sensor keys before each tick and reads ``/velocity_command`` after it:
+
+=========================  =======================================  ========================
+key                        value                                    written by
+=========================  =======================================  ========================
+``/on_rail``               bool or None (proximity sensor)          executive
+``/front_range``           float (m) or None (1D LiDAR)             executive
+``/camera_info``           :class:`~gh_bt.camera.CameraModel`       executive
+``/depth_image``           :class:`~gh_bt.messages.DepthFrame`      executive (on request)
+``/correction_request``    :class:`~gh_bt.messages.Correction`      the running correction
+``/correction_result``     :class:`CorrectionResult`                executive
+``/velocity_command``      :class:`~gh_bt.messages.BodyVelocity`    the running action
+``/wheel_set``             :class:`~gh_bt.messages.WheelSet`        executive
+``/wheel_set_request``     :class:`~gh_bt.messages.WheelSet`        set_wheels
+``/rail_index``            int, 0-based                             for_each_rail
+=========================  =======================================  ========================
+
+The executive resets ``/velocity_command`` to zero before every tick, so a command lives for one
+tick only: an action that stops writing (because it ended or was halted) stops the robot.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import py_trees
+from py_trees.common import Access, Status
+
+from gh_bt.clock import Clock
+from gh_bt.description import RobotDescription
+from gh_bt.messages import ZERO_VELOCITY, BodyVelocity, Correction, RailMeasurement
+
+ON_RAIL = "/on_rail"
+FRONT_RANGE = "/front_range"
+CAMERA_INFO = "/camera_info"
+DEPTH_IMAGE = "/depth_image"
+CORRECTION_REQUEST = "/correction_request"
+CORRECTION_RESULT = "/correction_result"
+VELOCITY_COMMAND = "/velocity_command"
+WHEEL_SET = "/wheel_set"
+WHEEL_SET_REQUEST = "/wheel_set_request"
+RAIL_INDEX = "/rail_index"
+
+ALL_KEYS = (
+    ON_RAIL,
+    FRONT_RANGE,
+    CAMERA_INFO,
+    DEPTH_IMAGE,
+    CORRECTION_REQUEST,
+    CORRECTION_RESULT,
+    VELOCITY_COMMAND,
+    WHEEL_SET,
+    WHEEL_SET_REQUEST,
+    RAIL_INDEX,
+)
+
+
+@dataclass(frozen=True)
+class CorrectionResult:
+    """The answer to one correction request (the thesis's /correction_result).
+
+    Attributes:
+        correction: which correction was asked for.
+        measurement: what perception found in the frame.
+        seq: increases by one with every result the executive writes.
+        received: executive clock time the result was computed (s).
+    """
+
+    correction: Correction
+    measurement: RailMeasurement
+    seq: int
+    received: float
+
+
+@dataclass
+class MissionContext:
+    """Services the executive hands to every behaviour it builds.
+
+    Attributes:
+        clock: the executive's clock; behaviours call only ``clock.now()``.
+        description: the robot description (limits, geometry, camera).
+        layout: the greenhouse layout (:class:`gh_bt.trees.mission.Layout`).
+        params: the mission parameters (:class:`gh_bt.trees.mission.MissionParams`).
+        gains: tuned controller gains (see :mod:`gh_bt.behaviours.laws`).
+        events: mission events in order (dicts with ``t`` and ``event``), drained by the
+            executive into its log and summary.
+        active: the actions running now; the governor checks the sensors they need.
+    """
+
+    clock: Clock
+    description: RobotDescription
+    layout: Any
+    params: Any
+    gains: Any = None
+    events: list[dict[str, Any]] = field(default_factory=list)
+    active: set[Any] = field(default_factory=set)
+
+    def emit(self, event: str, **data: Any) -> None:
+        """Record a mission event (rail started/done, aligned, recovery, ...)."""
+
+        self.events.append({"t": round(self.clock.now(), 4), "event": event, **data})
+
+    def needs(self) -> frozenset[str]:
+        """Union of the sensors the running actions need."""
+
+        out: set[str] = set()
+        for a in self.active:
+            out |= a.needs
+        return frozenset(out)
+
+
+def finite_or_none(value: Any) -> float | None:
+    if value is None:
+        return None
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+class MissionBehaviour(py_trees.behaviour.Behaviour):
+    """Base of every registered behaviour: a blackboard client and the mission context."""
+
+    needs: frozenset[str] = frozenset()
+    behaviour_type = ""
+
+    def __init__(self, name: str, ctx: MissionContext):
+        super().__init__(name)
+        self.ctx = ctx
+        self.bb = self.attach_blackboard_client(name=name)
+
+    def read(self, *keys: str) -> None:
+        for key in keys:
+            self.bb.register_key(key, access=Access.READ)
+
+    def write(self, *keys: str) -> None:
+        for key in keys:
+            self.bb.register_key(key, access=Access.WRITE)
+
+    def get(self, key: str) -> Any:
+        """The blackboard value, or None when nobody has written it yet."""
+
+        try:
+            return self.bb.get(key)
+        except KeyError:
+            return None
+
+
+class Action(MissionBehaviour):
+    """An action that drives the robot.
+
+    Subclasses implement :meth:`start` and :meth:`step`. The base class does the rest:
+
+    * initialise: notes the start time, joins :attr:`MissionContext.active` (so the governor
+      checks :attr:`needs`), calls :meth:`start`.
+    * update: FAILURE once ``timeout_s`` has passed on the executive's clock; else :meth:`step`.
+    * terminate (SUCCESS, FAILURE or halt/INVALID): writes zero to ``/velocity_command``,
+      withdraws its correction request, leaves the active set, and calls :meth:`stop_action`.
+      It does nothing when the action was not running (py_trees also calls terminate on nodes
+      that already finished, when a composite resets them).
+    """
+
+    def __init__(self, name: str, ctx: MissionContext, timeout_s: float | None = None):
+        super().__init__(name, ctx)
+        self.timeout_s = timeout_s
+        self.started = 0.0
+        self.running = False
+        self.requested: Correction | None = None
+        self.read(ON_RAIL, FRONT_RANGE, CORRECTION_RESULT, WHEEL_SET, RAIL_INDEX)
+        self.write(VELOCITY_COMMAND, CORRECTION_REQUEST, WHEEL_SET_REQUEST)
+
+    # -- subclass API ------------------------------------------------------------------------
+    def start(self) -> None:
+        """Called when the action starts (after the start time is set)."""
+
+    def step(self, now: float) -> Status:
+        """One tick of work: drive with :meth:`drive` and return the status."""
+
+        raise NotImplementedError
+
+    def stop_action(self, new_status: Status) -> None:
+        """Called once when the action ends or is halted, after the robot was told to stop."""
+
+    # -- helpers -----------------------------------------------------------------------------
+    def now(self) -> float:
+        return self.ctx.clock.now()
+
+    def elapsed(self) -> float:
+        return self.ctx.clock.now() - self.started
+
+    def drive(self, vx: float = 0.0, vy: float = 0.0, wz: float = 0.0) -> None:
+        """Command a body velocity for this tick (m/s, m/s, rad/s)."""
+
+        self.bb.set(VELOCITY_COMMAND, BodyVelocity(float(vx), float(vy), float(wz)))
+
+    def request(self, correction: Correction | None) -> None:
+        """Ask the executive to run this correction's perception from the next tick on."""
+
+        self.requested = correction
+        self.bb.set(CORRECTION_REQUEST, correction)
+
+    def fail(self, message: str) -> Status:
+        self.feedback_message = message
+        return Status.FAILURE
+
+    def succeed(self, message: str) -> Status:
+        self.feedback_message = message
+        return Status.SUCCESS
+
+    # -- py_trees hooks ----------------------------------------------------------------------
+    def initialise(self) -> None:
+        self.started = self.ctx.clock.now()
+        self.running = True
+        self.feedback_message = ""
+        self.ctx.active.add(self)
+        self.start()
+
+    def update(self) -> Status:
+        if self.timeout_s is not None and self.elapsed() > self.timeout_s:
+            return self.fail(f"timed out after {self.elapsed():.1f} s (limit {self.timeout_s:g} s)")
+        return self.step(self.ctx.clock.now())
+
+    def terminate(self, new_status: Status) -> None:
+        if not self.running:
+            return
+        self.running = False
+        self.bb.set(VELOCITY_COMMAND, ZERO_VELOCITY)
+        if self.requested is not None:
+            current = self.get(CORRECTION_REQUEST)
+            if current == self.requested:
+                self.bb.set(CORRECTION_REQUEST, None)
+            self.requested = None
+        self.ctx.active.discard(self)
+        if new_status == Status.INVALID:
+            self.feedback_message = "halted"
+        self.stop_action(new_status)
+
+
+class Condition(MissionBehaviour):
+    """A check that answers SUCCESS or FAILURE on the tick it is asked; it never drives."""
+
+    def __init__(self, name: str, ctx: MissionContext):
+        super().__init__(name, ctx)
+        self.read(ON_RAIL, FRONT_RANGE, RAIL_INDEX, CORRECTION_RESULT, WHEEL_SET)
+
+    def check(self) -> tuple[bool, str]:
+        raise NotImplementedError
+
+    def update(self) -> Status:
+        ok, message = self.check()
+        self.feedback_message = message
+        return Status.SUCCESS if ok else Status.FAILURE
+
+
+Emit = Callable[..., None]

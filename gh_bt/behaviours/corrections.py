@@ -1,0 +1,350 @@
+"""The thesis's three corrections as behaviours: Y (align_y), Yaw (align_yaw), X (approach_edge).
+
+Each one asks for its correction (``/correction_request``), reads the executive's answer
+(``/correction_result``), drives its law (:mod:`gh_bt.behaviours.laws`: PID + Kalman or the
+thesis's bang-bang, as the mission configures) and succeeds once the robot has been aligned and
+settled for ``hold_s``.
+
+Terminate contract (all three): on SUCCESS, FAILURE or halt the robot is told to stop (zero
+``/velocity_command``) and the correction request is withdrawn.
+"""
+
+from __future__ import annotations
+
+import math
+
+from py_trees.common import Status
+
+from gh_bt.behaviours.base import CORRECTION_RESULT, Action, CorrectionResult, MissionContext
+from gh_bt.behaviours.laws import LawSpec, make_law
+from gh_bt.messages import Correction, RailMeasurement
+from gh_bt.trees.schema import DEG, Param, register, seconds, speed
+
+CONTROLLER = Param(
+    "controller", "choice", unit="", choices=("pid", "bangbang"), inherit="controller",
+    description="control law: pid (Kalman-filtered PID) or bangbang (thesis eq. 2.9)",
+)  # fmt: skip
+HOLD = seconds(
+    "hold_s", None, "how long the error must stay inside the tolerance", inherit="hold_s"
+)
+LOST = seconds(
+    "lost_timeout_s",
+    None,
+    "fail when the measurement is missing this long",
+    inherit="lost_timeout_s",
+)
+
+
+def _common(timeout: float) -> tuple[Param, ...]:
+    return (
+        CONTROLLER,
+        HOLD,
+        LOST,
+        seconds("timeout_s", timeout, "fail when not aligned within this time"),
+    )
+
+
+class CorrectionAction(Action):
+    """Shared logic of the three corrections (see the module docstring).
+
+    * initialise: requests the correction, resets the law (filter and PID).
+    * update: on each new result for this correction: law update -> command; success after
+      ``hold_s`` settled; FAILURE when no usable measurement came for ``lost_timeout_s`` or on
+      ``timeout_s``.
+    * terminate: zero velocity, request withdrawn (the :class:`Action` contract).
+    """
+
+    correction = Correction.Y
+    needs = frozenset({"depth"})
+
+    def __init__(
+        self,
+        name: str,
+        ctx: MissionContext,
+        *,
+        controller: str,
+        speed: float,
+        tolerance: float,
+        hold_s: float,
+        lost_timeout_s: float,
+        timeout_s: float,
+        accel: float,
+        rate_tolerance: float | None = None,
+    ):
+        super().__init__(name, ctx, timeout_s)
+        self.hold_s = hold_s
+        self.lost_timeout_s = lost_timeout_s
+        self.spec = LawSpec(
+            self.correction,
+            controller,
+            speed,
+            tolerance,
+            ctx.params.slow_factor,
+            accel,
+            rate_tolerance if rate_tolerance is not None else 2.0 * tolerance,
+        )
+        self.law = make_law(self.spec, ctx.description, ctx.gains)
+        self.last_seq = -1
+        self.last_seen = 0.0
+        self.settled_since: float | None = None
+        self.last_measurement: RailMeasurement | None = None
+        self.measurements = 0
+
+    def error_of(self, m: RailMeasurement) -> float | None:
+        raise NotImplementedError
+
+    def output(self, u: float) -> None:
+        raise NotImplementedError
+
+    def start(self) -> None:
+        self.request(self.correction)
+        self.law.reset(self.now())
+        self.last_seen = self.started
+        self.settled_since = None
+        self.measurements = 0
+        result = self.get(CORRECTION_RESULT)
+        self.last_seq = result.seq if isinstance(result, CorrectionResult) else -1
+
+    def step(self, now: float) -> Status:
+        result = self.get(CORRECTION_RESULT)
+        error: float | None = None
+        stamp = now
+        if (
+            isinstance(result, CorrectionResult)
+            and result.seq > self.last_seq
+            and result.correction is self.correction
+        ):
+            self.last_seq = result.seq
+            self.last_measurement = result.measurement
+            error = self.error_of(result.measurement)
+            stamp = result.measurement.stamp
+            if error is not None and math.isfinite(error):
+                self.last_seen = now
+                self.measurements += 1
+            else:
+                error = None
+        if now - self.last_seen > self.lost_timeout_s:
+            why = self.last_measurement.reason if self.last_measurement else "no frames"
+            return self.fail(
+                f"lost the {self.correction.value} measurement for {now - self.last_seen:.1f} s ({why or 'not found'})"
+            )
+        u = self.law.update(error, stamp, now)
+        if self.measurements and self.law.settled():
+            if self.settled_since is None:
+                self.settled_since = now
+            if now - self.settled_since >= self.hold_s:
+                self.ctx.emit(
+                    f"aligned_{self.correction.value}",
+                    node=self.name,
+                    error=_r(self.law.value),
+                    lateral_offset_m=_r(
+                        self.last_measurement.lateral_offset_m if self.last_measurement else None
+                    ),
+                    yaw_deg=_r(
+                        math.degrees(self.last_measurement.yaw_rad)
+                        if self.last_measurement and self.last_measurement.yaw_rad is not None
+                        else None
+                    ),
+                    boundary_distance_m=_r(
+                        self.last_measurement.boundary_distance_m if self.last_measurement else None
+                    ),
+                    duration_s=_r(self.elapsed()),
+                )
+                return self.succeed(f"aligned: error {self.law.value:.3g} for {self.hold_s:g} s")
+            self.output(0.0 if self.spec.controller == "bangbang" else u)
+        else:
+            self.settled_since = None
+            self.output(u)
+        value = self.law.value
+        self.feedback_message = (
+            "waiting for a measurement" if value is None else f"error {value:.3g}"
+        )
+        return Status.RUNNING
+
+
+def _r(value: float | None, digits: int = 4) -> float | None:
+    return None if value is None else round(float(value), digits)
+
+
+@register(
+    "align_y",
+    "action",
+    "Y-correction: move sideways on the mecanum wheels until the rail pair is centred (|CXerror| < T).",
+    params=(
+        speed("speed_m_s", "speed_y_m_s", "largest sideways speed (the thesis's speed_y)"),
+        Param(
+            "tolerance_px",
+            "number",
+            unit="px",
+            min=0.0,
+            exclusive_min=True,
+            inherit="y_tolerance_px",
+            description="T: aligned when |CXerror| < T",
+        ),
+        *_common(40.0),
+    ),
+    needs=("depth",),
+    thesis="Fig. 2-22 step 1; eq. 2.8-2.9",
+)
+class AlignY(CorrectionAction):
+    """Y-correction (thesis step 1): drive vy from CXerror until the rail is centred.
+
+    SUCCESS: |CXerror| < tolerance (and, with the PID, a low error rate) for ``hold_s``.
+    FAILURE: rail lost for ``lost_timeout_s``, or ``timeout_s``.
+    Terminate: zero velocity, request withdrawn.
+    """
+
+    correction = Correction.Y
+
+    def __init__(
+        self, name, ctx, *, speed_m_s, tolerance_px, controller, hold_s, lost_timeout_s, timeout_s
+    ):  # type: ignore[no-untyped-def]
+        super().__init__(
+            name, ctx, controller=controller, speed=speed_m_s, tolerance=tolerance_px,
+            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s,
+            accel=ctx.description.limits.accel_m_s2,
+        )  # fmt: skip
+
+    def error_of(self, m: RailMeasurement) -> float | None:
+        return m.cx_error_px if m.rail_found else None
+
+    def output(self, u: float) -> None:
+        self.drive(vy=u)
+
+
+@register(
+    "align_yaw",
+    "action",
+    "Yaw-correction: rotate on the mecanum wheels until the rails' vanishing point is centred (|VXerror| < T).",
+    params=(
+        Param(
+            "speed_deg_s",
+            "number",
+            unit="deg/s",
+            min=0.0,
+            exclusive_min=True,
+            max=90.0,
+            inherit="speed_yaw_deg_s",
+            si_scale=DEG,
+            description="largest yaw rate (the thesis's speed_yaw)",
+        ),
+        Param(
+            "tolerance_px",
+            "number",
+            unit="px",
+            min=0.0,
+            exclusive_min=True,
+            inherit="yaw_tolerance_px",
+            description="T: square when |VXerror| < T",
+        ),
+        *_common(40.0),
+    ),
+    needs=("depth",),
+    thesis="Fig. 2-22 step 6; Fig. 2-14",
+)
+class AlignYaw(CorrectionAction):
+    """Yaw-correction (thesis step 6): drive wz from VXerror until square to the rail.
+
+    SUCCESS: |VXerror| < tolerance (and low rate with the PID) for ``hold_s``.
+    FAILURE: vanishing point lost for ``lost_timeout_s``, or ``timeout_s``.
+    Terminate: zero velocity, request withdrawn.
+    """
+
+    correction = Correction.YAW
+
+    def __init__(
+        self, name, ctx, *, speed_deg_s, tolerance_px, controller, hold_s, lost_timeout_s, timeout_s
+    ):  # type: ignore[no-untyped-def]
+        super().__init__(
+            name, ctx, controller=controller, speed=speed_deg_s, tolerance=tolerance_px,
+            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s,
+            accel=ctx.description.limits.yaw_accel_rad_s2,
+        )  # fmt: skip
+
+    def error_of(self, m: RailMeasurement) -> float | None:
+        return m.vx_error_px if m.rail_found else None
+
+    def output(self, u: float) -> None:
+        self.drive(wz=u)
+
+
+@register(
+    "approach_edge",
+    "action",
+    "X-correction: drive along x on the mecanum wheels until the ground boundary is target_m ahead.",
+    params=(
+        Param(
+            "target_m",
+            "number",
+            unit="m",
+            min=0.0,
+            exclusive_min=True,
+            max=10.0,
+            inherit="edge_distance_m",
+            description="wanted distance from the robot origin to the aisle edge ahead",
+        ),
+        Param(
+            "speed_m_s",
+            "number",
+            unit="m/s",
+            min=0.0,
+            exclusive_min=True,
+            optional=True,
+            derived="slow_factor x speed_x_m_s",
+            description="largest speed (the thesis's 0.1 x speed_x)",
+        ),
+        Param(
+            "tolerance_m",
+            "number",
+            unit="m",
+            min=0.0,
+            exclusive_min=True,
+            inherit="x_tolerance_m",
+            description="stop when |distance - target| < tolerance",
+        ),
+        *_common(60.0),
+    ),
+    needs=("depth",),
+    thesis="Fig. 2-22 step 5; Fig. 2-18",
+)
+class ApproachEdge(CorrectionAction):
+    """X-correction (thesis step 5): drive vx until the aisle edge is ``target_m`` ahead.
+
+    Error = boundary distance - target (m): positive means the edge is too far ahead, so the robot
+    moves forward; after a rail escape it is negative and the robot backs up, as in the thesis.
+    SUCCESS: |error| < tolerance (and low rate with the PID) for ``hold_s``.
+    FAILURE: boundary lost for ``lost_timeout_s``, or ``timeout_s``.
+    Terminate: zero velocity, request withdrawn.
+    """
+
+    correction = Correction.X
+
+    def __init__(
+        self,
+        name,
+        ctx,
+        *,
+        target_m,
+        speed_m_s,
+        tolerance_m,
+        controller,
+        hold_s,
+        lost_timeout_s,
+        timeout_s,
+    ):  # type: ignore[no-untyped-def]
+        if speed_m_s is None:
+            speed_m_s = ctx.params.slow_factor * ctx.params.speed_x_m_s
+        self.target_m = target_m
+        super().__init__(
+            name, ctx, controller=controller, speed=speed_m_s, tolerance=tolerance_m,
+            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s,
+            accel=ctx.description.limits.accel_m_s2,
+        )  # fmt: skip
+
+    def error_of(self, m: RailMeasurement) -> float | None:
+        if m.boundary_distance_m is None:
+            return None
+        return m.boundary_distance_m - self.target_m
+
+    def output(self, u: float) -> None:
+        self.drive(vx=u)

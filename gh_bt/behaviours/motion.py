@@ -1,0 +1,481 @@
+"""Driving behaviours of the flowchart that need no perception: rail entry, traverse, escape,
+wheel-set change, the shift to the next rail, and the generic move and wait used by recoveries.
+
+Terminate contract (every action here): on SUCCESS, FAILURE or halt the robot is told to stop
+(zero ``/velocity_command``); nothing else is left running. ``set_wheels`` leaves its wheel-set
+request in place (the change it asked for is not undone).
+
+Distances without a sensor (shift, move, the escape's slow-down point) are dead reckoning: the
+integral of the commanded speed, which the robot's first-order drive lag delays but does not
+shorten; each such action waits ``settle_s`` at the end so the robot has caught up.
+"""
+
+from __future__ import annotations
+
+import math
+
+from py_trees.common import Status
+
+from gh_bt.behaviours.base import (
+    FRONT_RANGE,
+    ON_RAIL,
+    WHEEL_SET,
+    WHEEL_SET_REQUEST,
+    Action,
+    MissionContext,
+    finite_or_none,
+)
+from gh_bt.messages import WheelSet
+from gh_bt.trees.schema import Param, register, seconds, speed
+
+
+def stopping_speed(distance_m: float, decel_m_s2: float, lag_s: float) -> float:
+    """Largest speed (m/s) from which the robot stops within ``distance_m``.
+
+    Solves ``v * lag + v^2 / (2 a) = d`` (the drive keeps going for about its lag, then brakes
+    at ``a``); 0 for ``d <= 0``.
+    """
+
+    if distance_m <= 0.0:
+        return 0.0
+    a = decel_m_s2
+    return a * (-lag_s + math.sqrt(lag_s * lag_s + 2.0 * distance_m / a))
+
+
+class _Ramp:
+    """Dead-reckoned 1-D motion with an acceleration limit (for shift, move and escape)."""
+
+    def __init__(self, accel: float):
+        self.accel = accel
+        self.v = 0.0
+        self.travelled = 0.0
+        self.last_t: float | None = None
+
+    def reset(self, now: float) -> None:
+        self.v = 0.0
+        self.travelled = 0.0
+        self.last_t = now
+
+    def step(self, now: float, target_speed: float, remaining: float | None = None) -> float:
+        """Advance to ``now``; returns the new speed magnitude (m/s)."""
+
+        dt = 0.0 if self.last_t is None else max(0.0, now - self.last_t)
+        self.last_t = now
+        self.travelled += self.v * dt
+        v = min(target_speed, self.v + self.accel * dt) if dt > 0 else self.v
+        if remaining is not None:
+            left = remaining - self.travelled
+            # brake so the commanded distance ends at the target (v^2 = 2 a s)
+            v = min(v, math.sqrt(2.0 * self.accel * max(left, 0.0)))
+        self.v = max(0.0, v)
+        return self.v
+
+
+SETTLE = seconds("settle_s", 0.6, "wait at rest at the end so the drive has caught up")
+
+
+@register(
+    "enter_rail",
+    "action",
+    "Rail entry: forward slowly on the outer wheels until the proximity sensor says on-rail.",
+    params=(
+        Param(
+            "speed_m_s", "number", unit="m/s", min=0.0, exclusive_min=True, optional=True,
+            derived="slow_factor x speed_x_m_s", description="entry speed (the thesis's 0.1 x speed_x)",
+        ),
+        seconds("debounce_s", 0.1, "the sensor must say on-rail this long"),
+        Param("max_distance_m", "number", 4.0, unit="m", min=0.0, exclusive_min=True, description="fail when no rail was found within this distance"),
+        seconds("timeout_s", 90.0, "fail when not on the rail within this time"),
+    ),
+    needs=("on_rail",),
+    thesis="Fig. 2-22 step 2",
+)  # fmt: skip
+class EnterRail(Action):
+    """Drive forward at the entry speed until ``/on_rail`` is True for ``debounce_s``.
+
+    SUCCESS: on the rail (debounced); emits ``rail_entered``.
+    FAILURE: on the inner wheels already, no rail within ``max_distance_m``, or ``timeout_s``.
+    Terminate: zero velocity.
+    """
+
+    def __init__(
+        self, name: str, ctx: MissionContext, *, speed_m_s, debounce_s, max_distance_m, timeout_s
+    ):  # type: ignore[no-untyped-def]
+        super().__init__(name, ctx, timeout_s)
+        self.speed = (
+            speed_m_s if speed_m_s is not None else ctx.params.slow_factor * ctx.params.speed_x_m_s
+        )
+        self.debounce_s = debounce_s
+        self.max_distance_m = max_distance_m
+        self.ramp = _Ramp(ctx.description.limits.accel_m_s2)
+        self.on_since: float | None = None
+
+    def start(self) -> None:
+        self.ramp.reset(self.started)
+        self.on_since = None
+
+    def step(self, now: float) -> Status:
+        if self.get(WHEEL_SET) is WheelSet.INNER:
+            return self.fail("already on the inner wheels; enter_rail drives on the outer wheels")
+        if self.get(ON_RAIL) is True:
+            self.on_since = now if self.on_since is None else self.on_since
+            if now - self.on_since >= self.debounce_s:
+                self.ctx.emit(
+                    "rail_entered", node=self.name, distance_m=round(self.ramp.travelled, 3)
+                )
+                return self.succeed(f"on the rail after {self.ramp.travelled:.2f} m")
+        else:
+            self.on_since = None
+        if self.ramp.travelled > self.max_distance_m:
+            return self.fail(
+                f"no rail under the proximity sensor after {self.ramp.travelled:.2f} m"
+            )
+        v = self.ramp.step(now, self.speed)
+        self.drive(vx=v)
+        self.feedback_message = f"entering, {self.ramp.travelled:.2f} m"
+        return Status.RUNNING
+
+
+@register(
+    "traverse_rail",
+    "action",
+    "On the rail: forward on the inner wheels until the 1D LiDAR says the rail end is within end_distance_m.",
+    params=(
+        speed("speed_m_s", "speed_x_m_s", "rail speed (the thesis's speed_x)", max=1.45),
+        Param("end_distance_m", "number", unit="m", min=0.0, exclusive_min=True, inherit="rail_end_distance_m", description="stop when the front range is at most this (LiDAR to the rail-end wall)"),
+        Param("decel_fraction", "number", 0.6, min=0.05, max=1.0, description="slow down for the end at this fraction of the robot's decel limit"),
+        Param("creep_m_s", "number", 0.05, unit="m/s", min=0.0, exclusive_min=True, description="slowest approach speed near the end"),
+        seconds("off_rail_s", 0.3, "fail when the proximity sensor says off-rail this long"),
+        seconds("lost_timeout_s", None, "fail when the LiDAR gives no range this long", inherit="lost_timeout_s"),
+        Param("timeout_s", "number", unit="s", min=0.0, exclusive_min=True, optional=True, derived="3 x rail_length / speed + 30 s", description="fail when the end is not reached within this time"),
+    ),
+    needs=("on_rail", "front_range"),
+    thesis="Fig. 2-22 step 3",
+)  # fmt: skip
+class TraverseRail(Action):
+    """Drive along the rail, slowing so it stops at ``end_distance_m`` from the end.
+
+    Speed: ``min(speed, stopping_speed(range - end_distance), ramp)``, at least ``creep_m_s``.
+    SUCCESS: front range <= ``end_distance_m``; emits ``rail_end``.
+    FAILURE: not on the inner wheels; off the rail for ``off_rail_s`` (derailed); no LiDAR range
+    for ``lost_timeout_s``; ``timeout_s``.
+    Terminate: zero velocity.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        ctx: MissionContext,
+        *,
+        speed_m_s,
+        end_distance_m,
+        decel_fraction,
+        creep_m_s,
+        off_rail_s,
+        lost_timeout_s,
+        timeout_s,
+    ):  # type: ignore[no-untyped-def]
+        if timeout_s is None:
+            timeout_s = 3.0 * ctx.layout.rail_length_m / speed_m_s + 30.0
+        super().__init__(name, ctx, timeout_s)
+        self.speed = speed_m_s
+        self.end_distance_m = end_distance_m
+        lim = ctx.description.limits
+        self.decel = decel_fraction * lim.decel_m_s2
+        self.creep = min(creep_m_s, speed_m_s)
+        self.off_rail_s = off_rail_s
+        self.lost_timeout_s = lost_timeout_s
+        self.ramp = _Ramp(lim.accel_m_s2)
+        self.off_since: float | None = None
+        self.last_range_t = 0.0
+
+    def start(self) -> None:
+        self.ramp.reset(self.started)
+        self.off_since = None
+        self.last_range_t = self.started
+
+    def step(self, now: float) -> Status:
+        if self.get(WHEEL_SET) is not WheelSet.INNER:
+            return self.fail("not on the inner (rail) wheels; run set_wheels inner first")
+        if self.get(ON_RAIL) is False:
+            self.off_since = now if self.off_since is None else self.off_since
+            if now - self.off_since >= self.off_rail_s:
+                return self.fail("the proximity sensor says off the rail (derailed?)")
+        else:
+            self.off_since = None
+        rng = finite_or_none(self.get(FRONT_RANGE))
+        if rng is None:
+            if now - self.last_range_t > self.lost_timeout_s:
+                return self.fail(f"no LiDAR range for {now - self.last_range_t:.1f} s")
+            self.ramp.step(now, 0.0)
+            self.ramp.v = 0.0
+            self.feedback_message = "waiting for a LiDAR range"
+            return Status.RUNNING
+        self.last_range_t = now
+        if rng <= self.end_distance_m:
+            self.ctx.emit(
+                "rail_end",
+                node=self.name,
+                front_range_m=round(rng, 3),
+                distance_m=round(self.ramp.travelled, 3),
+            )
+            return self.succeed(f"rail end at {rng:.2f} m")
+        lag = self.ctx.description.drive_lag_s
+        v_end = max(self.creep, stopping_speed(rng - self.end_distance_m, self.decel, lag))
+        v = self.ramp.step(now, min(self.speed, v_end))
+        self.drive(vx=v)
+        self.feedback_message = f"range {rng:.2f} m, {v:.2f} m/s"
+        return Status.RUNNING
+
+
+@register(
+    "escape_rail",
+    "action",
+    "Rail escape: backward on the inner wheels until the proximity sensor says off-rail.",
+    params=(
+        speed("speed_m_s", "speed_x_m_s", "backward speed (the thesis's speed_x)", max=1.45),
+        Param("slow_speed_m_s", "number", unit="m/s", min=0.0, exclusive_min=True, optional=True, derived="0.3 x speed_m_s", description="speed for the last metres before the rail start"),
+        Param("slow_after_m", "number", unit="m", min=0.0, optional=True, derived="rail_length_m - 3 m", description="dead-reckoned distance after which it slows down"),
+        seconds("debounce_s", 0.1, "the sensor must say off-rail this long"),
+        Param("timeout_s", "number", unit="s", min=0.0, exclusive_min=True, optional=True, derived="3 x rail_length / speed + 30 s", description="fail when not off the rail within this time"),
+    ),
+    needs=("on_rail",),
+    thesis="Fig. 2-22 step 4",
+)  # fmt: skip
+class EscapeRail(Action):
+    """Drive backward along the rail until ``/on_rail`` is False for ``debounce_s``.
+
+    SUCCESS: off the rail (debounced); emits ``rail_escaped``.
+    FAILURE: ``timeout_s``.
+    Terminate: zero velocity.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        ctx: MissionContext,
+        *,
+        speed_m_s,
+        slow_speed_m_s,
+        slow_after_m,
+        debounce_s,
+        timeout_s,
+    ):  # type: ignore[no-untyped-def]
+        if timeout_s is None:
+            timeout_s = 3.0 * ctx.layout.rail_length_m / speed_m_s + 30.0
+        super().__init__(name, ctx, timeout_s)
+        self.speed = speed_m_s
+        self.slow_speed = min(
+            speed_m_s, slow_speed_m_s if slow_speed_m_s is not None else 0.3 * speed_m_s
+        )
+        self.slow_after = (
+            slow_after_m if slow_after_m is not None else max(0.0, ctx.layout.rail_length_m - 3.0)
+        )
+        self.debounce_s = debounce_s
+        lim = ctx.description.limits
+        self.ramp = _Ramp(min(lim.accel_m_s2, lim.decel_m_s2))
+        self.off_since: float | None = None
+
+    def start(self) -> None:
+        self.ramp.reset(self.started)
+        self.off_since = None
+
+    def step(self, now: float) -> Status:
+        if self.get(ON_RAIL) is False:
+            self.off_since = now if self.off_since is None else self.off_since
+            if now - self.off_since >= self.debounce_s:
+                self.ctx.emit(
+                    "rail_escaped", node=self.name, distance_m=round(self.ramp.travelled, 3)
+                )
+                return self.succeed(f"off the rail after {self.ramp.travelled:.2f} m")
+        else:
+            self.off_since = None
+        target = self.speed if self.ramp.travelled < self.slow_after else self.slow_speed
+        if self.ramp.v > target:  # slowing down: at the deceleration the ramp allows
+            dt = 0.0 if self.ramp.last_t is None else now - self.ramp.last_t
+            self.ramp.step(now, self.ramp.v)
+            self.ramp.v = max(target, self.ramp.v - self.ramp.accel * dt)
+            v = self.ramp.v
+        else:
+            v = self.ramp.step(now, target)
+        self.drive(vx=-v)
+        self.feedback_message = f"escaping, {self.ramp.travelled:.2f} m"
+        return Status.RUNNING
+
+
+@register(
+    "set_wheels",
+    "action",
+    "Change kinematics: carry the robot on the inner (rail) or outer (mecanum) wheels.",
+    params=(
+        Param("wheels", "choice", choices=("inner", "outer"), description="the wheel set to use"),
+        seconds("timeout_s", 5.0, "fail when the robot has not switched within this time"),
+    ),
+    thesis="Fig. 2-22 steps 2 and 4",
+)  # fmt: skip
+class SetWheels(Action):
+    """Ask the executive to switch wheel sets (``/wheel_set_request``); wait until done.
+
+    The robot is held at rest meanwhile. SUCCESS: ``/wheel_set`` equals the wanted set (at once
+    if it already does). FAILURE: ``timeout_s``. Terminate: zero velocity; the request stays.
+    """
+
+    def __init__(self, name: str, ctx: MissionContext, *, wheels, timeout_s):  # type: ignore[no-untyped-def]
+        super().__init__(name, ctx, timeout_s)
+        self.wheels = WheelSet(wheels)
+
+    def step(self, now: float) -> Status:
+        if self.get(WHEEL_SET) is self.wheels:
+            self.ctx.emit("wheels", node=self.name, wheels=self.wheels.value)
+            return self.succeed(f"on the {self.wheels.value} wheels")
+        self.bb.set(WHEEL_SET_REQUEST, self.wheels)
+        self.drive()
+        self.feedback_message = f"switching to the {self.wheels.value} wheels"
+        return Status.RUNNING
+
+
+class _DeadReckoned(Action):
+    """Move a dead-reckoned distance along one axis with a trapezoidal profile, then settle."""
+
+    axis = "y"
+
+    def __init__(
+        self,
+        name: str,
+        ctx: MissionContext,
+        *,
+        distance: float,
+        speed: float,
+        settle_s: float,
+        timeout_s: float | None,
+    ):  # type: ignore[no-untyped-def]
+        if timeout_s is None:
+            timeout_s = 3.0 * abs(distance) / speed + 20.0
+        super().__init__(name, ctx, timeout_s)
+        self.distance = distance
+        self.speed = speed
+        self.settle_s = settle_s
+        self.ramp = _Ramp(0.8 * ctx.description.limits.accel_m_s2)
+        self.done_at: float | None = None
+
+    def start(self) -> None:
+        self.ramp.reset(self.started)
+        self.done_at = None
+
+    def step(self, now: float) -> Status:
+        if self.get(WHEEL_SET) is WheelSet.INNER and self.axis == "y":
+            return self.fail("sideways motion needs the outer (mecanum) wheels")
+        total = abs(self.distance)
+        v = self.ramp.step(now, self.speed, total) if self.done_at is None else 0.0
+        if self.done_at is None and (
+            total - self.ramp.travelled < 1e-3 or (v == 0.0 and self.ramp.travelled > 0)
+        ):
+            self.done_at = now
+        if self.done_at is not None:
+            self.drive()
+            if now - self.done_at >= self.settle_s:
+                self.on_done()
+                return self.succeed(
+                    f"moved {math.copysign(self.ramp.travelled, self.distance):+.2f} m along {self.axis}"
+                )
+            return Status.RUNNING
+        signed = math.copysign(v, self.distance)
+        self.drive(vx=signed) if self.axis == "x" else self.drive(vy=signed)
+        self.feedback_message = f"{self.ramp.travelled:.2f} of {total:.2f} m"
+        return Status.RUNNING
+
+    def on_done(self) -> None:
+        pass
+
+
+@register(
+    "shift_to_next_rail",
+    "action",
+    "Move sideways on the mecanum wheels by the rail pitch towards layout.next_rail (dead reckoning; the next align_y fixes the rest).",
+    params=(
+        Param("distance_m", "number", unit="m", min=0.0, exclusive_min=True, max=20.0, optional=True, derived="layout.rail_pitch_m", description="how far to move sideways"),
+        speed("speed_m_s", "speed_y_m_s", "largest sideways speed"),
+        Param("direction", "choice", "auto", choices=("auto", "left", "right"), description="auto: layout.next_rail"),
+        SETTLE,
+        Param("timeout_s", "number", unit="s", min=0.0, exclusive_min=True, optional=True, derived="3 x distance / speed + 20 s", description="fail when not done within this time"),
+    ),
+    thesis="Fig. 2-22 step 7",
+)  # fmt: skip
+class ShiftToNextRail(_DeadReckoned):
+    """Translate sideways by the rail pitch (+y for a next rail on the left).
+
+    SUCCESS: the commanded distance is done and the robot has settled; emits ``shifted``.
+    FAILURE: on the inner wheels, or ``timeout_s``. Terminate: zero velocity.
+    """
+
+    axis = "y"
+
+    def __init__(
+        self,
+        name: str,
+        ctx: MissionContext,
+        *,
+        distance_m,
+        speed_m_s,
+        direction,
+        settle_s,
+        timeout_s,
+    ):  # type: ignore[no-untyped-def]
+        side = ctx.layout.side if direction == "auto" else (1 if direction == "left" else -1)
+        distance = distance_m if distance_m is not None else ctx.layout.rail_pitch_m
+        super().__init__(
+            name,
+            ctx,
+            distance=side * distance,
+            speed=speed_m_s,
+            settle_s=settle_s,
+            timeout_s=timeout_s,
+        )
+
+    def on_done(self) -> None:
+        self.ctx.emit("shifted", node=self.name, distance_m=round(self.distance, 3))
+
+
+@register(
+    "move",
+    "action",
+    "Move a set distance along x (forward/backward) or y (left/right) on the outer wheels, dead-reckoned: for recoveries such as backing off.",
+    params=(
+        Param("axis", "choice", "x", choices=("x", "y"), description="robot axis to move along"),
+        Param("distance_m", "number", unit="m", min=-20.0, max=20.0, description="signed distance (+ forward / left)"),
+        Param("speed_m_s", "number", 0.15, unit="m/s", min=0.0, exclusive_min=True, max=1.45, description="largest speed"),
+        SETTLE,
+        Param("timeout_s", "number", unit="s", min=0.0, exclusive_min=True, optional=True, derived="3 x distance / speed + 20 s", description="fail when not done within this time"),
+    ),
+)  # fmt: skip
+class Move(_DeadReckoned):
+    """Move ``distance_m`` along ``axis``. SUCCESS when done and settled; FAILURE on
+    ``timeout_s`` (or y motion on the inner wheels). Terminate: zero velocity."""
+
+    def __init__(
+        self, name: str, ctx: MissionContext, *, axis, distance_m, speed_m_s, settle_s, timeout_s
+    ):  # type: ignore[no-untyped-def]
+        self.axis = axis
+        super().__init__(
+            name, ctx, distance=distance_m, speed=speed_m_s, settle_s=settle_s, timeout_s=timeout_s
+        )
+
+
+@register(
+    "wait",
+    "action",
+    "Stand still for a time on the executive's clock.",
+    params=(seconds("seconds", 1.0, "how long to wait"),),
+)
+class Wait(Action):
+    """Hold zero velocity for ``seconds``. SUCCESS after that; never fails. Terminate: zero."""
+
+    def __init__(self, name: str, ctx: MissionContext, *, seconds):  # type: ignore[no-untyped-def]
+        super().__init__(name, ctx, None)
+        self.seconds = seconds
+
+    def step(self, now: float) -> Status:
+        self.drive()
+        if self.elapsed() >= self.seconds:
+            return self.succeed(f"waited {self.seconds:g} s")
+        return Status.RUNNING

@@ -1,0 +1,167 @@
+"""The safety governor: the last word on every velocity command, independent of any mission.
+
+:meth:`Governor.filter` takes the tree's command and the tick's sensor snapshot and returns the
+command that may go to the wheels, with the reasons of any intervention. In order:
+
+1. **e-stop** (latched by :meth:`Governor.estop` until :meth:`Governor.release`): zero.
+2. **tree failure** or an exception in the tick: zero.
+3. **invalid command** (NaN or infinite component): zero.
+4. **stale sensors**: any sensor the running behaviours need (``on_rail``, ``front_range``,
+   ``depth``) older than its limit, or unknown: zero, within the tick it is noticed.
+5. **speed limits** of the robot description (floor or rail speed, yaw rate): clamp.
+6. **rail end**: on the inner wheels, forward speed is capped to the speed from which the robot
+   stops ``stop_margin_m`` before the rail-end wall the LiDAR sees (drive lag, then the
+   description's deceleration limit); with no valid fresh range, forward motion on the rail is
+   zero. This holds whatever the mission asks, so no mission can drive into a rail end.
+
+Every intervention is returned in :class:`Decision` and counted in :attr:`Governor.counts`; the
+executive logs each one with its reason.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass
+
+from gh_bt.description import RobotDescription
+from gh_bt.messages import ZERO_VELOCITY, BodyVelocity, SensorSnapshot, WheelSet
+
+
+@dataclass(frozen=True)
+class GovernorLimits:
+    """Ages (s) after which a sensor counts as stale, and the rail-end stop margin (m).
+
+    Defaults: the proximity sensor runs at 50 Hz and the LiDAR at 100 Hz, so 0.2 s is several
+    missed readings; depth at 30 fps plus perception, 0.5 s.
+    """
+
+    on_rail_max_age_s: float = 0.2
+    front_range_max_age_s: float = 0.2
+    depth_max_age_s: float = 0.5
+    stop_margin_m: float = 0.25
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The governed command and why it differs from the requested one (empty: it does not)."""
+
+    command: BodyVelocity
+    reasons: tuple[str, ...] = ()
+
+    @property
+    def intervened(self) -> bool:
+        return bool(self.reasons)
+
+
+def stopping_speed(distance_m: float, decel_m_s2: float, lag_s: float) -> float:
+    """Largest speed (m/s) that stops within ``distance_m``: solves v*lag + v^2/(2a) = d."""
+
+    if distance_m <= 0.0:
+        return 0.0
+    return decel_m_s2 * (-lag_s + math.sqrt(lag_s * lag_s + 2.0 * distance_m / decel_m_s2))
+
+
+class Governor:
+    """See the module docstring. One governor per executive run."""
+
+    def __init__(self, description: RobotDescription, limits: GovernorLimits | None = None):
+        self.description = description
+        self.limits = limits or GovernorLimits()
+        self.estopped: str | None = None
+        self.counts: Counter[str] = Counter()
+
+    def estop(self, reason: str = "e-stop") -> None:
+        """Latch an emergency stop: every command is zero until :meth:`release`."""
+
+        self.estopped = reason
+
+    def release(self) -> None:
+        self.estopped = None
+
+    def _zero(self, reason: str) -> Decision:
+        self.counts[reason.split(":")[0]] += 1
+        return Decision(ZERO_VELOCITY, (reason,))
+
+    def filter(
+        self,
+        command: BodyVelocity | None,
+        snapshot: SensorSnapshot,
+        *,
+        needs: frozenset[str] = frozenset(),
+        depth_stamp: float | None = None,
+        tree_failed: bool = False,
+        now: float | None = None,
+    ) -> Decision:
+        """The command allowed this tick.
+
+        Args:
+            command: what the tree asked for (None counts as zero).
+            snapshot: this tick's sensor snapshot.
+            needs: sensors the running behaviours depend on.
+            depth_stamp: capture time of the newest correction result's frame (s), if any.
+            tree_failed: the tree failed or raised this tick.
+            now: the executive clock (s); default ``snapshot.stamp``.
+        """
+
+        t = snapshot.stamp if now is None else now
+        if self.estopped is not None:
+            return self._zero(f"e-stop: {self.estopped}")
+        if tree_failed:
+            return self._zero("tree failure")
+        if command is None:
+            return Decision(ZERO_VELOCITY)
+        if not all(math.isfinite(c) for c in (command.vx, command.vy, command.wz)):
+            return self._zero("invalid command: not finite")
+        lim = self.limits
+        if command.is_zero:
+            return Decision(ZERO_VELOCITY)
+        if "on_rail" in needs:
+            age = t - snapshot.on_rail_stamp
+            if snapshot.on_rail is None or age > lim.on_rail_max_age_s:
+                return self._zero(
+                    f"stale on_rail: {age:.2f} s old (limit {lim.on_rail_max_age_s:g} s)"
+                )
+        if "front_range" in needs:
+            age = t - snapshot.front_range_stamp
+            if age > lim.front_range_max_age_s:
+                return self._zero(
+                    f"stale front_range: {age:.2f} s old (limit {lim.front_range_max_age_s:g} s)"
+                )
+        if "depth" in needs:
+            age = math.inf if depth_stamp is None else t - depth_stamp
+            if age > lim.depth_max_age_s:
+                return self._zero(f"stale depth: {age:.2f} s old (limit {lim.depth_max_age_s:g} s)")
+
+        reasons: list[str] = []
+        d = self.description.limits
+        on_rail_wheels = snapshot.wheel_set is WheelSet.INNER
+        v_max = d.rail_speed_m_s if on_rail_wheels else d.floor_speed_m_s
+        vx, vy, wz = command.vx, command.vy, command.wz
+        if on_rail_wheels and (vy != 0.0 or wz != 0.0):
+            vy = wz = 0.0
+            reasons.append("rail wheels: sideways and turning commands zeroed")
+        speed = math.hypot(vx, vy)
+        if speed > v_max:
+            scale = v_max / speed
+            vx, vy = vx * scale, vy * scale
+            reasons.append(f"speed limit {v_max:g} m/s")
+        if abs(wz) > d.yaw_rate_rad_s:
+            wz = math.copysign(d.yaw_rate_rad_s, wz)
+            reasons.append(f"yaw rate limit {math.degrees(d.yaw_rate_rad_s):g} deg/s")
+        if on_rail_wheels and vx > 0.0:
+            rng = snapshot.front_range_m
+            age = t - snapshot.front_range_stamp
+            if rng is None or not math.isfinite(rng) or age > lim.front_range_max_age_s:
+                vx = 0.0
+                reasons.append("no fresh front range on the rail: forward motion zeroed")
+            else:
+                cap = stopping_speed(
+                    rng - lim.stop_margin_m, d.decel_m_s2, self.description.drive_lag_s
+                )
+                if vx > cap:
+                    vx = cap
+                    reasons.append(f"rail end: forward capped to {cap:.2f} m/s at {rng:.2f} m")
+        for r in reasons:
+            self.counts[r.split(":")[0]] += 1
+        return Decision(BodyVelocity(vx, vy, wz), tuple(reasons))

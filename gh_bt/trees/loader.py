@@ -1,0 +1,506 @@
+"""The mission YAML loader: file -> validated :class:`~gh_bt.trees.mission.Mission`.
+
+The whole file is checked before anything can run: the layout, the parameters, every node of the
+tree and of every subtree (each subtree is also expanded once on its own with its defaults, so
+an error or a cycle in a subtree is found even when no tree uses it). Every error is a
+:class:`~gh_bt.errors.MissionError` naming the file, line and column, the node's path in the
+tree (``tree.sequence.children[2].align_y.speed_m_s``), what was expected and, for a misspelt
+name, the closest known one.
+
+Node grammar (see docs/missions.md)::
+
+    node := BEHAVIOUR                       # a behaviour with its default parameters
+          | {BEHAVIOUR: {param: value, ..., name: "display name"}}
+          | {sequence | selector: [node, ...]}
+          | {sequence | selector: {memory: bool, name: str, children: [node, ...]}}
+          | {parallel: {policy: all | one, synchronise: bool, children: [node, ...]}}
+          | {retry: {attempts: N, child: node}}
+          | {repeat: {times: N, child: node}}
+          | {timeout: {seconds: S, child: node}}
+          | {for_each_rail: {child: node}}
+          | {inverter: {child: node}}
+          | {guard: {condition: node, child: node}}
+          | {recovery: {retries: N, child: node, recover: node}}
+          | {subtree: NAME} | {subtree: {name: NAME, params: {arg: value}}}
+
+Inside a subtree, a parameter value written ``$arg`` takes the subtree argument ``arg``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gh_bt.config import Section, did_you_mean, type_name
+from gh_bt.errors import Location, MissionError
+from gh_bt.trees.mission import Layout, Mission, MissionParams, NodeSpec
+from gh_bt.trees.schema import BehaviourType, Param, registry
+from gh_bt.yamlio import LocDict, LocList, load_yaml, loads_yaml, location_of
+
+COMPOSITES = ("sequence", "selector", "parallel")
+DECORATORS = (
+    "retry",
+    "repeat",
+    "timeout",
+    "for_each_rail",
+    "inverter",
+    "guard",
+    "recovery",
+)
+KEYWORDS = (*COMPOSITES, *DECORATORS, "subtree")
+TOP_LEVEL = ("name", "description", "layout", "robot", "world", "params", "subtrees", "tree")
+MAX_NODES = 5000
+
+
+@dataclass
+class _SubtreeDef:
+    name: str
+    args: LocDict
+    tree: Any
+    location: Location
+    tree_location: Location
+
+
+@dataclass
+class _Scope:
+    file: str
+    subtrees: dict[str, _SubtreeDef]
+    stack: tuple[str, ...] = ()
+    args: dict[str, tuple[Any, Location]] = field(default_factory=dict)
+    counter: list[int] = field(default_factory=lambda: [0])
+
+
+def _err(message: str, where: Location | None, path: str, hint: str | None = None) -> MissionError:
+    return MissionError(message, where, field=path or None, hint=hint)
+
+
+def _substitute(body: Any, scope: _Scope, path: str) -> Any:
+    """A copy of a mapping body with ``$arg`` strings replaced by the subtree's arguments."""
+
+    if not isinstance(body, dict):
+        return body
+    out = LocDict()
+    out.location = getattr(body, "location", Location(scope.file))
+    out.key_locations = dict(getattr(body, "key_locations", {}))
+    out.value_locations = dict(getattr(body, "value_locations", {}))
+    for key, value in body.items():
+        if isinstance(value, str) and value.startswith("$"):
+            ref = value[1:]
+            if ref not in scope.args:
+                where = location_of(body, key)
+                if not scope.stack:
+                    raise _err(
+                        f"'{value}' refers to a subtree argument, but this node is not inside a subtree",
+                        where,
+                        f"{path}.{key}",
+                    )
+                known = sorted(scope.args)
+                raise _err(
+                    f"unknown subtree argument '{value}' in subtree '{scope.stack[-1]}'",
+                    where,
+                    f"{path}.{key}",
+                    hint=did_you_mean(ref, known)
+                    or (
+                        f"declared arguments: {', '.join(known)}"
+                        if known
+                        else "declare it under params:"
+                    ),
+                )
+            value, where = scope.args[ref]
+            out.value_locations[key] = where
+        out[key] = value
+    return out
+
+
+def _read_param(sec: Section, p: Param) -> Any:
+    value = sec.raw(p.name)
+    if value is None:
+        if p.optional:
+            return None
+        raise sec.error(
+            p.name, f"expected a {p.type}{f' in {p.unit}' if p.unit else ''}, got nothing (null)"
+        )
+    if p.type == "number":
+        return sec.number(
+            p.name, min=p.min, max=p.max, exclusive_min=p.exclusive_min, unit=p.unit or None
+        )
+    if p.type == "integer":
+        return sec.integer(
+            p.name,
+            min=None if p.min is None else int(p.min),
+            max=None if p.max is None else int(p.max),
+        )
+    if p.type == "boolean":
+        return sec.boolean(p.name)
+    if p.type == "choice":
+        return sec.string(p.name, choices=p.choices)
+    return sec.string(p.name)
+
+
+def _body_section(body: Any, where: Location, path: str, scope: _Scope, what: str) -> Section:
+    if body is None:
+        body = LocDict()
+        body.location = where
+        body.key_locations = {}
+        body.value_locations = {}
+    if not isinstance(body, dict):
+        raise _err(
+            f"expected the options of {what} as a mapping, got {type_name(body)}", where, path
+        )
+    return Section(_substitute(body, scope, path), path, scope.file, MissionError, location=where)
+
+
+def _children(sec: Section, key: str, scope: _Scope) -> tuple[NodeSpec, ...]:
+    items = sec.raw(key)
+    where = sec.where(key)
+    path = sec.field_path(key)
+    if not isinstance(items, list):
+        raise _err(f"expected a list of child nodes, got {type_name(items)}", where, path)
+    if not items:
+        raise _err("expected at least one child node, got an empty list", where, path)
+    return tuple(
+        _parse_node(
+            item,
+            location_of(items, i) if isinstance(items, LocList) else where,
+            f"{path}[{i}]",
+            scope,
+        )
+        for i, item in enumerate(items)
+    )
+
+
+def _child(sec: Section, key: str, scope: _Scope) -> NodeSpec:
+    if not sec.has(key):
+        raise _err(
+            f"missing required field '{key}' (the node to run)", sec.location, sec.field_path(key)
+        )
+    return _parse_node(sec.raw(key), sec.where(key), sec.field_path(key), scope)
+
+
+def _name(sec: Section, default: str) -> str:
+    name = sec.string("name", default)
+    if not name.strip():
+        raise sec.error("name", "expected a non-empty name")
+    return name
+
+
+def _parse_composite(kind: str, body: Any, where: Location, path: str, scope: _Scope) -> NodeSpec:
+    if isinstance(body, list):
+        wrapper = LocDict(children=body)
+        wrapper.location = where
+        wrapper.key_locations = {"children": where}
+        wrapper.value_locations = {"children": where}
+        body = wrapper
+    sec = _body_section(body, where, path, scope, f"a {kind}")
+    options: dict[str, Any] = {}
+    name = _name(sec, kind)
+    if kind == "parallel":
+        options["policy"] = sec.string("policy", "all", choices=("all", "one"))
+        options["synchronise"] = sec.boolean("synchronise", True)
+    else:
+        options["memory"] = sec.boolean("memory", True)
+    children = _children(sec, "children", scope)
+    sec.finish()
+    return NodeSpec(
+        kind, kind, name, options, children, where, scope.stack[-1] if scope.stack else ""
+    )
+
+
+def _parse_decorator(kind: str, body: Any, where: Location, path: str, scope: _Scope) -> NodeSpec:
+    sec = _body_section(body, where, path, scope, f"a {kind} decorator")
+    options: dict[str, Any] = {}
+    name = _name(sec, kind)
+    if kind == "retry":
+        options["attempts"] = sec.integer("attempts", min=1, max=1000)
+    elif kind == "repeat":
+        options["times"] = sec.integer("times", min=1, max=100000)
+    elif kind == "timeout":
+        options["seconds"] = sec.positive("seconds", unit="s")
+    elif kind == "recovery":
+        options["retries"] = sec.integer("retries", 1, min=1, max=1000)
+    elif kind == "for_each_rail":
+        options["first"] = sec.integer("first", 0, min=0)
+    if kind == "guard":
+        children: tuple[NodeSpec, ...] = (
+            _child(sec, "condition", scope),
+            _child(sec, "child", scope),
+        )
+    elif kind == "recovery":
+        children = (_child(sec, "child", scope), _child(sec, "recover", scope))
+    else:
+        children = (_child(sec, "child", scope),)
+    sec.finish()
+    return NodeSpec(
+        kind, kind, name, options, children, where, scope.stack[-1] if scope.stack else ""
+    )
+
+
+def _parse_behaviour(
+    bt: BehaviourType, body: Any, where: Location, path: str, scope: _Scope
+) -> NodeSpec:
+    sec = _body_section(body, where, path, scope, f"behaviour '{bt.name}'")
+    name = _name(sec, bt.name)
+    for p in bt.params:
+        if p.required and not sec.has(p.name):
+            raise _err(
+                f"behaviour '{bt.name}' needs the parameter '{p.name}'"
+                + (f" ({p.description})" if p.description else ""),
+                where,
+                f"{path}.{p.name}",
+            )
+    options = {p.name: _read_param(sec, p) for p in bt.params if sec.has(p.name)}
+    for p in bt.params:  # mark every schema key as known for the did-you-mean in finish()
+        sec.raw(p.name, None)
+    sec.finish()
+    return NodeSpec(
+        "behaviour", bt.name, name, options, (), where, scope.stack[-1] if scope.stack else ""
+    )
+
+
+def _parse_subtree_use(body: Any, where: Location, path: str, scope: _Scope) -> NodeSpec:
+    if isinstance(body, str):
+        name, args_body, args_where = body, None, where
+    elif isinstance(body, dict):
+        sec = _body_section(body, where, path, scope, "a subtree use")
+        name = sec.string("name")
+        args_body = sec.raw("params", None)
+        args_where = sec.where("params")
+        sec.finish()
+    else:
+        raise _err(
+            f"expected a subtree name or {{name: ..., params: ...}}, got {type_name(body)}",
+            where,
+            path,
+        )
+    if name not in scope.subtrees:
+        known = sorted(scope.subtrees)
+        raise _err(
+            f"unknown subtree '{name}'",
+            where,
+            path,
+            hint=did_you_mean(name, known)
+            or (f"defined subtrees: {', '.join(known)}" if known else "define it under subtrees:"),
+        )
+    if name in scope.stack:
+        chain = " -> ".join((*scope.stack[scope.stack.index(name) :], name))
+        raise _err(f"subtree cycle: {chain}", where, path, hint="a subtree cannot use itself")
+    definition = scope.subtrees[name]
+    args: dict[str, tuple[Any, Location]] = {
+        k: (v, location_of(definition.args, k) or definition.location)
+        for k, v in definition.args.items()
+    }
+    if args_body is not None:
+        if not isinstance(args_body, dict):
+            raise _err(
+                f"expected subtree arguments as a mapping, got {type_name(args_body)}",
+                args_where,
+                f"{path}.params",
+            )
+        args_body = _substitute(args_body, scope, f"{path}.params")
+        for k, v in args_body.items():
+            if k not in args:
+                raise _err(
+                    f"subtree '{name}' has no argument '{k}'",
+                    location_of(args_body, k, of_key=True),
+                    f"{path}.params.{k}",
+                    hint=did_you_mean(str(k), args)
+                    or (f"its arguments: {', '.join(args)}" if args else "it takes none"),
+                )
+            args[k] = (v, location_of(args_body, k) or args_where)
+    inner = _Scope(scope.file, scope.subtrees, (*scope.stack, name), args, scope.counter)
+    return _parse_node(definition.tree, definition.tree_location, f"subtrees.{name}.tree", inner)
+
+
+def _parse_node(value: Any, where: Location | None, path: str, scope: _Scope) -> NodeSpec:
+    where = where or Location(scope.file)
+    scope.counter[0] += 1
+    if scope.counter[0] > MAX_NODES:
+        raise _err(f"the tree expands to more than {MAX_NODES} nodes", where, path)
+    if isinstance(value, str):
+        key, body = value, None
+    elif isinstance(value, dict):
+        if not value:
+            raise _err("empty node: expected a behaviour name or a composite", where, path)
+        if len(value) > 1:
+            keys = ", ".join(str(k) for k in value)
+            raise _err(
+                f"a node is a mapping with one key (its type), got {len(value)} keys: {keys}",
+                where,
+                path,
+                hint="indent the parameters under the behaviour name",
+            )
+        key, body = next(iter(value.items()))
+        where = location_of(value, key, of_key=True) or where
+    elif value is None:
+        raise _err("empty node: expected a behaviour name or a composite, got nothing", where, path)
+    else:
+        raise _err(
+            f"expected a node (a behaviour name or a mapping), got {type_name(value)}", where, path
+        )
+    if not isinstance(key, str):
+        raise _err(f"expected a node type name, got {type_name(key)}", where, path)
+    node_path = f"{path}.{key}"
+    if key in COMPOSITES:
+        return _parse_composite(key, body, where, node_path, scope)
+    if key in DECORATORS:
+        return _parse_decorator(key, body, where, node_path, scope)
+    if key == "subtree":
+        return _parse_subtree_use(body, where, node_path, scope)
+    types = registry()
+    if key in types:
+        return _parse_behaviour(types[key], body, where, node_path, scope)
+    if key in scope.subtrees:
+        raise _err(
+            f"'{key}' is a subtree, not a behaviour",
+            where,
+            path,
+            hint=f"write it as 'subtree: {key}'",
+        )
+    raise _err(
+        f"unknown behaviour or node type '{key}'",
+        where,
+        path,
+        hint=did_you_mean(key, [*types, *KEYWORDS, *scope.subtrees]) or "see `gh-bt behaviours`",
+    )
+
+
+def _subtree_defs(sec: Section) -> dict[str, _SubtreeDef]:
+    if not sec.has("subtrees"):
+        sec.raw("subtrees", None)
+        return {}
+    block = sec.section("subtrees")
+    defs: dict[str, _SubtreeDef] = {}
+    types = registry()
+    for name in list(block.data):
+        where = block.where(name, of_key=True)
+        if not isinstance(name, str) or not name.isidentifier():
+            raise _err(
+                "a subtree name must be an identifier (letters, digits, _)",
+                where,
+                f"subtrees.{name}",
+            )
+        if name in KEYWORDS or name in types:
+            raise _err(
+                f"subtree name '{name}' is already a node type",
+                where,
+                f"subtrees.{name}",
+                hint="choose another name",
+            )
+        body = block.section(name)
+        args = body.raw("params", None)
+        if args is None:
+            args = LocDict()
+            args.location = body.location
+            args.key_locations = {}
+            args.value_locations = {}
+        elif not isinstance(args, dict):
+            raise body.error(
+                "params",
+                f"expected the subtree's arguments and their defaults as a mapping, got {type_name(args)}",
+            )
+        for arg, value in args.items():
+            if not isinstance(arg, str) or not arg.isidentifier():
+                raise _err(
+                    "an argument name must be an identifier",
+                    location_of(args, arg, of_key=True),
+                    f"subtrees.{name}.params",
+                )
+            if isinstance(value, dict | list):
+                raise _err(
+                    f"expected a plain default value, got {type_name(value)}",
+                    location_of(args, arg),
+                    f"subtrees.{name}.params.{arg}",
+                )
+        body.string("description", "")
+        if not body.has("tree") or body.raw("tree") in (None, {}, []):
+            raise _err(
+                "the subtree is empty: expected a tree: node",
+                body.where("tree"),
+                f"subtrees.{name}.tree",
+            )
+        defs[name] = _SubtreeDef(name, args, body.raw("tree"), body.location, body.where("tree"))
+        body.finish()
+    block.finish()
+    return defs
+
+
+def parse_mission(data: Any, file: str) -> Mission:
+    """Validate loaded YAML data (from :func:`gh_bt.yamlio.load_yaml`) into a :class:`Mission`."""
+
+    if data is None:
+        raise MissionError("the file is empty, expected a mission mapping", Location(file))
+    if not isinstance(data, dict):
+        raise MissionError(
+            f"expected a mission mapping (layout:, params:, tree:), got {type_name(data)}",
+            location_of(data) or Location(file, 1, 1),
+        )
+    sec = Section(data, "", file, MissionError)
+    name = sec.string("name", Path(file).stem)
+    description = sec.string("description", "")
+    layout = Layout.from_section(sec.section("layout"))
+    robot = sec.string("robot", "thesis")
+    if "/" in robot or robot.endswith((".yaml", ".yml")):
+        robot_path = Path(robot)
+        if not robot_path.is_absolute():
+            robot_path = Path(file).parent / robot_path
+        robot = str(robot_path)
+    world = sec.path_value("world", None)
+    params = MissionParams.from_section(sec.section("params", {}))
+    defs = _subtree_defs(sec)
+    tree = sec.raw("tree", None)
+    if tree in (None, {}, []):
+        raise MissionError(
+            "the tree is empty: expected a tree: node (a behaviour or a composite)",
+            sec.where("tree") if sec.has("tree") else sec.location,
+            field="tree",
+        )
+    sec.finish()
+    root = _parse_node(tree, sec.where("tree"), "tree", _Scope(file, defs))
+    for sub in defs.values():  # check every subtree alone, with its default arguments
+        _parse_node(
+            {"subtree": sub.name},
+            sub.location,
+            f"subtrees.{sub.name}",
+            _Scope(file, defs),
+        )
+    return Mission(name, Path(file), layout, robot, params, root, world, tuple(defs), description)
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read and validate a mission file; raises :class:`~gh_bt.errors.MissionError` on any fault.
+
+    The robot description it names is loaded too (a bad robot file is a
+    :class:`~gh_bt.errors.ConfigError` naming that file).
+    """
+
+    mission = parse_mission(load_yaml(path, MissionError), str(path))
+    from gh_bt.description import RobotDescription
+
+    RobotDescription.load(mission.robot)
+    if mission.world is not None and not mission.world.exists():
+        raise MissionError(
+            "world file not found", Location(str(path)), field="world", hint=str(mission.world)
+        )
+    _check_gains(mission)
+    return mission
+
+
+def loads_mission(text: str, file: str = "<mission>") -> Mission:
+    """Validate mission YAML text (no robot, world or gains file checks): for tests and tools."""
+
+    return parse_mission(loads_yaml(text, file, MissionError), file)
+
+
+def _check_gains(mission: Mission) -> None:
+    """Refuse a gains file that does not load (only when some correction uses the PID)."""
+
+    from gh_bt.behaviours.laws import load_gains
+
+    uses_pid = mission.params.controller == "pid" or any(
+        n.options.get("controller") == "pid" for n in mission.tree.iterate()
+    )
+    if not uses_pid:
+        return
+
+    load_gains(mission.params.gains, mission.source)

@@ -1,0 +1,185 @@
+"""Control-flow nodes that py_trees does not have in a clock-driven form.
+
+* :class:`ClockTimeout` -- py_trees' ``Timeout`` reads ``time.monotonic()``; this one reads the
+  executive's clock, so it works on simulated time.
+* :class:`ForEachRail` -- runs its child once per rail, publishing the rail index.
+* :class:`Recovery` -- Nav2's RecoveryNode: tick the child; when it fails, run the recovery and,
+  if that succeeds, try the child again, up to ``retries`` times.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+import py_trees
+from py_trees.common import Access, Status
+
+from gh_bt.clock import Clock
+
+RAIL_INDEX = "/rail_index"
+
+
+class ClockTimeout(py_trees.decorators.Decorator):
+    """Fail the child if it runs longer than ``seconds`` on the executive's clock.
+
+    * initialise: notes the start time.
+    * update: RUNNING while the child runs and the time is not up; FAILURE (and the child is
+      halted by the decorator's stop) once ``clock.now() - start > seconds``; otherwise the
+      child's SUCCESS or FAILURE.
+    * terminate: nothing of its own; the halted child stops the robot (its own contract).
+    """
+
+    def __init__(
+        self, name: str, child: py_trees.behaviour.Behaviour, seconds: float, clock: Clock
+    ):
+        super().__init__(name=name, child=child)
+        self.seconds = float(seconds)
+        self.clock = clock
+        self.start = 0.0
+
+    def initialise(self) -> None:
+        self.start = self.clock.now()
+        self.feedback_message = ""
+
+    def update(self) -> Status:
+        elapsed = self.clock.now() - self.start
+        if self.decorated.status == Status.RUNNING and elapsed > self.seconds:
+            self.feedback_message = f"timed out after {elapsed:.1f} s (limit {self.seconds:g} s)"
+            return Status.FAILURE
+        return self.decorated.status
+
+
+class ForEachRail(py_trees.decorators.Decorator):
+    """Run the child once for every rail, from ``first`` to ``rails - 1``.
+
+    The current index is written to ``/rail_index`` before the child runs for that rail, and
+    ``events`` (a callable ``emit(kind, **data)``, see :class:`MissionContext`) is told when a
+    rail starts, is done or fails.
+
+    * SUCCESS when the child has succeeded for the last rail.
+    * FAILURE as soon as the child fails for any rail.
+    * RUNNING otherwise (the child is re-initialised for the next rail on the next tick).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        child: py_trees.behaviour.Behaviour,
+        rails: int,
+        emit: Any,
+        first: int = 0,
+    ):
+        super().__init__(name=name, child=child)
+        self.rails = int(rails)
+        self.first = int(first)
+        self.emit = emit
+        self.index = self.first
+        self.bb = self.attach_blackboard_client(name=name)
+        self.bb.register_key(RAIL_INDEX, access=Access.WRITE)
+
+    def initialise(self) -> None:
+        self.index = self.first
+        self._start_rail()
+
+    def _start_rail(self) -> None:
+        self.bb.set(RAIL_INDEX, self.index)
+        self.feedback_message = f"rail {self.index + 1} of {self.rails}"
+        self.emit("rail_started", rail=self.index)
+
+    def update(self) -> Status:
+        status = self.decorated.status
+        if status == Status.FAILURE:
+            self.emit("rail_failed", rail=self.index, reason=_failure_reason(self.decorated))
+            return Status.FAILURE
+        if status == Status.SUCCESS:
+            self.emit("rail_done", rail=self.index)
+            self.index += 1
+            if self.index >= self.rails:
+                self.feedback_message = f"all {self.rails} rails done"
+                return Status.SUCCESS
+            self._start_rail()
+            return Status.RUNNING
+        return status
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status == Status.INVALID and self.status == Status.RUNNING:
+            self.emit("rail_failed", rail=self.index, reason="halted")
+
+
+def _failure_reason(node: py_trees.behaviour.Behaviour) -> str:
+    """The feedback message of the deepest failed node under ``node`` (for summaries)."""
+
+    reason = node.feedback_message
+    for child in node.iterate():
+        if child.status == Status.FAILURE and child.feedback_message:
+            reason = f"{child.name}: {child.feedback_message}"
+    return reason
+
+
+class Recovery(py_trees.composites.Composite):
+    """Nav2's RecoveryNode: ``child`` with a ``recover`` action and a retry budget.
+
+    * Tick ``child``. SUCCESS -> SUCCESS; RUNNING -> RUNNING.
+    * ``child`` FAILURE: if ``retries`` recoveries were used up -> FAILURE; else tick
+      ``recover`` (same tick). Its FAILURE -> FAILURE; its SUCCESS -> RUNNING, and ``child`` is
+      tried afresh on the next tick.
+    * Halt (INVALID) stops whichever child runs.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        child: py_trees.behaviour.Behaviour,
+        recover: py_trees.behaviour.Behaviour,
+        retries: int,
+        emit: Any = None,
+    ):
+        super().__init__(name, [child, recover])
+        self.retries = int(retries)
+        self.used = 0
+        self.emit = emit
+
+    def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
+        if self.status != Status.RUNNING:
+            for c in self.children:
+                if c.status != Status.INVALID:
+                    c.stop(Status.INVALID)
+            self.used = 0
+            self.current_child = self.children[0]
+            self.initialise()
+        child, recover = self.children
+        if self.current_child is child:
+            yield from child.tick()
+            if child.status == Status.RUNNING:
+                self.status = Status.RUNNING
+                yield self
+                return
+            if child.status == Status.SUCCESS:
+                self.stop(Status.SUCCESS)
+                yield self
+                return
+            if self.used >= self.retries:
+                self.feedback_message = f"{child.name} failed after {self.used} recoveries"
+                self.stop(Status.FAILURE)
+                yield self
+                return
+            self.used += 1
+            self.feedback_message = f"recovering ({self.used} of {self.retries})"
+            if self.emit is not None:
+                self.emit("recovery", node=self.name, attempt=self.used, of=self.retries)
+            self.current_child = recover
+        yield from recover.tick()
+        if recover.status == Status.FAILURE:
+            self.feedback_message = f"recovery {recover.name} failed"
+            self.stop(Status.FAILURE)
+        elif recover.status == Status.SUCCESS:
+            child.stop(Status.INVALID)
+            self.current_child = child
+            self.status = Status.RUNNING
+        else:
+            self.status = Status.RUNNING
+        yield self
+
+    def stop(self, new_status: Status = Status.INVALID) -> None:
+        py_trees.composites.Composite.stop(self, new_status)
