@@ -17,7 +17,7 @@ from gh_bt import __version__
 from gh_bt.errors import GhBtError
 
 #: Modules that add sub-commands, in the order ``gh-bt --help`` lists them.
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = ("gh_bt.run_cli",)
 
 
 class _Parser(argparse.ArgumentParser):
