@@ -1,0 +1,223 @@
+"""CANopen wheel drives against fake CiA 402 drives on a python-can virtual bus."""
+
+from __future__ import annotations
+
+import math
+import time
+import uuid
+
+import canopen
+import pytest
+
+from gh_bt.control.kinematics import Mecanum, RailWheels
+from gh_bt.drivers.cia402 import STATUSWORDS, FakeCiA402Drive, next_state
+from gh_bt.drivers.motors import (
+    WHEELS,
+    DriveBusConfig,
+    DriveUnits,
+    WheelDrive,
+    WheelDrives,
+)
+from gh_bt.errors import DriverError
+from gh_bt.messages import WheelSet
+
+UNITS = DriveUnits("counts_per_s", counts_per_rev=4096, gear_ratio=20.0)
+INVERTED = ("fr", "rr")  # right-hand motors are mounted mirrored
+
+
+def make_config(**kw) -> DriveBusConfig:
+    outer = tuple(WheelDrive(w, i + 1, invert=w in INVERTED) for i, w in enumerate(WHEELS))
+    inner = tuple(WheelDrive(w, i + 11, invert=w in INVERTED) for i, w in enumerate(WHEELS))
+    kw.setdefault("units", UNITS)
+    return DriveBusConfig(outer=outer, inner=inner, **kw)
+
+
+class Bench:
+    """A bus with eight fake drives (nodes 1-4 outer, 11-14 inner) and the master network."""
+
+    def __init__(self, config: DriveBusConfig, missing: tuple[int, ...] = ()) -> None:
+        channel = f"drives-{uuid.uuid4().hex}"
+        self.drive_net = canopen.Network()
+        self.master = canopen.Network()
+        for net in (self.drive_net, self.master):
+            net.NOTIFIER_CYCLE = 0.05  # quick shutdown of the notifier threads
+            net.connect(interface="virtual", channel=channel)
+        ids = [w.node_id for w in config.outer + config.inner]
+        self.fakes = {i: FakeCiA402Drive(self.drive_net, i) for i in ids if i not in missing}
+        self.config = config
+        self.drives = WheelDrives(self.master, config)
+
+    def close(self) -> None:
+        self.drives.close()
+        for f in self.fakes.values():
+            f.close()
+        self.master.disconnect()
+        self.drive_net.disconnect()
+
+
+@pytest.fixture
+def bench():
+    b = Bench(make_config())
+    b.drives.start()
+    yield b
+    b.close()
+
+
+def eventually(predicate, timeout=1.0) -> bool:
+    """True once ``predicate()`` holds (frames cross the virtual bus asynchronously)."""
+
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.005)
+    return True
+
+
+def expected_units(config: DriveBusConfig, wheel_set: WheelSet, speeds) -> dict[int, int]:
+    out = {}
+    for w in config.wheels(wheel_set):
+        value = getattr(speeds, w.wheel)
+        out[w.node_id] = UNITS.to_drive(-value if w.invert else value)
+    return out
+
+
+def test_drive_units_conversions():
+    assert DriveUnits("rpm", gear_ratio=1.0).to_drive(2 * math.pi) == 60
+    assert DriveUnits("0.1rpm", gear_ratio=10.0).to_drive(2 * math.pi) == 6000
+    assert UNITS.to_drive(1.0) == round(20 * 4096 / (2 * math.pi))
+    assert UNITS.from_drive(UNITS.to_drive(3.0)) == pytest.approx(3.0, abs=1e-3)
+
+
+def test_cia402_state_machine_transitions():
+    s = "SWITCH ON DISABLED"
+    s = next_state(s, 0x06, 0)
+    assert s == "READY TO SWITCH ON"
+    s = next_state(s, 0x07, 0x06)
+    assert s == "SWITCHED ON"
+    s = next_state(s, 0x0F, 0x07)
+    assert s == "OPERATION ENABLED"
+    assert next_state(s, 0x02, 0x0F) == "QUICK STOP ACTIVE"
+    assert next_state(s, 0x00, 0x0F) == "SWITCH ON DISABLED"
+    assert next_state("SWITCH ON DISABLED", 0x0F, 0) == "SWITCH ON DISABLED"  # no shortcut
+    assert next_state("FAULT", 0x80, 0x00) == "SWITCH ON DISABLED"
+    assert next_state("FAULT", 0x80, 0x80) == "FAULT"  # needs a rising edge
+
+
+def test_drives_enabled_in_profile_velocity_with_heartbeat_and_pdos(bench):
+    for node_id, fake in bench.fakes.items():
+        assert fake.state == "OPERATION ENABLED", node_id
+        assert fake.statusword == STATUSWORDS["OPERATION ENABLED"]
+        assert fake.mode == 3
+        assert fake.node.nmt.state == "OPERATIONAL"
+        assert fake.node.sdo[0x1017].raw == 100  # heartbeat producer configured
+        assert [v.index for v in fake.node.rpdo[1]] == [0x6040, 0x60FF]
+        assert [v.index for v in fake.node.tpdo[1]] == [0x6041, 0x606C]
+    for drive in bench.drives.all_drives():
+        assert drive.node.state == "OPERATION ENABLED"
+        assert drive.last_heartbeat is not None and drive.heartbeat_state == 5
+
+
+def test_outer_targets_match_mecanum_kinematics(bench):
+    mecanum = Mecanum(0.127, 0.600, 0.376)
+    speeds = mecanum.wheel_speeds(0.30, -0.20, 0.10)
+    sent = bench.drives.command(WheelSet.OUTER, speeds._asdict())
+    want = expected_units(bench.config, WheelSet.OUTER, speeds)
+    assert eventually(lambda: {i: bench.fakes[i].target for i in want} == want)
+    assert sent == {w.wheel: want[w.node_id] for w in bench.config.outer}
+    assert all(bench.fakes[i].target == 0 for i in (11, 12, 13, 14))
+    assert bench.fakes[2].target < 0 < bench.fakes[1].target  # right side inverted
+    # the drives report the speeds back through TPDO1, in wheel rad/s with the sign undone
+    for drive in bench.drives.drives[WheelSet.OUTER].values():
+        want_speed = getattr(speeds, drive.wheel.wheel)
+        assert eventually(lambda d=drive, w=want_speed: abs(d.actual_wheel_speed() - w) < 1e-3)
+
+
+def test_inner_set_drives_rail_wheels_and_zeroes_outer(bench):
+    bench.drives.command(
+        WheelSet.OUTER, Mecanum(0.127, 0.6, 0.376).wheel_speeds(0.2, 0, 0)._asdict()
+    )
+    rail = RailWheels(0.0705, 0.55).wheel_speeds(0.5)
+    bench.drives.command(WheelSet.INNER, rail._asdict())
+    want = expected_units(bench.config, WheelSet.INNER, rail)
+    assert eventually(lambda: {i: bench.fakes[i].target for i in want} == want)
+    assert eventually(lambda: all(bench.fakes[i].target == 0 for i in (1, 2, 3, 4)))
+
+
+def test_watchdog_zeroes_drives_after_timeout(bench):
+    speeds = {w: 2.0 for w in WHEELS}
+    t_end = time.monotonic() + 0.5
+    while True:  # the executive keeps sending at 20 Hz: no trip
+        bench.drives.command(WheelSet.OUTER, speeds)
+        t_last = time.monotonic()
+        if t_last > t_end:
+            break
+        time.sleep(0.05)
+    assert bench.drives.watchdog_trips == 0
+    assert bench.fakes[1].target == UNITS.to_drive(2.0)
+    deadline = t_last + 1.0
+    while bench.fakes[1].target != 0 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    stopped_after = time.monotonic() - t_last
+    assert all(f.target == 0 for f in bench.fakes.values())
+    assert 0.3 <= stopped_after < 0.45  # watchdog_s = 0.3
+    assert bench.drives.watchdog_trips == 1
+
+
+def test_lost_heartbeat_is_reported_and_stops_everything(bench):
+    bench.drives.command(WheelSet.OUTER, {w: 1.0 for w in WHEELS})
+    bench.fakes[3].lose_heartbeat()
+    assert eventually(lambda: bench.drives.faults, timeout=1.5)
+    assert bench.drives.faults and "node 3 (rl): heartbeat lost" in bench.drives.faults[0]
+    assert eventually(lambda: all(f.target == 0 for f in bench.fakes.values()))
+    with pytest.raises(DriverError, match="node 3 .*heartbeat lost"):
+        bench.drives.command(WheelSet.OUTER, {w: 1.0 for w in WHEELS})
+
+
+def test_emergency_message_becomes_driver_error_and_fault_reset_recovers(bench):
+    bench.drives.command(WheelSet.OUTER, {w: 1.0 for w in WHEELS})
+    bench.fakes[2].fault(0x2310)
+    deadline = time.monotonic() + 1.0
+    while not bench.drives.faults and time.monotonic() < deadline:
+        time.sleep(0.01)
+    with pytest.raises(DriverError, match=r"node 2 \(fr\) emergency 0x2310 \(Current\)"):
+        bench.drives.command(WheelSet.OUTER, {w: 1.0 for w in WHEELS})
+    assert bench.fakes[2].state == "FAULT"
+    assert eventually(lambda: all(f.target == 0 for i, f in bench.fakes.items() if i != 2))
+    bench.drives.clear_faults()  # canopen's state machine resets the fault (controlword 0x80)
+    assert bench.fakes[2].state == "OPERATION ENABLED"
+    bench.drives.command(WheelSet.OUTER, {w: 1.0 for w in WHEELS})
+    assert eventually(lambda: bench.fakes[2].target == -UNITS.to_drive(1.0))
+
+
+def test_sdo_only_drives():
+    b = Bench(make_config(use_rpdo=False))
+    try:
+        b.drives.start()
+        b.drives.command(WheelSet.OUTER, {"fl": 1.0, "fr": 1.0, "rl": -1.0, "rr": 0.5})
+        assert [b.fakes[i].target for i in (1, 2, 3, 4)] == [
+            UNITS.to_drive(1.0),
+            -UNITS.to_drive(1.0),
+            UNITS.to_drive(-1.0),
+            -UNITS.to_drive(0.5),
+        ]
+        for drive in b.drives.all_drives():  # commands went by SDO, not through an RPDO
+            assert 0x60FF not in drive.node.rpdo_pointers
+    finally:
+        b.close()
+
+
+def test_missing_node_is_a_clear_error():
+    b = Bench(make_config(), missing=(13,))
+    try:
+        with pytest.raises(DriverError, match=r"node 13 \(rl\) is not answering SDO"):
+            b.drives.start()
+    finally:
+        b.close()
+
+
+def test_duplicate_node_ids_refused():
+    cfg = DriveBusConfig(outer=(WheelDrive("fl", 1),), inner=(WheelDrive("fl", 1),))
+    net = canopen.Network()
+    with pytest.raises(DriverError, match="used twice"):
+        WheelDrives(net, cfg)
