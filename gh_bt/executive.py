@@ -271,6 +271,7 @@ class Executive:
         self.current_rail: int | None = None
         self._stop_reason: str | None = None
         self._last_entry: dict[str, Any] = {}
+        self.start_time = self.clock.now()
 
     # -- control ---------------------------------------------------------------------------
     def estop(self, reason: str = "e-stop") -> None:
@@ -423,7 +424,7 @@ class Executive:
         limit = self.mission.params.time_limit_s if time_limit_s is None else time_limit_s
         period = self.mission.tick_period_s
         wall0 = time.perf_counter()
-        t0 = self.clock.now()
+        t0 = self.start_time = self.clock.now()
         status_text, reason = "failure", ""
         if self.log:
             self.log.write(

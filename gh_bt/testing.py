@@ -184,6 +184,11 @@ class FakeRobot:
         self.stop()
         self.velocity = ZERO_VELOCITY
         self.wheel_set = wheel_set
+        if wheel_set is WheelSet.INNER and self.true_on_rail():
+            # the flanged rail wheels centre the robot on the pipes and square it to them
+            k = self.nearest_rail()
+            if abs(self.rail_y(k) - self.y) < 0.1:
+                self.y, self.yaw = self.rail_y(k), 0.0
         self.wheel_changes.append(wheel_set)
 
     def stop(self) -> None:

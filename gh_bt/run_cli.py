@@ -1,0 +1,266 @@
+"""``gh-bt run``, ``validate``, ``show`` and ``behaviours``: the mission executive's commands.
+
+::
+
+    gh-bt run MISSION.yaml [--world W.yaml] [--condition day|night] [--seed N] [--log F.jsonl]
+              [--plot F.png] [--json] [--controller pid|bangbang] [--robot sim|hardware]
+              [--hardware HW.yaml] [--time-limit S]
+    gh-bt validate MISSION.yaml ...
+    gh-bt show MISSION.yaml [--format ascii|unicode|dot]
+    gh-bt behaviours [--json | --markdown]
+
+``run`` exits 0 when the mission succeeded and 1 when it failed or was stopped (the summary says
+where and why); bad input exits 2 with one line on stderr (the CLI's contract).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from gh_bt.errors import ConfigError, GhBtError, Location
+
+
+def register(subparsers: Any) -> None:
+    run = subparsers.add_parser(
+        "run", help="run a mission (in the simulator by default)", description=_doc("run")
+    )
+    run.add_argument("mission", help="mission YAML file")
+    run.add_argument("--world", help="simulator world YAML (default: built from the layout)")
+    run.add_argument("--condition", choices=("day", "night"), default="night", help="lighting")
+    run.add_argument("--seed", type=int, default=0, help="simulator random seed")
+    run.add_argument("--log", help="write a JSON-lines log of the run to this file")
+    run.add_argument("--plot", help="draw the driven path over the greenhouse map (PNG)")
+    run.add_argument("--json", action="store_true", help="print one final JSON summary")
+    run.add_argument("--controller", choices=("pid", "bangbang"), help="override params.controller")
+    run.add_argument("--robot", choices=("sim", "hardware"), default="sim", help="what to drive")
+    run.add_argument("--hardware", help="hardware YAML (with --robot hardware)")
+    run.add_argument("--time-limit", type=float, help="stop after this many seconds (robot clock)")
+    run.add_argument("--no-live", action="store_true", help="no live tree view on a terminal")
+    run.set_defaults(func=cmd_run)
+
+    val = subparsers.add_parser("validate", help="check mission files without running them")
+    val.add_argument("missions", nargs="+", help="mission YAML files")
+    val.set_defaults(func=cmd_validate)
+
+    show = subparsers.add_parser("show", help="print a mission's tree")
+    show.add_argument("mission", help="mission YAML file")
+    show.add_argument("--format", choices=("ascii", "unicode", "dot"), default="unicode")
+    show.set_defaults(func=cmd_show)
+
+    beh = subparsers.add_parser("behaviours", help="list the behaviour types and their parameters")
+    group = beh.add_mutually_exclusive_group()
+    group.add_argument("--json", action="store_true", help="as JSON")
+    group.add_argument("--markdown", action="store_true", help="as Markdown (docs/missions.md)")
+    beh.set_defaults(func=cmd_behaviours)
+
+
+def _doc(name: str) -> str:
+    return {
+        "run": "Run a mission. The simulator is the default robot; the summary lists every rail.",
+    }[name]
+
+
+# -- validate / show / behaviours ----------------------------------------------------------------
+def cmd_validate(args: argparse.Namespace) -> int:
+    from gh_bt.trees import load_mission
+
+    failed = 0
+    for path in args.missions:
+        try:
+            mission = load_mission(path)
+        except GhBtError as exc:
+            print(f"gh-bt: error: {exc}", file=sys.stderr)
+            failed += 1
+            continue
+        print(f"ok  {path}: {mission.summary_line()}")
+    return 2 if failed else 0
+
+
+def build_for_display(mission: Any) -> Any:
+    """The mission's py_trees tree built on a manual clock (for show and the benchmark)."""
+
+    from gh_bt.behaviours.base import MissionContext
+    from gh_bt.clock import ManualClock
+    from gh_bt.description import RobotDescription
+    from gh_bt.executive import _gains_for
+
+    ctx = MissionContext(
+        clock=ManualClock(),
+        description=RobotDescription.load(mission.robot),
+        layout=mission.layout,
+        params=mission.params,
+        gains=_gains_for(mission),
+    )
+    return mission.build(ctx)
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    import py_trees
+
+    from gh_bt.trees import load_mission
+
+    mission = load_mission(args.mission)
+    root = build_for_display(mission)
+    if args.format == "dot":
+        print(py_trees.display.dot_tree(root).to_string())
+    elif args.format == "ascii":
+        print(mission.summary_line())
+        print(py_trees.display.ascii_tree(root))
+    else:
+        print(mission.summary_line())
+        print(py_trees.display.unicode_tree(root))
+    return 0
+
+
+def cmd_behaviours(args: argparse.Namespace) -> int:
+    from gh_bt.trees.docs import registry_json, registry_markdown, registry_text
+
+    if args.json:
+        print(json.dumps(registry_json(), indent=2))
+    elif args.markdown:
+        sys.stdout.write(registry_markdown())
+    else:
+        sys.stdout.write(registry_text())
+    return 0
+
+
+# -- run -----------------------------------------------------------------------------------------
+def make_sim_robot(mission: Any, world_path: str | None, condition: str, seed: int) -> Any:
+    """The simulator robot for a mission: its world from --world, the mission's world: or layout."""
+
+    from gh_bt.description import RobotDescription
+    from gh_bt.sim import SimRobot, World
+
+    description = RobotDescription.load(mission.robot)
+    path = world_path or mission.world
+    if path is not None:
+        world = World.load(path)
+    else:
+        lay = mission.layout
+        world = World.from_layout(lay.rails, lay.rail_pitch_m, lay.rail_length_m, lay.next_rail)
+    return SimRobot(world, description, condition=condition, seed=seed)
+
+
+def make_hardware_robot(mission: Any, hardware: str | None) -> Any:
+    if not hardware:
+        raise ConfigError("--robot hardware needs --hardware HW.yaml", Location("<command line>"))
+    try:
+        from gh_bt.drivers.hardware import HardwareRobot
+    except ImportError:
+        raise ConfigError(
+            "hardware support is not available in this install (gh_bt.drivers.hardware)",
+            Location(hardware),
+        ) from None
+    return HardwareRobot.load(hardware)
+
+
+class LiveView:
+    """A tree view redrawn in place on a terminal, or a progress line every 30 s otherwise."""
+
+    def __init__(self, stream: Any, tty: bool, every_s: float = 0.25):
+        self.stream = stream
+        self.tty = tty
+        self.every_s = every_s
+        self._next_wall = 0.0
+        self._next_sim = 0.0
+        self._lines = 0
+
+    def __call__(self, ex: Any) -> None:
+        import py_trees
+
+        if self.tty:
+            wall = time.perf_counter()
+            if wall < self._next_wall:
+                return
+            self._next_wall = wall + self.every_s
+            text = py_trees.display.unicode_tree(ex.root, show_status=True)
+            text += "\n" + self.progress(ex)
+            lines = text.splitlines()[: max(5, shutil.get_terminal_size().lines - 2)]
+            out = ("\x1b[F\x1b[2K" * self._lines) if self._lines else ""
+            self.stream.write(out + "\n".join(lines) + "\n")
+            self.stream.flush()
+            self._lines = len(lines)
+        else:
+            now = ex.clock.now()
+            if now < self._next_sim:
+                return
+            self._next_sim = now + 30.0
+            self.stream.write(self.progress(ex) + "\n")
+            self.stream.flush()
+
+    @staticmethod
+    def progress(ex: Any) -> str:
+        tip = ex.root.tip()
+        rail = (
+            "-" if ex.current_rail is None else f"{ex.current_rail + 1}/{ex.mission.layout.rails}"
+        )
+        v = ex.last_command
+        return (
+            f"t={ex.clock.now() - ex.start_time:7.1f} s  rail {rail}  "
+            f"{tip.name if tip else '-'}: {tip.feedback_message if tip else ''}  "
+            f"cmd=({v.vx:+.2f}, {v.vy:+.2f}, {math.degrees(v.wz):+.1f} deg/s)"
+        )
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from gh_bt.executive import Executive
+    from gh_bt.trees import load_mission
+
+    mission = load_mission(args.mission).with_controller(args.controller)
+    if args.world is not None and not Path(args.world).exists():
+        raise ConfigError("world file not found", Location(args.world))
+    if args.robot == "hardware":
+        robot = make_hardware_robot(mission, args.hardware)
+    else:
+        robot = make_sim_robot(mission, args.world, args.condition, args.seed)
+    live = None
+    if not args.json:
+        tty = sys.stdout.isatty() and not args.no_live
+        live = LiveView(sys.stdout if tty else sys.stderr, tty)
+    try:
+        ex = Executive(mission, robot, log=args.log, on_tick=live, record_path=bool(args.plot))
+        summary = ex.run(args.time_limit)
+    finally:
+        try:
+            robot.close()
+        except Exception:  # closing must not hide the run's result
+            pass
+    if args.plot:
+        from gh_bt.trees.plot import plot_run
+
+        plot_run(summary, mission, getattr(robot, "world", None), args.plot)
+    if args.json:
+        print(json.dumps(summary.to_dict()))
+    else:
+        print(format_summary(summary))
+    return 0 if summary.ok else 1
+
+
+def format_summary(s: Any) -> str:
+    lines = [
+        f"{s.mission}: {s.status.upper()} ({s.reason})",
+        f"rails {s.rails_done}/{s.rails_total}, {s.sim_time_s:.1f} s robot time in "
+        f"{s.wall_time_s:.1f} s ({s.speedup:.0f}x real time), controller {s.controller}, "
+        f"{s.ticks} ticks, {s.corrections} corrections",
+    ]
+    if s.interventions:
+        lines.append(
+            "governor: " + ", ".join(f"{k} x{v}" for k, v in sorted(s.interventions.items()))
+        )
+    lines.append(" rail  result        time_s  entry_offset_mm  recoveries  reason")
+    for r in s.rails:
+        off = "-" if r.entry_offset_m is None else f"{1000 * r.entry_offset_m:+.1f}"
+        t = "-" if r.time_s is None else f"{r.time_s:.1f}"
+        lines.append(
+            f" {r.index + 1:>4}  {r.result:<12}  {t:>6}  {off:>15}  {r.recoveries:>10}  {r.reason}"
+        )
+    if s.truth:
+        lines.append("simulator truth: " + json.dumps(s.truth))
+    return "\n".join(lines)

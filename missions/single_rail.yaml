@@ -1,0 +1,28 @@
+# One rail there and back: line up, climb on, run to the end, come off, stop at the aisle edge,
+# square up. The quickest full check of the robot (and of the simulator).
+name: single_rail
+description: One rail, the thesis's steps 1-6.
+
+layout:
+  rails: 1
+  rail_pitch_m: 1.6
+  rail_length_m: 10.0
+  next_rail: left
+
+params:
+  controller: pid
+  speed_x_m_s: 0.8
+  edge_distance_m: 1.5
+
+tree:
+  sequence:
+    name: one rail
+    children:
+      - align_y
+      - enter_rail: {max_distance_m: 2.5}
+      - set_wheels: {wheels: inner}
+      - traverse_rail
+      - escape_rail
+      - set_wheels: {wheels: outer}
+      - approach_edge
+      - align_yaw

@@ -1,0 +1,111 @@
+# The thesis's full path (Fig. 2-22) through a default greenhouse: 4 rails, 1.6 m apart, 20 m
+# long, the next rail always on the left. README's main command:  gh-bt run missions/thesis.yaml
+#
+# Per rail: line up (Y-correction), climb on, change to the rail wheels, run to the rail end,
+# come back off, change to the mecanum wheels, stop at the aisle edge (X-correction), square up
+# (Yaw-correction), and move over to the next rail unless this was the last one.
+# What can be retried is retried, each as an explicit recovery (try, recover, try again):
+# re-detect a lost rail, back off and re-enter a missed rail, re-square. When a step cannot be
+# recovered the mission fails and the robot stops; the summary says where and why.
+name: thesis
+description: The thesis's full path, PID + Kalman corrections, with recoveries.
+
+layout:
+  rails: 4
+  rail_pitch_m: 1.6
+  rail_length_m: 20.0
+  next_rail: left
+
+robot: thesis
+
+params:
+  controller: pid            # pid (Kalman-filtered PID) or bangbang (the thesis's eq. 2.9)
+  gains: thesis              # tuned gains (gh-bt tune), packaged name or a path
+  tick_rate_hz: 20
+  speed_x_m_s: 0.8           # along the rail (the thesis's speed_x)
+  speed_y_m_s: 0.2           # sideways on the mecanum wheels (speed_y)
+  speed_yaw_deg_s: 8         # turning on the mecanum wheels (speed_yaw)
+  slow_factor: 0.1           # rail entry and X-correction at 0.1 x speed_x
+  y_tolerance_px: 6          # T for CXerror
+  yaw_tolerance_px: 6        # T for VXerror
+  x_tolerance_m: 0.02
+  edge_distance_m: 1.5       # stop with the aisle edge this far ahead of the robot origin
+  rail_end_distance_m: 0.6   # LiDAR range at which the rail end counts as reached
+  hold_s: 0.4
+  lost_timeout_s: 1.5
+
+subtrees:
+  line_up:
+    description: Y-correction; when the rail is lost, back off a little and look again.
+    tree:
+      recovery:
+        name: line up with the rail
+        retries: 2
+        child: align_y
+        recover:
+          sequence:
+            name: re-detect the rail
+            children:
+              - move: {name: back off to look again, axis: x, distance_m: -0.3}
+              - rail_detected
+
+  climb_on:
+    description: Rail entry; when no rail comes under the sensor, back off and re-enter.
+    tree:
+      recovery:
+        name: climb onto the rail
+        retries: 2
+        child:
+          enter_rail: {max_distance_m: 2.5}
+        recover:
+          sequence:
+            name: back off and line up again
+            children:
+              - move: {name: back off, axis: x, distance_m: -1.0, speed_m_s: 0.2}
+              - align_y
+
+  square_up:
+    description: Yaw-correction; if it fails, stand still a moment and square up again.
+    tree:
+      recovery:
+        name: square up
+        retries: 2
+        child: align_yaw
+        recover:
+          wait: {name: settle before re-squaring, seconds: 1.0}
+
+  drive_rail:
+    description: One rail, from lined up in front of it to standing square at the aisle edge.
+    tree:
+      sequence:
+        name: drive the rail
+        children:
+          - subtree: line_up
+          - subtree: climb_on
+          - set_wheels: {name: rail wheels, wheels: inner}
+          - traverse_rail
+          - escape_rail
+          - set_wheels: {name: mecanum wheels, wheels: outer}
+          - approach_edge
+          - subtree: square_up
+
+  change_rail:
+    description: Move over to the next rail unless this was the last one.
+    params:
+      speed_m_s: 0.2
+    tree:
+      selector:
+        name: next rail?
+        children:
+          - is_last_rail
+          - shift_to_next_rail: {speed_m_s: $speed_m_s}
+
+tree:
+  for_each_rail:
+    name: every rail
+    child:
+      sequence:
+        name: rail
+        children:
+          - subtree: drive_rail
+          - subtree: {name: change_rail, params: {speed_m_s: 0.25}}
