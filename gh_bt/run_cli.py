@@ -16,6 +16,7 @@ where and why); bad input exits 2 with one line on stderr (the CLI's contract).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import shutil
@@ -228,10 +229,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         ex = Executive(mission, robot, log=args.log, on_tick=live, record_path=bool(args.plot))
         summary = ex.run(args.time_limit)
     finally:
-        try:
+        with contextlib.suppress(Exception):  # closing must not hide the run's result
             robot.close()
-        except Exception:  # closing must not hide the run's result
-            pass
     if args.plot:
         from gh_bt.trees.plot import plot_run
 

@@ -476,6 +476,6 @@ class Wait(Action):
 
     def step(self, now: float) -> Status:
         self.drive()
-        if self.elapsed() >= self.seconds:
+        if self.elapsed() >= self.seconds - 1e-9:  # clock sums of dt are not exact
             return self.succeed(f"waited {self.seconds:g} s")
         return Status.RUNNING
