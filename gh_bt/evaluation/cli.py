@@ -1,0 +1,155 @@
+"""``gh-bt eval``: randomized trials of a mission in the simulator, measured like the thesis.
+
+::
+
+    gh-bt eval [--trials N] [--conditions day,night] [--controllers pid,bangbang] [--seed S]
+               [--mission M] [--jobs J] [--out DIR] [--json]
+
+Prints the thesis's tables with its figures beside this project's (RMSE and max per condition
+and controller) and the issue's checks; ``--json`` prints one JSON object instead. ``--out DIR``
+writes ``trials.csv`` (every rail of every trial), ``results.json``, ``eval_<measure>.png``
+(bar charts like the thesis's Fig. 3-6) and ``eval_paths.png``. A progress bar goes to stderr.
+Exit status 0 when every trial ran (whatever the numbers), 2 on bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from gh_bt.errors import ConfigError, Location
+
+CONDITION_CHOICES = ("day", "night")
+CONTROLLER_CHOICES = ("pid", "bangbang")
+DEFAULT_MISSION = "missions/thesis.yaml"
+_CLI = Location("<command line>")
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "eval",
+        help="evaluate the corrections against the thesis (randomized simulator trials)",
+        description=__doc__.split("::")[0].strip(),
+    )
+    p.add_argument("--trials", type=int, default=30, help="trials per condition and controller")
+    p.add_argument("--conditions", default="day,night", help="comma list of day, night")
+    p.add_argument("--controllers", default="pid,bangbang", help="comma list of pid, bangbang")
+    p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    p.add_argument(
+        "--mission", default=DEFAULT_MISSION, help=f"mission file (default {DEFAULT_MISSION})"
+    )
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--out", help="directory for trials.csv, results.json and the PNG plots")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_eval)
+
+
+def parse_list(text: str, choices: tuple[str, ...], option: str) -> list[str]:
+    """``"day,night"`` -> ["day", "night"]; ConfigError naming the option on a bad entry."""
+
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise ConfigError(f"{option} needs at least one of {', '.join(choices)}", _CLI)
+    bad = [t for t in items if t not in choices]
+    if bad:
+        raise ConfigError(
+            f"{option}: unknown value {bad[0]!r}, expected a comma list of {', '.join(choices)}",
+            _CLI,
+        )
+    return list(dict.fromkeys(items))
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from gh_bt.evaluation.metrics import group_trials, summarise
+    from gh_bt.evaluation.report import format_checks, format_tables, to_json
+    from gh_bt.evaluation.runner import Progress, default_jobs, run_trials
+    from gh_bt.evaluation.trials import plan
+    from gh_bt.trees import load_mission
+
+    conditions = parse_list(args.conditions, CONDITION_CHOICES, "--conditions")
+    controllers = parse_list(args.controllers, CONTROLLER_CHOICES, "--controllers")
+    if args.trials < 1:
+        raise ConfigError(f"--trials must be at least 1, got {args.trials}", _CLI)
+    if args.jobs is not None and args.jobs < 1:
+        raise ConfigError(f"--jobs must be at least 1, got {args.jobs}", _CLI)
+    if not Path(args.mission).is_file():
+        raise ConfigError("mission file not found", Location(args.mission), field="--mission")
+    mission = load_mission(args.mission)  # refuse a bad mission before any worker starts
+    out_dir = Path(args.out) if args.out else None
+    if out_dir is not None:
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(
+                f"cannot create the output directory: {exc.strerror}", Location(args.out)
+            ) from None
+    jobs = args.jobs or default_jobs()
+    specs = plan(
+        args.mission,
+        args.trials,
+        conditions,
+        controllers,
+        args.seed,
+        path_every_s=0.5 if out_dir is not None else 0.0,
+    )
+    progress = Progress(sys.stderr, len(specs))
+    t0 = time.perf_counter()
+    trials = run_trials(specs, jobs, progress=progress)
+    wall = time.perf_counter() - t0
+    groups = [summarise(ts) for ts in group_trials(trials).values()]
+    doc = to_json(
+        args.trials,
+        groups,
+        mission=mission.name,
+        mission_file=str(args.mission),
+        seed=args.seed,
+        conditions=conditions,
+        controllers=controllers,
+        jobs=jobs,
+        wall_time_s=round(wall, 2),
+    )
+    if out_dir is not None:
+        _write_outputs(out_dir, trials, groups, doc, mission)
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        print(f"gh-bt eval: {mission.summary_line()}")
+        print(
+            f"{args.trials} trials per condition and controller, seed {args.seed}, "
+            f"{len(specs)} runs on {jobs} jobs in {wall:.1f} s"
+        )
+        print()
+        print(format_tables(groups))
+        print()
+        print(format_checks(doc["checks"]))
+        failed = [t for t in trials if t.status != "success"]
+        if failed:
+            print()
+            print(f"{len(failed)} run(s) did not complete:")
+            for t in failed[:20]:
+                print(f"  {t.condition}/{t.controller} #{t.index}: {t.status}: {t.reason}")
+        if out_dir is not None:
+            print(f"\nwrote {out_dir}/trials.csv, results.json and eval_*.png")
+    return 0
+
+
+def _write_outputs(out: Path, trials: Any, groups: Any, doc: dict[str, Any], mission: Any) -> None:
+    from gh_bt.evaluation.plots import bar_chart, path_plot
+    from gh_bt.evaluation.report import write_csv
+    from gh_bt.evaluation.thesis import MEASURES
+    from gh_bt.sim import World
+
+    write_csv(out / "trials.csv", trials)
+    (out / "results.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    for m in MEASURES:
+        bar_chart(m.key, groups, out / f"eval_{m.key}.png")
+    if mission.world is not None:
+        world = World.load(mission.world)
+    else:
+        lay = mission.layout
+        world = World.from_layout(lay.rails, lay.rail_pitch_m, lay.rail_length_m, lay.next_rail)
+    path_plot(trials, world, out / "eval_paths.png")

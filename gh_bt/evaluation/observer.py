@@ -1,0 +1,199 @@
+"""Watches a mission run tick by tick and records ground truth at the moments the thesis measures.
+
+:class:`TruthObserver` is an ``on_tick`` callback for :class:`gh_bt.executive.Executive`. After
+every tick it looks at the status of the correction and rail-entry behaviours; on a status change
+it reads the robot's *true* pose (simulator only) and turns it into the measures of
+:mod:`gh_bt.evaluation.metrics` with :func:`gh_bt.sim.truth.ground_truth`:
+
+==========================  =============================  ========================================
+behaviour                   status change                  recorded (rail k = the current rail)
+==========================  =============================  ========================================
+``align_y``                 starts (first time on rail k)  ``y_start_mm``
+``enter_rail``              starts                         one entry attempt
+``enter_rail``              SUCCESS                        ``y_entry_mm``, entered, entry time
+``escape_rail``             SUCCESS                        escape time (a rail change starts)
+``approach_edge``           SUCCESS                        ``x_error_mm`` = truth - target
+``align_yaw``               starts (first time on rail k)  ``yaw_before_deg``
+``align_yaw``               SUCCESS                        ``yaw_after_deg``
+==========================  =============================  ========================================
+
+A *rail change* is the time from the end of rail k-1's escape to rail k's entry (X-correction,
+Yaw-correction, the move to the next rail, Y-correction and the entry).
+
+Rail-end contacts and derailments come from the simulator's own bookkeeping when it keeps any
+(``truth.summary()`` keys ``rail_end_contacts`` / ``derailments``); otherwise they are counted
+here from geometry: the robot's front reaching the end wall, and, on the inner wheels, the rail
+centreline more than a pipe radius away from the robot's.
+
+The observer only reads; it never commands the robot.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+from py_trees.common import Status
+
+from gh_bt.behaviours.corrections import AlignY, AlignYaw, ApproachEdge
+from gh_bt.behaviours.motion import EnterRail, EscapeRail
+from gh_bt.evaluation.metrics import RailSample
+from gh_bt.messages import WheelSet
+from gh_bt.sim.pose import Pose2D
+from gh_bt.sim.truth import ground_truth
+from gh_bt.sim.world import World
+
+PoseSource = Callable[[], Pose2D]
+
+_WATCHED = (AlignY, AlignYaw, ApproachEdge, EnterRail, EscapeRail)
+
+
+def sim_pose_source(robot: Any) -> PoseSource:
+    """The true pose of a simulator robot (``robot.truth.pose``).
+
+    Raises TypeError when the robot has no ground truth (real hardware).
+    """
+
+    truth = getattr(robot, "truth", None)
+    if truth is None or not hasattr(truth, "pose"):
+        raise TypeError(f"{type(robot).__name__} has no ground truth (robot.truth.pose)")
+
+    def pose() -> Pose2D:
+        p = robot.truth.pose
+        return p if isinstance(p, Pose2D) else Pose2D(float(p[0]), float(p[1]), float(p[2]))
+
+    return pose
+
+
+class TruthObserver:
+    """Records ground truth per rail during a run (see the module docstring).
+
+    Args:
+        world: the simulated greenhouse (rail positions, aisle edge, end wall).
+        pose: returns the robot's true pose now.
+        robot_length_m, robot_width_m: body size (m), for the rail-end contact check.
+        path_every_s: keep the true pose this often (s, robot clock) in :attr:`path`; 0 = never.
+        wheel_set: returns the wheel set in use now (default: read from the executive's
+            blackboard each tick).
+    """
+
+    def __init__(
+        self,
+        world: World,
+        pose: PoseSource,
+        *,
+        robot_length_m: float,
+        robot_width_m: float,
+        path_every_s: float = 0.0,
+        wheel_set: Callable[[], WheelSet | None] | None = None,
+    ):
+        self.world = world
+        self.pose = pose
+        self.half_length = robot_length_m / 2.0
+        self.half_width = robot_width_m / 2.0
+        self.path_every_s = path_every_s
+        self.wheel_set = wheel_set
+        self.rails: dict[int, RailSample] = {}
+        self.path: list[tuple[float, float, float]] = []
+        self.derailments = 0
+        self.rail_end_contacts = 0
+        self._nodes: list[Any] | None = None
+        self._last: dict[int, Status] = {}
+        self._next_path_t = -math.inf
+        self._in_contact = False
+        self._derailed = False
+        self._last_escape_t: float | None = None
+
+    # -- the on_tick callback -----------------------------------------------------------------
+    def __call__(self, ex: Any) -> None:
+        if self._nodes is None:
+            self._nodes = [n for n in ex.nodes if isinstance(n, _WATCHED)]
+            self._last = {id(n): Status.INVALID for n in self._nodes}
+        now = ex.clock.now()
+        rail = ex.current_rail if ex.current_rail is not None else 0
+        pose = self.pose()
+        for node in self._nodes:
+            before, after = self._last[id(node)], node.status
+            if after is before:
+                continue
+            self._last[id(node)] = after
+            started = after is Status.RUNNING
+            self.on_change(node, started, after is Status.SUCCESS, rail, pose, now)
+        wheels = self.wheel_set() if self.wheel_set is not None else _bb_wheels(ex)
+        self.check_contacts(pose, rail, wheels)
+        if self.path_every_s > 0 and now >= self._next_path_t:
+            self._next_path_t = now + self.path_every_s
+            self.path.append((round(pose.x, 4), round(pose.y, 4), round(pose.yaw, 5)))
+
+    # -- what is recorded ---------------------------------------------------------------------
+    def sample(self, rail: int) -> RailSample:
+        if rail not in self.rails:
+            self.rails[rail] = RailSample(rail=rail)
+        return self.rails[rail]
+
+    def on_change(
+        self, node: Any, started: bool, succeeded: bool, rail: int, pose: Pose2D, now: float
+    ) -> None:
+        """Record what a status change of ``node`` means on rail ``rail`` at true ``pose``."""
+
+        s = self.sample(rail)
+        gt = ground_truth(self.world, pose, rail)
+        if isinstance(node, AlignY):
+            if started and s.y_start_mm is None:
+                s.y_start_mm = 1000.0 * gt.lateral_offset_m
+        elif isinstance(node, EnterRail):
+            if started:
+                s.entry_attempts += 1
+            elif succeeded:
+                s.y_entry_mm = 1000.0 * gt.lateral_offset_m
+                s.entered = True
+                s.entry_t = now
+                if self._last_escape_t is not None:
+                    s.change_time_s = now - self._last_escape_t
+                    self._last_escape_t = None
+        elif isinstance(node, EscapeRail):
+            if succeeded:
+                s.escape_t = now
+                self._last_escape_t = now
+        elif isinstance(node, ApproachEdge):
+            if succeeded:
+                s.x_error_mm = 1000.0 * (gt.boundary_distance_m - float(node.target_m))
+        elif isinstance(node, AlignYaw):
+            if started and s.yaw_before_deg is None:
+                s.yaw_before_deg = gt.yaw_deg
+            elif succeeded:
+                s.yaw_after_deg = gt.yaw_deg
+
+    def check_contacts(self, pose: Pose2D, rail: int, wheels: WheelSet | None) -> None:
+        """Count rail-end contacts and derailments (rising edges) from the true pose."""
+
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        w = self.world
+        front = max(
+            pose.x + c * self.half_length - s * dy for dy in (-self.half_width, self.half_width)
+        )
+        contact = front >= w.wall_x_m
+        if contact and not self._in_contact:
+            self.rail_end_contacts += 1
+        self._in_contact = contact
+        derailed = False
+        if wheels is WheelSet.INNER:
+            offset = w.rail_centre_y(rail) - pose.y
+            derailed = abs(offset) > w.pipe_radius_m
+        if derailed and not self._derailed:
+            self.derailments += 1
+        self._derailed = derailed
+
+    def samples(self) -> list[RailSample]:
+        return [self.rails[k] for k in sorted(self.rails)]
+
+
+def _bb_wheels(ex: Any) -> WheelSet | None:
+    from gh_bt.behaviours.base import WHEEL_SET
+
+    try:
+        value = ex.bb.get(WHEEL_SET)
+    except (KeyError, AttributeError):
+        return None
+    return value if isinstance(value, WheelSet) else None

@@ -1,0 +1,114 @@
+"""PNG figures of an evaluation (matplotlib, Agg backend; nothing is shown on screen).
+
+* ``bar_chart(measure, groups, path)``: like the thesis's Fig. 3-6: for each condition, the
+  thesis's RMSE (pooled over its runs, with each run as a dot) beside this project's RMSE per
+  controller; the max is drawn as a tick above each bar.
+* ``path_plot(trials, world, path)``: the true driven paths (top view) over the rails.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from gh_bt.evaluation.metrics import GroupResult, TrialResult  # noqa: E402
+from gh_bt.evaluation.thesis import MEASURE_BY_KEY, thesis_pooled, thesis_runs  # noqa: E402
+
+_COLOURS = {"thesis": "#7f7f7f", "pid": "#1f77b4", "bangbang": "#d62728"}
+
+
+def bar_chart(measure: str, groups: Sequence[GroupResult], path: str | Path) -> Path:
+    """Grouped bars of one measure's RMSE: thesis vs each controller, per condition."""
+
+    m = MEASURE_BY_KEY[measure]
+    conditions = list(dict.fromkeys(g.condition for g in groups))
+    controllers = list(dict.fromkeys(g.controller for g in groups))
+    series = ["thesis", *controllers]
+    width = 0.8 / len(series)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=100)
+    for j, name in enumerate(series):
+        xs, hs, maxes = [], [], []
+        for i, cond in enumerate(conditions):
+            x = i + (j - (len(series) - 1) / 2) * width
+            if name == "thesis":
+                v = thesis_pooled(measure, cond)
+                for run in thesis_runs(measure, cond):
+                    ax.plot([x], [run], "k.", ms=5)
+                mx = None
+            else:
+                g = next((g for g in groups if g.condition == cond and g.controller == name), None)
+                v = g.stats[measure].rmse if g else None
+                mx = g.stats[measure].max if g else None
+            if v is None:
+                continue
+            xs.append(x)
+            hs.append(v)
+            maxes.append(mx)
+        bars = ax.bar(xs, hs, width * 0.95, label=name, color=_COLOURS.get(name))
+        for b, mx in zip(bars, maxes, strict=True):
+            ax.annotate(
+                f"{b.get_height():.2f}",
+                (b.get_x() + b.get_width() / 2, b.get_height()),
+                ha="center",
+                va="bottom",
+                fontsize=7,
+            )
+            if mx is not None:
+                cx = b.get_x() + b.get_width() / 2
+                ax.plot([cx - width * 0.3, cx + width * 0.3], [mx, mx], color="k", lw=1)
+    if m.target is not None:
+        ax.axhline(m.target, color=_COLOURS["pid"], ls="--", lw=1, label=f"target {m.target:g}")
+    ax.set_xticks(range(len(conditions)), conditions)
+    ax.set_ylabel(f"RMSE ({m.unit}); tick = max")
+    ax.set_title(m.title, fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
+def path_plot(trials: Sequence[TrialResult], world: object, path: str | Path) -> Path:
+    """True driven paths of ``trials`` (top view, world frame) over the rail pipes."""
+
+    fig, ax = plt.subplots(figsize=(8.0, 4.8), dpi=100)
+    rails = int(getattr(world, "rails", 1))
+    length = float(getattr(world, "rail_length_m", 10.0))
+    for k in range(rails):
+        for yp in world.pipe_centres_y(k):  # type: ignore[attr-defined]
+            ax.plot([0.0, length], [yp, yp], color="0.6", lw=1.5)
+    edge = float(getattr(world, "edge_x_m", 0.0))
+    ax.axvline(edge, color="g", ls=":", lw=1, label="aisle edge")
+    seen: set[str] = set()
+    for t in trials:
+        if not t.path:
+            continue
+        xs = [p[0] for p in t.path]
+        ys = [p[1] for p in t.path]
+        key = f"{t.condition}/{t.controller}"
+        colour = _COLOURS.get(t.controller)
+        ax.plot(
+            xs,
+            ys,
+            lw=0.6,
+            alpha=0.6,
+            color=colour,
+            ls="-" if t.condition == "night" else "--",
+            label=None if key in seen else key,
+        )
+        seen.add(key)
+    ax.set_xlabel("x along the rails (m)")
+    ax.set_ylabel("y (m, +left)")
+    ax.set_title("driven paths (ground truth)", fontsize=10)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out)
+    plt.close(fig)
+    return out

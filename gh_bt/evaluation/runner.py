@@ -1,0 +1,178 @@
+"""Runs trials: one mission from one randomized arrival in the simulator, measured from truth.
+
+``run_trial(spec)`` is a pure function of its :class:`~gh_bt.evaluation.trials.TrialSpec`: the
+simulator is seeded from the spec, so a trial gives the same numbers in any process, in any
+order. ``run_trials(specs, jobs)`` farms the trials out to ``jobs`` worker processes
+(``multiprocessing``) and returns the results in the order of ``specs`` whatever the number of
+jobs.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from gh_bt.evaluation.metrics import TrialResult
+from gh_bt.evaluation.observer import TruthObserver, sim_pose_source
+from gh_bt.evaluation.trials import TrialSpec
+from gh_bt.sim.pose import Pose2D
+
+ProgressFn = Callable[[int, int, TrialResult], None]
+
+
+def default_jobs() -> int:
+    """All the cores this process may use."""
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def arrival_pose(world: Any, standoff_m: float, offset_m: float, yaw_deg: float) -> Pose2D:
+    """The start pose in front of rail 0: origin ``standoff_m`` before the aisle edge, rail 0's
+    centreline ``offset_m`` to the left of the robot origin (along the robot's y axis), turned
+    ``yaw_deg`` (deg, +CCW)."""
+
+    yaw = math.radians(yaw_deg)
+    y = world.rail_centre_y(0) - offset_m * math.cos(yaw)
+    return Pose2D(world.edge_x_m - standoff_m, y, yaw)
+
+
+def make_robot(mission: Any, condition: str, seed: int, start: Callable[[Any], Pose2D]) -> Any:
+    """The simulator robot for ``mission`` (world from the mission, else from its layout),
+    placed at ``start(world)``."""
+
+    from gh_bt.description import RobotDescription
+    from gh_bt.sim import SimRobot, World
+
+    description = RobotDescription.load(mission.robot)
+    if mission.world is not None:
+        world = World.load(mission.world)
+    else:
+        lay = mission.layout
+        world = World.from_layout(lay.rails, lay.rail_pitch_m, lay.rail_length_m, lay.next_rail)
+    return SimRobot(world, description, condition=condition, seed=seed, start=start(world))
+
+
+def run_trial(spec: TrialSpec) -> TrialResult:
+    """Run one trial to the end and measure it (never raises for a fault in the run itself)."""
+
+    from gh_bt.executive import run_mission
+    from gh_bt.trees import load_mission
+
+    mission = load_mission(spec.mission).with_controller(spec.controller)
+    standoff = mission.params.edge_distance_m
+    robot = make_robot(
+        mission,
+        spec.condition,
+        spec.seed,
+        lambda world: arrival_pose(world, standoff, spec.start_offset_m, spec.start_yaw_deg),
+    )
+    result = TrialResult(
+        condition=spec.condition,
+        controller=spec.controller,
+        index=spec.index,
+        seed=spec.seed,
+        start_offset_m=spec.start_offset_m,
+        start_yaw_deg=spec.start_yaw_deg,
+    )
+    observer = TruthObserver(
+        robot.world,
+        sim_pose_source(robot),
+        robot_length_m=robot.description.length_m,
+        robot_width_m=robot.description.width_m,
+        path_every_s=spec.path_every_s,
+    )
+    try:
+        summary = run_mission(mission, robot, on_tick=observer)
+    finally:
+        robot.close()
+    result.status, result.reason = summary.status, summary.reason
+    result.sim_time_s, result.wall_time_s = summary.sim_time_s, summary.wall_time_s
+    result.rails = observer.samples()
+    truth = summary.truth or {}
+    result.derailments = int(truth.get("derailments", observer.derailments))
+    result.rail_end_contacts = int(truth.get("rail_end_contacts", observer.rail_end_contacts))
+    result.path = observer.path
+    return result
+
+
+def _worker(item: tuple[int, TrialSpec, Callable[[TrialSpec], TrialResult]]) -> tuple[int, Any]:
+    i, spec, fn = item
+    return i, fn(spec)
+
+
+def run_trials(
+    specs: Sequence[TrialSpec],
+    jobs: int | None = None,
+    *,
+    progress: ProgressFn | None = None,
+    trial_fn: Callable[[TrialSpec], TrialResult] = run_trial,
+) -> list[TrialResult]:
+    """Run every trial, ``jobs`` at a time (default: all cores); results in the order of ``specs``.
+
+    ``trial_fn`` must be a module-level function (it is sent to the worker processes).
+    ``progress(done, total, result)`` is called in this process as each trial finishes.
+    """
+
+    jobs = default_jobs() if jobs is None else max(1, int(jobs))
+    total = len(specs)
+    out: list[TrialResult | None] = [None] * total
+    items = [(i, s, trial_fn) for i, s in enumerate(specs)]
+    done = 0
+    if jobs == 1 or total <= 1:
+        for item in items:
+            i, res = _worker(item)
+            out[i] = res
+            done += 1
+            if progress:
+                progress(done, total, res)
+    else:
+        method = "fork" if sys.platform.startswith("linux") else None
+        ctx = multiprocessing.get_context(method)
+        with ctx.Pool(min(jobs, total), maxtasksperchild=None) as pool:
+            for i, res in pool.imap_unordered(_worker, items, chunksize=1):
+                out[i] = res
+                done += 1
+                if progress:
+                    progress(done, total, res)
+    return [r for r in out if r is not None]
+
+
+class Progress:
+    """A progress bar on a terminal, plain lines otherwise (to ``stream``, normally stderr)."""
+
+    def __init__(self, stream: Any, total: int, *, tty: bool | None = None, width: int = 30):
+        self.stream = stream
+        self.total = total
+        self.tty = stream.isatty() if tty is None else tty
+        self.width = width
+        self.t0 = time.perf_counter()
+        self._last_line = 0.0
+
+    def __call__(self, done: int, total: int, result: TrialResult) -> None:
+        elapsed = time.perf_counter() - self.t0
+        eta = elapsed / done * (total - done) if done else 0.0
+        what = f"{result.condition}/{result.controller} #{result.index} {result.status}"
+        if self.tty:
+            filled = int(self.width * done / max(total, 1))
+            bar = "#" * filled + "-" * (self.width - filled)
+            self.stream.write(
+                f"\r[{bar}] {done}/{total} {elapsed:5.0f} s, ~{eta:4.0f} s left  {what:<32}"
+            )
+            if done == total:
+                self.stream.write("\n")
+        else:
+            now = time.perf_counter()
+            if done == total or now - self._last_line >= 10.0 or done == 1:
+                self._last_line = now
+                self.stream.write(
+                    f"eval: {done}/{total} trials, {elapsed:.0f} s, ~{eta:.0f} s left ({what})\n"
+                )
+        self.stream.flush()
