@@ -45,24 +45,50 @@ def estimate_boundary(
     """
 
     s = math.sqrt(1.0 + m * m)
-    lat = (qy - c - m * qx) / s
+    lat = np.abs(qy - c - m * qx) / s
     along = (qx + m * (qy - c)) / s
-    zone = (np.abs(lat) >= params.canopy_clearance_m) & (np.abs(lat) <= params.canopy_outer_m)
-    raised = zone & (h > np.maximum(0.05, 4.0 * sigma)) & (h < 1.0)
+    zone = (lat >= params.canopy_clearance_m) & (lat <= params.canopy_outer_m)
+    raised = zone & (h > 0.15 + 2.0 * sigma) & (h < 1.5)
     n = int(raised.sum())
     if n < params.min_boundary_points:
         return None, "no crop canopy beside the working path in view"
-    a = along[raised]
-    sg = sigma[raised]
-    front = float(np.percentile(a, 5))
-    sel = a < front + 0.06
-    est = float(np.median(a[sel]))
-    for _ in range(4):
-        r = (a - est) / (4.685 * np.maximum(sg, 0.01))
-        w = np.where(np.abs(r) < 1.0, (1.0 - r * r) ** 2, 0.0) / (sg * sg)
-        w = np.where(a < est + 0.05, w, 0.0)
-        if w.sum() <= 0:
-            break
-        est = float((w * a).sum() / w.sum())
+    est = front_surface(along[raised], sigma[raised])
     # along = (X - m c) / s on the robot's x axis (qy = 0): solve for X.
     return est * s + m * c, ""
+
+
+#: Mean of a standard normal truncated to [-3, 1]: (phi(-3) - phi(1)) / (Phi(1) - Phi(-3)).
+_TRUNC_MEAN = -0.28277
+
+
+def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 8) -> float:
+    """The front-most surface position among noisy samples ``a`` (m) with noise ``sigma`` (m).
+
+    The canopy is a front surface plus everything behind it (a ragged face, holes, gaps), so the
+    samples are the front position plus Gaussian noise for the share of points on the front, and
+    larger values for the rest. The estimate is a one-sided trimmed mean: samples within
+    ``[-3 sigma, +1 sigma]`` of the current estimate are averaged (inverse-variance weights),
+    corrected by the known mean of a normal truncated to that window, and iterated from a low
+    quantile. Points behind the front barely enter the window, so they do not pull it back.
+    """
+
+    # start at the first well-populated bin of a histogram from the front
+    bin_m = max(float(np.median(sigma)), 0.004)
+    lo = float(a.min())
+    idx = ((a - lo) / bin_m).astype(np.intp)
+    counts = np.bincount(idx)
+    first = int(np.argmax(counts >= 0.3 * counts.max()))
+    est = lo + (first + 0.5) * bin_m
+    inv = 1.0 / (sigma * sigma)
+    for _ in range(iterations):
+        r = (a - est) / sigma
+        win = (r > -3.0) & (r < 1.0)
+        wsum = float(inv[win].sum())
+        if wsum <= 0.0:
+            break
+        new = float(((a[win] - _TRUNC_MEAN * sigma[win]) * inv[win]).sum() / wsum)
+        if abs(new - est) < 1e-5:
+            est = new
+            break
+        est = new
+    return est

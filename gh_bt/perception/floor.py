@@ -26,24 +26,24 @@ class FloorPlane:
         rotation: 3x3, columns are the floor frame's x, y, z axes in the robot frame.
         origin: floor-frame origin in the robot frame (m), the plane point under the robot origin.
         inliers: number of points that supported the fit.
-        rms_m: weighted RMS height residual of the inliers (m).
+        noise_scale: measured noise over the noise model (1 when the model holds).
     """
 
     coeffs: tuple[float, float, float]
     rotation: np.ndarray
     origin: np.ndarray
     inliers: int
-    rms_m: float
+    noise_scale: float
 
     @staticmethod
-    def from_coeffs(a: float, b: float, c: float, inliers: int = 0, rms_m: float = 0.0):  # type: ignore[no-untyped-def]
+    def from_coeffs(a: float, b: float, c: float, inliers: int = 0, noise_scale: float = 1.0):  # type: ignore[no-untyped-def]
         n = np.array([-a, -b, 1.0])
         n /= np.linalg.norm(n)
         ex = np.array([1.0, 0.0, a])
         ex /= np.linalg.norm(ex)
         ey = np.cross(n, ex)
         rot = np.stack([ex, ey, n], axis=1)
-        return FloorPlane((a, b, c), rot, np.array([0.0, 0.0, c]), inliers, rms_m)
+        return FloorPlane((a, b, c), rot, np.array([0.0, 0.0, c]), inliers, noise_scale)
 
     def to_floor(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, ...]:
         """Robot-frame coordinates (arrays, m) to floor-frame coordinates (qx, qy, height)."""
@@ -75,7 +75,7 @@ def fit_floor(
     x: np.ndarray,
     y: np.ndarray,
     z: np.ndarray,
-    sigma: np.ndarray,
+    sigma_h: np.ndarray,
     *,
     start_tolerance_m: float = 0.05,
     iterations: int = 4,
@@ -83,17 +83,20 @@ def fit_floor(
 ) -> FloorPlane | None:
     """Fit the floor plane to robot-frame points (1-D float arrays, m).
 
-    ``sigma`` is each point's expected depth noise (m). Returns None when fewer than
-    ``min_points`` points lie near a plane, which means the floor is not in view.
+    ``sigma_h`` is each point's expected height noise (m): the depth noise times the vertical
+    component of its ray. Besides the plane, the fit measures how noisy the frame really is:
+    ``noise_scale`` is the robust spread (1.4826 MAD) of the floor residuals in units of
+    ``sigma_h``, about 1 when the noise model holds (night) and larger in sunlight. Returns None
+    when fewer than ``min_points`` points lie near a plane, which means the floor is not in view.
     """
 
     a = b = c = 0.0
-    tol = np.maximum(start_tolerance_m, 3.0 * sigma)
-    w = (np.abs(z) < tol).astype(np.float64)
+    w = (np.abs(z) < np.maximum(start_tolerance_m, 3.0 * sigma_h)).astype(np.float64)
     if w.sum() < min_points:
         return None
-    rms = 0.0
-    inv_var = 1.0 / (sigma * sigma)
+    inv_var = 1.0 / (sigma_h * sigma_h)
+    scale = 1.0
+    rn = np.zeros_like(z)
     for it in range(iterations):
         if (w > 0).sum() < min_points:
             return None
@@ -112,12 +115,18 @@ def fit_floor(
             a, b, c = np.linalg.solve(m, rhs)
         except np.linalg.LinAlgError:
             return None
-        r = z - (a * x + b * y + c)
-        k = 4.685 * (sigma if it else np.maximum(sigma, 0.01))
-        u = r / k
-        w = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
-        rms = float(np.sqrt((w * r * r).sum() / max(float(w.sum()), 1e-12)))
+        rn = (z - (a * x + b * y + c)) / sigma_h
+        if it == 0:
+            u = rn * (sigma_h / (4.685 * np.maximum(sigma_h, 0.01)))
+        else:
+            near = np.abs(rn) < 6.0 * scale
+            if near.sum() >= min_points:
+                scale = min(max(1.4826 * float(np.median(np.abs(rn[near]))), 0.5), 4.0)
+            u = rn / (4.685 * scale)
+        w = np.maximum(1.0 - u * u, 0.0)
+        w = w * w
     n_in = int((w > 0).sum())
     if n_in < min_points:
         return None
-    return FloorPlane.from_coeffs(float(a), float(b), float(c), n_in, rms)
+    plane = FloorPlane.from_coeffs(float(a), float(b), float(c), n_in, scale)
+    return plane

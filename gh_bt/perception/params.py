@@ -30,8 +30,13 @@ class PerceptionParams:
 
     Sampling (pixels):
         coarse_stride: (row, column) step of the grid used for the floor and the pair search.
-        fine_row_step: row step of the windows around the predicted pipe images.
-        fine_half_width_px: half width of those windows (px), fine_col_step their column step.
+        far_stride, far_floor_m: a denser grid is added where the nominal floor is farther
+            than far_floor_m (m) from the camera, where pipes are only a few pixels wide.
+        fine_row_density_m: rows along each predicted pipe image are taken every
+            ``round(fine_row_density_m / z)`` rows (1..8) at optical depth z (m): sparse near,
+            dense far, where each pixel carries less information.
+        fine_samples_per_row: pixels sampled per row across each pipe's window.
+        fine_margin_m: the window spans the pipe diameter plus this margin either side (m).
 
     Noise and acceptance:
         depth_rms_coeff: depth noise model sigma(z) = max(depth_rms_min_m, coeff * z^2) (1/m);
@@ -39,6 +44,8 @@ class PerceptionParams:
         min_valid_fraction: below this fraction of valid pixels the frame is refused.
         min_pipe_inliers: inlier points each pipe needs to count as found.
         min_pipe_extent_m: length along the rail each pipe's inliers must span (m).
+        min_pipe_agreement: share of the valid pixels the fitted pipe should cover whose depth
+            agrees with it (leaves and stray points make up the rest).
         min_boundary_points: canopy-face points needed to report the ground boundary.
         roi_half_height_px: half height of the ROI-depth window around the reference row (px).
     """
@@ -46,7 +53,7 @@ class PerceptionParams:
     gauge_m: float = 0.55
     pipe_diameter_m: float = 0.051
     pipe_height_m: float = 0.10
-    canopy_clearance_m: float = 0.47
+    canopy_clearance_m: float = 0.32
     canopy_outer_m: float = 1.10
 
     max_lateral_m: float = 0.60
@@ -54,15 +61,18 @@ class PerceptionParams:
     max_range_m: float = 4.0
 
     coarse_stride: tuple[int, int] = (8, 8)
-    fine_row_step: int = 3
-    fine_half_width_px: int = 26
-    fine_col_step: int = 2
+    far_stride: tuple[int, int] = (3, 3)
+    far_floor_m: float = 1.8
+    fine_row_density_m: float = 3.0
+    fine_samples_per_row: int = 13
+    fine_margin_m: float = 0.035
 
     depth_rms_coeff: float = 0.0038
     depth_rms_min_m: float = 0.002
     min_valid_fraction: float = 0.05
     min_pipe_inliers: int = 40
     min_pipe_extent_m: float = 0.30
+    min_pipe_agreement: float = 0.5
     min_boundary_points: int = 25
     roi_half_height_px: int = 24
 

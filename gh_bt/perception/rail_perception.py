@@ -31,6 +31,8 @@ from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rails import PairFit, PairGuess, fit_pair, fit_pair_rays, search_pair
 from gh_bt.perception.tables import CameraTables
 
+POINT_ITERATIONS = 0
+
 
 class RailPerception:
     """Measures the rail pair, its vanishing point and the ground boundary in depth frames.
@@ -49,12 +51,9 @@ class RailPerception:
         self.tables = CameraTables.build(camera, self.params)
         k = camera.intrinsics
         self._half_width = k.width / 2.0
-        self._offsets = np.arange(
-            -self.params.fine_half_width_px,
-            self.params.fine_half_width_px + 1,
-            self.params.fine_col_step,
-        )
-        self._fine_rows_all = np.arange(0, k.height, self.params.fine_row_step)
+        self._half_k = float(self.params.fine_samples_per_row // 2)
+        self._k = np.arange(-self._half_k, self._half_k + 1.0)
+        self._rows = np.arange(k.height)
 
     # -- public --------------------------------------------------------------------------
     def measure(self, frame: DepthFrame, want: Correction | None = None) -> RailMeasurement:
@@ -87,9 +86,9 @@ class RailPerception:
         tb = self.tables
         empty = RailMeasurement(stamp=frame.stamp, rail_found=False)
 
-        sub = depth[tb.coarse_rows, tb.coarse_cols].ravel()
+        sub = depth.ravel()[tb.sample_flat]
         valid = np.flatnonzero(sub)
-        frac = valid.size / sub.size
+        frac = np.count_nonzero(sub[: tb.n_grid]) / tb.n_grid
         if frac < p.min_valid_fraction:
             return replace(empty, reason=f"too few valid depth pixels ({100 * frac:.1f} %)")
         z = sub[valid].astype(np.float32) * np.float32(cam.depth_scale)
@@ -99,11 +98,14 @@ class RailPerception:
         near = x < tb.t[0] + p.max_range_m
         x, y, zz, z = x[near], y[near], zz[near], z[near]
         sigma = p.sigma(z)
-        floor = fit_floor(x, y, zz, sigma)
+        in_grid = np.flatnonzero(valid[near] < tb.n_grid)
+        sigma_h = np.maximum(sigma[in_grid] * np.abs(tb.crz[valid[near][in_grid]]), 0.001)
+        floor = fit_floor(x[in_grid], y[in_grid], zz[in_grid], sigma_h)
         roi = roi_depth(depth, tb.roi_flat, cam.depth_scale) if need_x else None
         if floor is None:
             return replace(empty, roi_depth_m=roi, reason="floor not found in view")
         qx, qy, h = floor.to_floor(x, y, zz)
+        sigma = sigma * floor.noise_scale
 
         reasons: list[str] = []
         out = replace(empty, roi_depth_m=roi)
@@ -114,7 +116,7 @@ class RailPerception:
             if need_rail:
                 reasons.append("no rail pair in view")
         else:
-            pair, why = self._fit(depth, floor, guess, float(qx.min()))
+            pair, why = self._fit(depth, floor, guess, float(qx.min()), floor.noise_scale)
             pair_ok = not why
             if why and need_rail:
                 reasons.append(why)
@@ -134,19 +136,25 @@ class RailPerception:
 
     # -- steps ---------------------------------------------------------------------------
     def _fit(
-        self, depth: np.ndarray, floor: FloorPlane, guess: PairGuess, qx_min: float
+        self,
+        depth: np.ndarray,
+        floor: FloorPlane,
+        guess: PairGuess,
+        qx_min: float,
+        noise_scale: float,
     ) -> tuple[PairFit | None, str]:
         p = self.params
         fit: PairFit | None = None
-        for _ in range(2):
-            pts = self._pipe_windows(depth, floor, guess, qx_min)
+        o = self.tables.t
+        origin = np.array(floor.to_floor(o[0], o[1], o[2]), dtype=np.float64)
+        for attempt in range(2):
+            pts = self._pipe_windows(depth, floor, guess, qx_min, noise_scale)
             if pts is None:
                 return None, "rail pair out of view"
             qx, qy, h, sigma, side, z, rays = pts
-            fit = fit_pair(qx, qy, h, sigma, side, guess, p, iterations=4)
-            o = self.tables.t
-            origin = np.array(floor.to_floor(o[0], o[1], o[2]), dtype=np.float64)
-            fit = fit_pair_rays(origin, *rays, z, sigma, side, fit, p)
+            fit = fit_pair(qx, qy, h, sigma, side, guess, p, iterations=POINT_ITERATIONS)
+            margin = 0.03 if attempt == 0 else 0.012
+            fit = fit_pair_rays(origin, *rays, z, sigma, side, fit, p, margin_m=margin)
             moved = abs(fit.c - guess.c) + abs(fit.m - guess.m) * 2.0
             guess = PairGuess(fit.c, fit.m, guess.score)
             if moved < 0.01:
@@ -158,6 +166,11 @@ class RailPerception:
                 return fit, f"{name} pipe not found ({st.inliers} supporting points)"
             if st.extent_m < p.min_pipe_extent_m:
                 return fit, f"{name} pipe seen over only {st.extent_m:.2f} m"
+            if st.agreement < p.min_pipe_agreement:
+                return fit, (
+                    f"{name} pipe model disagrees with the depth "
+                    f"({100 * st.agreement:.0f} % of its pixels agree)"
+                )
             if st.raised_fraction > 0.35:
                 return fit, f"{name} pipe candidate is not a ridge (something tall stands on it)"
         if abs(fit.c) > p.max_lateral_m + 0.05 or abs(fit.m) > math.tan(p.max_yaw) + 0.02:
@@ -165,44 +178,52 @@ class RailPerception:
         return fit, ""
 
     def _pipe_windows(
-        self, depth: np.ndarray, floor: FloorPlane, guess: PairGuess, qx_min: float
+        self,
+        depth: np.ndarray,
+        floor: FloorPlane,
+        guess: PairGuess,
+        qx_min: float,
+        noise_scale: float,
     ) -> tuple[np.ndarray, ...] | None:
         """Floor-frame points in windows along the predicted images of both pipes."""
 
         p = self.params
         cam = self.camera
         k = cam.intrinsics
-        t = np.geomspace(max(qx_min - 0.2, 0.05), cam.mount.x + p.max_range_m, 32)
+        t = np.geomspace(max(qx_min - 0.2, 0.05), cam.mount.x + p.max_range_m, 24)
         s = math.sqrt(1.0 + guess.m * guess.m)
+        n = t.size
+        q = np.empty((2 * n, 3))
+        q[:, 0] = np.concatenate([t, t])
+        q[:n, 1] = guess.c + guess.m * t + p.gauge_m * s / 2.0
+        q[n:, 1] = guess.c + guess.m * t - p.gauge_m * s / 2.0
+        q[:, 2] = p.pipe_height_m
+        u_all, v_all, z_all = cam.project(floor.to_robot(q))
         flat_parts, side_parts = [], []
-        for sgn in (1.0, -1.0):
-            q = np.stack(
-                [
-                    t,
-                    guess.c + guess.m * t + sgn * p.gauge_m * s / 2.0,
-                    np.full_like(t, p.pipe_height_m),
-                ],
-                axis=1,
-            )
-            u, v, zc = cam.project(floor.to_robot(q))
+        for sgn, sl in ((1.0, slice(0, n)), (-1.0, slice(n, 2 * n))):
+            u, v, zc = u_all[sl], v_all[sl], z_all[sl]
             ok = zc > 0.05
             if ok.sum() < 2:
                 continue
             u, v, zc = u[ok], v[ok], zc[ok]
             order = np.argsort(v)
             u, v, zc = u[order], v[order], zc[order]
-            rows = self._fine_rows_all[
-                (self._fine_rows_all >= v[0]) & (self._fine_rows_all <= v[-1])
-            ]
-            if rows.size == 0:
+            v0 = max(int(math.ceil(v[0])), 0)
+            v1 = min(int(math.floor(v[-1])), k.height - 1)
+            if v1 < v0:
                 continue
-            ur = np.interp(rows, v, u)
+            rows = self._rows[v0 : v1 + 1]
             zr = np.interp(rows, v, zc)
-            half = np.clip((p.pipe_radius_m + 0.035) * k.fx / zr, 6.0, p.fine_half_width_px)
-            cols = np.rint(ur)[:, None] + self._offsets[None, :]
-            inside = (
-                (np.abs(self._offsets)[None, :] <= half[:, None]) & (cols >= 0) & (cols < k.width)
-            )
+            # Sample rows about evenly along the pipe (dense far away, sparse near) and a fixed
+            # number of columns per row across a window of the pipe's width plus a margin.
+            step = np.clip(np.rint(p.fine_row_density_m / zr), 1, 8).astype(np.intp)
+            keep = rows % step == 0
+            rows, zr = rows[keep], zr[keep]
+            ur = np.interp(rows, v, u)
+            half = (p.pipe_radius_m + p.fine_margin_m) * k.fx / zr
+            cstep = np.maximum(np.ceil(half / self._half_k), 1.0)
+            cols = np.rint(ur)[:, None] + self._k[None, :] * cstep[:, None]
+            inside = (cols >= 0) & (cols < k.width)
             rr = np.broadcast_to(rows[:, None], cols.shape)[inside]
             flat_parts.append(rr * k.width + cols[inside].astype(np.intp))
             side_parts.append(np.full(rr.size, sgn))
@@ -221,7 +242,7 @@ class RailPerception:
         zz = tb.t[2] + z * rz
         qx, qy, h = floor.to_floor(x, y, zz)
         rays = floor.dir_to_floor(rx, ry, rz)
-        return qx, qy, h, p.sigma(z), side, z, rays
+        return qx, qy, h, p.sigma(z) * noise_scale, side, z, rays
 
     def _confidence(self, fit: PairFit) -> float:
         p = self.params

@@ -25,6 +25,8 @@ from gh_bt.perception.params import PerceptionParams
 _BIN_M = 0.01
 _WINDOW_BINS = 6
 _TUKEY = 4.685
+#: Largest correction of the pipe height relative to the fitted floor (m).
+_DH_MAX = 0.025
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,7 @@ class PipeStats:
     extent_m: float
     rms_sigma: float
     raised_fraction: float
+    agreement: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -173,7 +176,7 @@ def fit_pair(
             break
         c += float(step[0])
         m += float(step[1])
-        dh += float(step[2])
+        dh = min(max(dh + float(step[2]), -_DH_MAX), _DH_MAX)
         if it >= 3 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
             break
     stats = []
@@ -181,7 +184,7 @@ def fit_pair(
     s = math.sqrt(1.0 + m * m)
     dhor = (qy - c - m * qx) / s - half_g * side
     footprint = (np.abs(dhor) < r) & np.isfinite(h)
-    tall = h > params.pipe_height_m + dh + r + 0.04
+    tall = h > params.pipe_height_m + dh + r + np.maximum(0.04, 3.0 * sigma)
     for sgn in (1.0, -1.0):
         sel = inlier & (gside == sgn)
         n = int(sel.sum())
@@ -209,7 +212,8 @@ def fit_pair_rays(
     start: PairFit,
     params: PerceptionParams,
     *,
-    iterations: int = 6,
+    iterations: int = 5,
+    margin_m: float = 0.012,
 ) -> PairFit:
     """Refine the pair by comparing measured depth with the depth the model predicts per pixel.
 
@@ -221,9 +225,20 @@ def fit_pair_rays(
     """
 
     r = params.pipe_radius_m
-    half_g_side = (params.gauge_m / 2.0) * side
     ox, oy, oz = (float(v) for v in origin)
     c, m, dh = start.c, start.m, start.dh
+    # Keep the pixels whose ray passes within a margin of the starting cylinders; the others
+    # cannot hit the pipe during the few-millimetre moves the refinement makes.
+    s = math.sqrt(1.0 + m * m)
+    u0 = (oy - c - m * ox) / s - (params.gauge_m / 2.0) * side
+    du = (dy - m * dx) / s
+    w0 = oz - (params.pipe_height_m + dh)
+    a = du * du + dz * dz
+    b = u0 * du + w0 * dz
+    reach = (r + margin_m) ** 2
+    near = b * b > a * (u0 * u0 + (w0 * w0 - reach))
+    dx, dy, dz, z, sigma, side = dx[near], dy[near], dz[near], z[near], sigma[near], side[near]
+    half_g_side = (params.gauge_m / 2.0) * side
     prior_dh = 1.0 / (0.02**2)
     inv_var = 1.0 / (sigma * sigma)
     it = 0
@@ -272,19 +287,26 @@ def fit_pair_rays(
             break
         c += float(step[0])
         m += float(step[1])
-        dh += float(step[2])
+        dh = min(max(dh + float(step[2]), -_DH_MAX), _DH_MAX)
         if it >= 2 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
             break
     inlier = ok & (w > 0) & (np.abs(e) < 2.5 * sigma)
     stats = []
     for k, sgn in enumerate((1.0, -1.0)):
-        sel = inlier & (side == sgn)
+        mine = side == sgn
+        sel = inlier & mine
         n = int(sel.sum())
+        agree = 0.0
         if n >= 2:
             xs = ox + lam[sel] * dx[sel]
-            extent = float(xs.max() - xs.min())
+            lo, hi = float(xs.min()), float(xs.max())
+            extent = hi - lo
             rms = float(np.sqrt(np.mean((e[sel] / sigma[sel]) ** 2)))
+            # agreement over the stretch where the pipe was seen (pipes start and end)
+            hx = ox + lam * dx
+            hits = int((ok & mine & (hx >= lo) & (hx <= hi)).sum())
+            agree = n / hits if hits else 0.0
         else:
             extent, rms = 0.0, float("inf")
-        stats.append(PipeStats(n, extent, rms, start.pipes[k].raised_fraction))
+        stats.append(PipeStats(n, extent, rms, start.pipes[k].raised_fraction, agree))
     return PairFit(c, m, dh, (stats[0], stats[1]), start.iterations + it)

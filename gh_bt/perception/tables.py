@@ -23,8 +23,11 @@ class CameraTables:
         rx, ry, rz: robot-frame ray components per pixel for unit optical depth, (H, W) float32,
             so pixel (v, u) with depth z (m) sees ``t + z * (rx, ry, rz)[v, u]``.
         t: camera position in the robot frame (m).
-        coarse_rows, coarse_cols: the coarse grid, as slices of the image.
-        crx, cry, crz: rays of the coarse grid, flattened (float32).
+        sample_flat: flat pixel indices of the sparse sample set: first the coarse grid
+            (``n_grid`` pixels, used for the floor fit), then a denser grid where the nominal
+            floor is far away (``far_floor_m`` .. ``max_range_m``), where distant pipes are only
+            a few pixels wide.
+        crx, cry, crz: rays of the sample set (float32).
         ref_row: the reference row round(ppy) (px).
         roi_flat: flat pixel indices of the ROI-depth window.
     """
@@ -33,8 +36,8 @@ class CameraTables:
     ry: np.ndarray
     rz: np.ndarray
     t: np.ndarray
-    coarse_rows: slice
-    coarse_cols: slice
+    sample_flat: np.ndarray
+    n_grid: int
     crx: np.ndarray
     cry: np.ndarray
     crz: np.ndarray
@@ -47,17 +50,26 @@ class CameraTables:
         rx = np.ascontiguousarray(rays[..., 0])
         ry = np.ascontiguousarray(rays[..., 1])
         rz = np.ascontiguousarray(rays[..., 2])
+        h, w = camera.height, camera.width
         sy, sx = params.coarse_stride
-        rows = slice(sy // 2, None, sy)
-        cols = slice(sx // 2, None, sx)
-        crx = np.ascontiguousarray(rx[rows, cols]).ravel()
-        cry = np.ascontiguousarray(ry[rows, cols]).ravel()
-        crz = np.ascontiguousarray(rz[rows, cols]).ravel()
+        grid = np.zeros((h, w), bool)
+        grid[sy // 2 :: sy, sx // 2 :: sx] = True
+        with np.errstate(divide="ignore", invalid="ignore"):
+            floor_depth = np.where(rz < -1e-6, -float(camera.mount.z) / rz, np.inf)
+        far = (floor_depth > params.far_floor_m) & (floor_depth < params.max_range_m + 0.5)
+        fy, fx = params.far_stride
+        dense = np.zeros((h, w), bool)
+        dense[fy // 2 :: fy, fx // 2 :: fx] = True
+        extra = far & dense & ~grid
+        sample_flat = np.concatenate([np.flatnonzero(grid), np.flatnonzero(extra)])
+        crx = rx.ravel()[sample_flat]
+        cry = ry.ravel()[sample_flat]
+        crz = rz.ravel()[sample_flat]
         ref_row = int(min(max(round(camera.intrinsics.ppy), 0), camera.height - 1))
         roi_flat = roi_pixels(camera, params, ref_row, rz, ry)
         return CameraTables(
-            rx, ry, rz, camera.mount.translation.astype(np.float64), rows, cols,
-            crx, cry, crz, ref_row, roi_flat,
+            rx, ry, rz, camera.mount.translation.astype(np.float64), sample_flat,
+            int(grid.sum()), crx, cry, crz, ref_row, roi_flat,
         )  # fmt: skip
 
 
