@@ -3,7 +3,7 @@
 One tick (:meth:`Executive.step`), the way the thesis's ROS 2 graph flows (Fig. 2-21):
 
 1. read the sensors (``robot.read(depth=...)``: a depth frame only while a correction is
-   requested) and publish them on the blackboard (``/on_rail``, ``/front_range``, ...);
+   requested, at most ``params.perception_rate_hz`` per second) and publish them on the blackboard (``/on_rail``, ``/front_range``, ...);
 2. run only the requested perception (``perception.measure(frame, want)``) and publish the
    ``/correction_result``;
 3. zero ``/velocity_command`` and tick the tree once;
@@ -265,6 +265,8 @@ class Executive:
         self._seq = 0
         self._last_frame: tuple[int, float] | None = None
         self._depth_stamp: float | None = None
+        self._depth_period = 1.0 / mission.params.perception_rate_hz
+        self._last_depth_t = -math.inf
         self.last_command = ZERO_VELOCITY
         self.last_reasons: tuple[str, ...] = ()
         self.rails = [RailRecord(i) for i in range(mission.layout.rails)]
@@ -291,7 +293,10 @@ class Executive:
         now = self.clock.now()
         bb = self.bb
         request = bb.get(CORRECTION_REQUEST)
-        snap = self.robot.read(depth=request is not None)
+        want_depth = request is not None and now - self._last_depth_t >= self._depth_period - 1e-9
+        if want_depth:
+            self._last_depth_t = now
+        snap = self.robot.read(depth=want_depth)
         bb.set(ON_RAIL, snap.on_rail)
         bb.set(FRONT_RANGE, snap.front_range_m)
         bb.set(WHEEL_SET, snap.wheel_set)

@@ -93,6 +93,13 @@ class CorrectionAction(Action):
     def error_of(self, m: RailMeasurement) -> float | None:
         raise NotImplementedError
 
+    def _lost_message(self, now: float) -> str:
+        m = self.last_measurement
+        why = (m.reason or "not found") if m is not None else "no frames"
+        return (
+            f"lost the {self.correction.value} measurement for {now - self.last_seen:.1f} s ({why})"
+        )
+
     def output(self, u: float) -> None:
         raise NotImplementedError
 
@@ -122,12 +129,15 @@ class CorrectionAction(Action):
                 self.last_seen = now
                 self.measurements += 1
             else:
-                error = None
+                # a frame without the rail: stand still until it is seen again (or lost_timeout)
+                self.law.reset(now)
+                self.settled_since = None
+                self.feedback_message = f"not found: {result.measurement.reason or 'no detection'}"
+                if now - self.last_seen > self.lost_timeout_s:
+                    return self.fail(self._lost_message(now))
+                return Status.RUNNING
         if now - self.last_seen > self.lost_timeout_s:
-            why = self.last_measurement.reason if self.last_measurement else "no frames"
-            return self.fail(
-                f"lost the {self.correction.value} measurement for {now - self.last_seen:.1f} s ({why or 'not found'})"
-            )
+            return self.fail(self._lost_message(now))
         u = self.law.update(error, stamp, now)
         if self.measurements and self.law.settled():
             if self.settled_since is None:

@@ -155,10 +155,13 @@ class BangBangLaw(Law):
         self._error = None
 
     def update(self, error: float | None, stamp: float, now: float) -> float:
-        if error is None or not math.isfinite(error):
-            return 0.0  # no measurement: the thesis's law has nothing to act on
-        self._error = error
-        return self.law.command(error)
+        if error is not None and math.isfinite(error):
+            self._error = error
+        if self._error is None:
+            return 0.0  # nothing measured yet: the law has nothing to act on
+        # between frames the last command holds, as a velocity topic does; the behaviour's
+        # lost timeout and the governor's depth age limit end it when frames stop coming
+        return self.law.command(self._error)
 
     def settled(self) -> bool:
         return self._error is not None and self.law.aligned(self._error)

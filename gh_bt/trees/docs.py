@@ -30,6 +30,7 @@ PARAM_DOCS: dict[str, str] = {
     "controller": "pid (Kalman-filtered PID with the tuned gains) or bangbang (the thesis's eq. 2.9)",
     "gains": "tuned gains file: packaged name (thesis) or a path relative to the mission",
     "tick_rate_hz": "executive tick rate (Hz)",
+    "perception_rate_hz": "most depth frames per second taken for a correction (Hz); capped by the tick rate",
     "speed_x_m_s": "speed along the rail and the thesis's speed_x (m/s)",
     "speed_y_m_s": "sideways speed on the mecanum wheels, the thesis's speed_y (m/s)",
     "speed_yaw_deg_s": "turning rate, the thesis's speed_yaw (deg/s)",

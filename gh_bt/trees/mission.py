@@ -7,7 +7,6 @@ runnable py_trees tree from it with :meth:`Mission.build` (a fresh tree every ca
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -63,6 +62,7 @@ class MissionParams:
     controller: str = "pid"
     gains: str = "thesis"
     tick_rate_hz: float = 20.0
+    perception_rate_hz: float = 10.0
     speed_x_m_s: float = 0.8
     speed_y_m_s: float = 0.2
     speed_yaw_deg_s: float = 8.0
@@ -70,7 +70,7 @@ class MissionParams:
     y_tolerance_px: float = 6.0
     yaw_tolerance_px: float = 6.0
     x_tolerance_m: float = 0.02
-    edge_distance_m: float = 1.6
+    edge_distance_m: float = 1.5
     rail_end_distance_m: float = 0.6
     hold_s: float = 0.4
     lost_timeout_s: float = 1.5
@@ -93,6 +93,7 @@ class MissionParams:
             controller=sec.string("controller", d.controller, choices=CONTROLLERS),
             gains=sec.string("gains", d.gains),
             tick_rate_hz=pos("tick_rate_hz", "Hz", 200.0),
+            perception_rate_hz=pos("perception_rate_hz", "Hz", 200.0),
             speed_x_m_s=pos("speed_x_m_s", "m/s", 1.45),
             speed_y_m_s=pos("speed_y_m_s", "m/s", 1.45),
             speed_yaw_deg_s=pos("speed_yaw_deg_s", "deg/s", 90.0),
@@ -196,5 +197,3 @@ class Mission:
         )
 
 
-def finite(value: float) -> bool:
-    return math.isfinite(value)

@@ -40,11 +40,13 @@ def test_align_y_fails_when_the_rail_is_lost_and_stops(params):
     h = Harness("align_y: {lost_timeout_s: 0.5}", robot=robot, params=params)
     h.tick(5)
     robot.rail_visible = False
+    h.tick(3)  # the next frame without the rail: it stands still and waits
+    assert robot.command_v.is_zero and h.root.status is Status.RUNNING
     trace = h.tick(40, until="done")
     assert trace[-1] is Status.FAILURE
     assert "lost" in h.root.feedback_message
     assert robot.command_v.is_zero
-    assert 8 <= len(trace) <= 14  # 0.5 s at 20 Hz, plus a tick or two
+    assert 5 <= len(trace) <= 11  # 0.5 s at 20 Hz after the last sighting
 
 
 def test_align_y_times_out_on_the_simulated_clock(params):

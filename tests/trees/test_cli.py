@@ -1,0 +1,79 @@
+"""The mission commands: validate, show, behaviours, and the generated docs/missions.md."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from gh_bt.cli import main
+from gh_bt.trees.docs import registry_markdown
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_docs_missions_md_is_up_to_date():
+    committed = (ROOT / "docs" / "missions.md").read_text(encoding="utf-8")
+    assert committed == registry_markdown(), (
+        "docs/missions.md is out of date: run `gh-bt behaviours --markdown > docs/missions.md`"
+    )
+
+
+def test_behaviours_json_lists_every_type_with_typed_parameters(capsys):
+    assert main(["behaviours", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    names = {b["name"] for b in data["behaviours"]}
+    flowchart = {
+        "align_y", "enter_rail", "set_wheels", "traverse_rail", "escape_rail",
+        "approach_edge", "align_yaw", "shift_to_next_rail",
+    }  # fmt: skip
+    assert flowchart | {"on_rail", "rail_end_within", "aligned_within", "is_last_rail"} <= names
+    align = next(b for b in data["behaviours"] if b["name"] == "align_yaw")
+    speed = next(p for p in align["params"] if p["name"] == "speed_deg_s")
+    assert speed["type"] == "number" and speed["unit"] == "deg/s"
+    assert speed["inherit"] == "params.speed_yaw_deg_s"
+    assert {n["name"] for n in data["node_types"]} >= {"retry", "timeout", "for_each_rail", "guard"}
+
+
+def _bad(tmp_path) -> Path:
+    path = tmp_path / "bad.yaml"
+    path.write_text("layout: {rails: 1, rail_pitch_m: 1.6, rail_length_m: 20}\ntree:\n  align_yw\n")
+    return path
+
+
+@pytest.mark.parametrize("command", ["validate", "show", "run"])
+def test_a_bad_mission_gives_one_line_and_exit_2(tmp_path, capsys, command):
+    assert main([command, str(_bad(tmp_path))]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "bad.yaml:3:3" in err[0] and "did you mean align_yaw?" in err[0]
+
+
+def test_validate_reports_every_file_and_fails_if_any_is_bad(tmp_path, capsys):
+    good = ROOT / "missions" / "thesis_bangbang.yaml"
+    assert main(["validate", str(good), str(_bad(tmp_path))]) == 2
+    out = capsys.readouterr()
+    assert out.out.startswith("ok  ") and "thesis_bangbang" in out.out
+    assert out.err.count("gh-bt: error:") == 1
+
+
+def test_the_installed_command_exits_2_without_a_traceback(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "gh_bt", "run", str(_bad(tmp_path)), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and proc.stdout == ""
+    assert proc.stderr.startswith("gh-bt: error: ") and proc.stderr.count("\n") == 1
+
+
+@pytest.mark.parametrize("fmt,marker", [("ascii", "-->"), ("unicode", "drive the rail"), ("dot", "digraph")])
+def test_show_prints_the_tree(capsys, fmt, marker):
+    assert main(["show", str(ROOT / "missions" / "thesis_bangbang.yaml"), "--format", fmt]) == 0
+    out = capsys.readouterr().out
+    assert marker in out and "align_yaw" in out
