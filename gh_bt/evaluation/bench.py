@@ -1,0 +1,329 @@
+"""``gh-bt bench``: how fast the parts of one tick are, on this machine, against baselines.
+
+::
+
+    gh-bt bench [--json] [--quick] [--mission M]
+
+Measured, each as the median of many repetitions (wall time, ``time.perf_counter``):
+
+* **perception per frame**: :class:`~gh_bt.perception.RailPerception` ``measure`` on simulator
+  frames (several poses, day and night) for each correction (Y, Yaw, X); baseline: the
+  Canny + Hough detector :class:`~gh_bt.perception.baseline.HoughBaseline` on the same frames.
+* **tree tick**: one :meth:`~gh_bt.executive.Executive.step` of the full mission on the fake
+  robot and fake perception (no simulator, no image processing) over a whole mission; baseline:
+  one tick of a bare py_trees tree of the same size (a sequence of that many trivial leaves,
+  every one ticked every time).
+* **simulator step with rendering**: ``robot.read(depth=True)`` plus one tick period of
+  physics; baseline: the same step without rendering (``read(depth=False)``).
+* **real-time factor** of a full mission in the simulator with perception (simulated seconds per
+  wall second).
+
+Ratios are printed as "x baseline" (time of ours / time of the baseline). The machine (platform,
+CPU model, cores, Python and numpy) is printed with the numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gh_bt.errors import ConfigError, Location
+
+DEFAULT_MISSION = "missions/thesis.yaml"
+RTF_MISSION = "missions/single_rail.yaml"
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "bench",
+        help="benchmark perception, the tree tick, the simulator step and the real-time factor",
+        description=__doc__.split("::")[0].strip(),
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions (a rough figure)")
+    p.add_argument(
+        "--mission", default=DEFAULT_MISSION, help=f"mission for the tree tick ({DEFAULT_MISSION})"
+    )
+    p.add_argument(
+        "--rtf-mission",
+        default=RTF_MISSION,
+        help=f"mission for the real-time factor ({RTF_MISSION})",
+    )
+    p.set_defaults(func=cmd_bench)
+
+
+# -- the machine -----------------------------------------------------------------------------
+def machine() -> dict[str, Any]:
+    """Platform, CPU model, core counts, Python and numpy versions."""
+
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:
+        usable = os.cpu_count() or 1
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu or "unknown",
+        "cores": os.cpu_count(),
+        "usable_cores": usable,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
+
+
+# -- timing helpers --------------------------------------------------------------------------
+def median_s(fn: Callable[[], Any], repeat: int, warmup: int = 2) -> float:
+    """Median wall time (s) of ``fn()`` over ``repeat`` calls after ``warmup`` calls."""
+
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def _entry(name: str, ours_s: float, base_name: str | None, base_s: float | None) -> dict[str, Any]:
+    out: dict[str, Any] = {"name": name, "median_ms": round(ours_s * 1e3, 4)}
+    if base_name is not None and base_s is not None:
+        out["baseline"] = base_name
+        out["baseline_median_ms"] = round(base_s * 1e3, 4)
+        out["ratio"] = round(ours_s / base_s, 3) if base_s > 0 else None
+    return out
+
+
+# -- the benchmarks --------------------------------------------------------------------------
+def bench_perception(repeat: int) -> list[dict[str, Any]]:
+    """RailPerception vs the Hough baseline per correction, on rendered day and night frames."""
+
+    from gh_bt.description import RobotDescription
+    from gh_bt.messages import Correction, DepthFrame
+    from gh_bt.perception import RailPerception
+    from gh_bt.perception.baseline import HoughBaseline
+    from gh_bt.sim import DepthRenderer, Pose2D, World
+
+    desc = RobotDescription.load("thesis")
+    cam = desc.camera
+    world = World.from_layout(4, 1.6, 20.0, "left")
+    renderer = DepthRenderer(world, cam)
+    rng = np.random.default_rng(7)
+    poses = [
+        Pose2D.from_degrees(-1.5, 0.05, 1.5),
+        Pose2D.from_degrees(-1.5, -0.12, -2.5),
+        Pose2D.from_degrees(-0.8, 0.0, 0.0),
+    ]
+    frames = [
+        DepthFrame(renderer.render(p, cond, rng), cam, 0.0, i)
+        for i, (p, cond) in enumerate((p, c) for p in poses for c in ("night", "day"))
+    ]
+    ours, base = RailPerception(cam), HoughBaseline(cam)
+    out = []
+    for want in (Correction.Y, Correction.YAW, Correction.X):
+        a = median_s(_cycler(ours, frames, want), repeat * len(frames))
+        b = median_s(_cycler(base, frames, want), repeat * len(frames))
+        out.append(_entry(f"perception {want.name} per frame", a, "Hough baseline", b))
+    return out
+
+
+def _cycler(model: Any, frames: list[Any], want: Any) -> Callable[[], Any]:
+    """A call that measures the next frame of ``frames`` (round robin) with ``model``."""
+
+    state = {"i": 0}
+
+    def run() -> Any:
+        state["i"] += 1
+        return model.measure(frames[state["i"] % len(frames)], want)
+
+    return run
+
+
+def _load(path: str) -> Any:
+    from gh_bt.trees import load_mission
+
+    if not Path(path).is_file():
+        raise ConfigError("mission file not found", Location(path), field="--mission")
+    return load_mission(path)
+
+
+def benchmark_module(name: str) -> Any | None:
+    """A script of the project's ``benchmarks/`` directory loaded as a module, or None.
+
+    Looked for next to the installed package (a source checkout) and in the working directory.
+    """
+
+    import importlib.util
+
+    import gh_bt
+
+    for root in (Path(gh_bt.__file__).resolve().parents[1], Path.cwd()):
+        path = root / "benchmarks" / f"{name}.py"
+        if path.is_file():
+            spec = importlib.util.spec_from_file_location(f"_gh_bt_bench_{name}", path)
+            if spec is None or spec.loader is None:
+                continue
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+            return module
+    return None
+
+
+def bench_tree_tick(mission_path: str, max_ticks: int) -> list[dict[str, Any]]:
+    """One tree tick and one executive step of the full mission on the fake robot (no simulator,
+    no image processing), against bare py_trees of the same size.
+
+    Uses ``benchmarks/bench_tick.py`` (the executive's benchmark: a bare py_trees clone of the
+    same shape) when it is there; otherwise a bare sequence of as many trivial leaves.
+    """
+
+    _load(mission_path)  # a clean error for a missing or bad file
+    mod = benchmark_module("bench_tick")
+    if mod is not None and hasattr(mod, "time_mission") and hasattr(mod, "time_bare"):
+        tree_t, step_t, mission, label = mod.time_mission(Path(mission_path), None)
+        base_t, nodes = mod.time_bare(mission, len(tree_t))
+        base = statistics.median(base_t)
+        what = f"bare py_trees clone, {nodes} nodes"
+        out = [
+            _entry(f"tree tick ({nodes} nodes)", statistics.median(tree_t), what, base),
+            _entry("executive step (fake robot)", statistics.median(step_t), what, base),
+        ]
+        for e in out:
+            e["ticks"] = len(tree_t)
+            e["mission"] = label
+        return out
+    return [_own_tree_tick(mission_path, max_ticks)]
+
+
+def _own_tree_tick(mission_path: str, max_ticks: int) -> dict[str, Any]:
+    import py_trees
+
+    from gh_bt.executive import Executive
+    from gh_bt.testing import FakePerception, FakeRobot
+
+    mission = _load(mission_path)
+    robot = FakeRobot(mission.layout, x=-mission.params.edge_distance_m, lateral_offset_m=0.08)
+    ex = Executive(mission, robot, perception=FakePerception(robot))
+    period = mission.tick_period_s
+    times = []
+    for _ in range(max_ticks):
+        t = time.perf_counter()
+        status = ex.step()
+        times.append(time.perf_counter() - t)
+        robot.clock.sleep_until(robot.clock.now() + period)
+        if status != py_trees.common.Status.RUNNING:
+            break
+    n = len(ex.nodes)
+    root = py_trees.composites.Sequence(
+        "bare", memory=False, children=[py_trees.behaviours.Success(f"s{i}") for i in range(n - 1)]
+    )
+    base = median_s(root.tick_once, 2000)
+    e = _entry(
+        f"executive step ({n} nodes)", statistics.median(times), f"bare py_trees, {n} nodes", base
+    )
+    e["ticks"] = len(times)
+    return e
+
+
+def _sim_robot(mission: Any, condition: str, seed: int) -> Any:
+    from gh_bt.evaluation.runner import arrival_pose, make_robot
+
+    standoff = mission.params.edge_distance_m
+    return make_robot(mission, condition, seed, lambda w: arrival_pose(w, standoff, 0.05, 1.0))
+
+
+def bench_sim_step(mission_path: str, repeat: int) -> dict[str, Any]:
+    """A simulator step with a rendered depth frame vs one without rendering."""
+
+    mission = _load(mission_path)
+    robot = _sim_robot(mission, "day", 1)
+    period = mission.tick_period_s
+
+    def step(depth: bool) -> None:
+        robot.read(depth=depth)
+        robot.clock.sleep_until(robot.clock.now() + period)
+
+    try:
+        ours = median_s(lambda: step(True), repeat)
+        base = median_s(lambda: step(False), repeat * 5)
+    finally:
+        robot.close()
+    return _entry("simulator step with rendering", ours, "simulator step without rendering", base)
+
+
+def bench_realtime(mission_path: str) -> dict[str, Any]:
+    """Real-time factor of a full mission in the simulator with perception."""
+
+    from gh_bt.executive import run_mission
+
+    mission = _load(mission_path)
+    robot = _sim_robot(mission, "night", 2)
+    try:
+        s = run_mission(mission, robot)
+    finally:
+        robot.close()
+    return {
+        "name": f"real-time factor, mission {mission.name}",
+        "status": s.status,
+        "sim_time_s": round(s.sim_time_s, 2),
+        "wall_time_s": round(s.wall_time_s, 2),
+        "realtime_factor": round(s.speedup, 2),
+        "corrections": s.corrections,
+    }
+
+
+def run_all(args: argparse.Namespace) -> dict[str, Any]:
+    repeat = 3 if args.quick else 15
+    results: list[dict[str, Any]] = []
+    results += bench_perception(repeat)
+    results += bench_tree_tick(args.mission, 400 if args.quick else 20000)
+    results.append(bench_sim_step(args.mission, 5 if args.quick else 30))
+    results.append(bench_realtime(args.rtf_mission))
+    return {"machine": machine(), "results": results}
+
+
+def format_report(doc: dict[str, Any]) -> str:
+    m = doc["machine"]
+    lines = [
+        f"machine: {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), {m['platform']}, "
+        f"Python {m['python']}, numpy {m['numpy']}",
+        f"  {'benchmark':<44} {'median':>11}  {'baseline':<36} {'median':>11}  {'ratio':>7}",
+    ]
+    for r in doc["results"]:
+        if "realtime_factor" in r:
+            lines.append(
+                f"  {r['name']:<44} {r['realtime_factor']:>9.1f} x real time "
+                f"({r['sim_time_s']:.1f} s simulated in {r['wall_time_s']:.1f} s, {r['status']})"
+            )
+            continue
+        line = f"  {r['name']:<44} {r['median_ms']:>8.3f} ms"
+        if "baseline" in r:
+            ratio = "-" if r["ratio"] is None else f"{r['ratio']:.2f}x"
+            line += f"  {r['baseline']:<36} {r['baseline_median_ms']:>8.3f} ms  {ratio:>7}"
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    doc = run_all(args)
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        print(format_report(doc))
+    return 0
