@@ -132,6 +132,10 @@ class CiA402Drive:
         self.emcy: list[str] = []
         self.last_value = 0
         self.enabled = False
+        #: True once configure() succeeded: an unconfigured drive was never started, stays still
+        self.configured = False
+        #: False after an SDO went unanswered: stop/close then skip SDO writes to this node
+        self.answering = True
         self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
         self.node.emcy.add_callback(self._on_emcy)
 
@@ -146,13 +150,16 @@ class CiA402Drive:
 
     def _sdo(self, what: str, fn: Callable[[], object]) -> object:
         try:
-            return fn()
+            result = fn()
         except canopen.SdoCommunicationError:
+            self.answering = False
             raise DriverError(
                 f"{self.name} is not answering SDO ({what}): check power, node id and bitrate"
             ) from None
         except canopen.SdoAbortedError as exc:
             raise DriverError(f"{self.name} refused {what}: {exc}") from None
+        self.answering = True
+        return result
 
     def configure(self) -> None:
         """Heartbeat producer and PDO mapping over SDO (the node must be PRE-OPERATIONAL)."""
@@ -183,6 +190,7 @@ class CiA402Drive:
                 self.node.rpdo.save()
 
         self._sdo("PDO mapping", pdos)
+        self.configured = True
         # BaseNode402 then works the state machine through these PDOs (SDO for the rest).
         self.node.setup_pdos(upload=False)
 
@@ -250,6 +258,9 @@ class CiA402Drive:
     def disable(self) -> None:
         """Target 0 and controlword "shutdown" (READY TO SWITCH ON: power stage off)."""
 
+        if not self.answering or not self.configured:
+            self.enabled = False
+            return
         try:
             self.set_wheel_speed(0.0)
             self.node.controlword = 0x0006
@@ -333,6 +344,9 @@ class WheelDrives:
 
         with self._lock:
             for drive in self.all_drives():
+                uses_sdo = TARGET_VELOCITY not in drive.node.rpdo_pointers
+                if not drive.configured or (uses_sdo and not drive.answering):
+                    continue  # never started, or an unanswered SDO would delay the others
                 try:
                     drive.set_wheel_speed(0.0)
                 except Exception as exc:  # noqa: BLE001 - stopping must go on for the others
