@@ -17,7 +17,13 @@ from gh_bt import __version__
 from gh_bt.errors import GhBtError
 
 #: Modules that add sub-commands, in the order ``gh-bt --help`` lists them.
-COMMAND_MODULES: tuple[str, ...] = ("gh_bt.run_cli",)
+COMMAND_MODULES: tuple[str, ...] = (
+    "gh_bt.run_cli",
+    "gh_bt.control.cli",
+    "gh_bt.evaluation.cli",
+    "gh_bt.evaluation.bench",
+    "gh_bt.drivers.cli",
+)
 
 
 class _Parser(argparse.ArgumentParser):

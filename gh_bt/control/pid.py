@@ -13,7 +13,9 @@ implemented for a real actuator:
 * output saturation to ``[-output_limit, +output_limit]`` and a rate (acceleration) limit of
   ``rate_limit`` units per second;
 * back-calculation anti-windup: the integrator is driven by ``ki * e + kaw * (u_applied -
-  u_unsaturated)``, so it stops growing while the output is saturated or rate-limited;
+  u_unsaturated)``, so it stops growing while the output is saturated or rate-limited; the
+  back-calculation only unwinds the integrator toward zero and never drives it past zero (so a
+  rate-limited start leaves no opposite integral that would stall the approach);
 * the time step is given on every update (no hidden clock);
 * :meth:`PID.reset` is bumpless: the output continues from the value you pass (for example the
   velocity the robot is already driving at) within the rate limit, with no derivative kick.
@@ -203,7 +205,15 @@ class PID:
             out = max(self._last_output - step, min(self._last_output + step, out))
         saturated = out != unsat
         i_now = self._integral
-        self._integral += dt * (g.ki * error + self.kaw * (out - unsat))
+        integral = self._integral + dt * g.ki * error
+        if saturated:
+            # Back-calculation unwinds the integrator toward zero but never charges it the
+            # other way: a rate-limited start must not leave a negative integral behind.
+            tracked = integral + dt * self.kaw * (out - unsat)
+            if integral * tracked < 0.0:
+                tracked = 0.0
+            integral = tracked
+        self._integral = integral
         self._last_output = out
         self.last = PIDTerms(p, i_now, self._d, unsat, out, saturated)
         return out

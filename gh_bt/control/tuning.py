@@ -1,0 +1,364 @@
+"""PID gain tuning per axis with python-control and scipy.optimize, and the bang-bang baseline.
+
+For each axis plant ``P(s)`` (:mod:`gh_bt.control.plants`, delay as a 5th-order Pade) and the
+controller ``C(s) = kp + ki/s + kd s/(tf s + 1)``, :func:`tune_axis` minimises
+
+    J = max(Ts_1dof, Ts_impl) + 0.5 * Ts_dist
+
+where ``Ts_1dof`` is the 2 % settling time of ``C P / (1 + C P)`` (the loop as the JSON states it),
+``Ts_impl`` that of the loop as :class:`~gh_bt.control.pid.PID` implements it (derivative on the
+measurement: ``C_pi P / (1 + C P)``), and ``Ts_dist`` the time the error takes to return within
+the 2 % band after a wheel-slip step ``d`` at the plant input (``-P / (1 + C P)``): it makes the
+integral gain matter. Subject to
+
+* phase margin >= 50 deg (``control.stability_margins`` of the loop ``C P``);
+* overshoot <= 2 % (crossing the rail centre / passing the stop point) for both structures;
+* the command never above the axis speed limit for the step that occurs: the peak of
+  ``|u|`` of the implemented loop (``C_pi / (1 + C P)``) for the step ``plant.step``;
+* a stable closed loop;
+* and, for gains that meet the above, the same overshoot bound for the real
+  :class:`~gh_bt.control.pid.PID` (saturation, rate limit, 20 Hz sampling, exact delay) in the
+  discrete-time simulation.
+
+Constraints are penalties; the search is Nelder-Mead over the logarithms of the gains in
+normalised units (gains times the plant gain), from a few starts. Afterwards the winner is run
+through the nonlinear discrete-time simulation (:mod:`gh_bt.control.simulate`) with saturation,
+rate limit and the exact delay, and so is the thesis's bang-bang law on the same plant.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from scipy import linalg, optimize
+
+from gh_bt.control.bangbang import BangBang, default_slow_zone
+from gh_bt.control.pid import PID, PIDGains
+from gh_bt.control.plants import AxisPlant
+from gh_bt.control.simulate import SimResult, StepMetrics, simulate, step_metrics
+
+PM_MIN_DEG = 50.0
+OVERSHOOT_MAX_PCT = 2.0
+BAND = 0.02
+PADE_ORDER = 5
+TIME_POINTS = 600
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Stability margins of the loop C P: gain margin (factor, not dB; inf if none), phase
+    margin (deg) and gain-crossover frequency (rad/s)."""
+
+    gm: float
+    pm_deg: float
+    wc_rad_s: float
+
+
+@dataclass(frozen=True)
+class LinearMetrics:
+    """Step metrics of a linear closed loop (``control.step_info``)."""
+
+    rise_s: float
+    settling_s: float
+    overshoot_pct: float
+
+
+@dataclass(frozen=True)
+class BangBangSpec:
+    """The thesis-like bang-bang law used as the baseline of one axis."""
+
+    law: BangBang
+    description: str
+
+
+@dataclass(frozen=True)
+class AxisResult:
+    """Everything ``gh-bt tune`` reports for one axis."""
+
+    plant: AxisPlant
+    gains: PIDGains
+    margins: Margins
+    pid: LinearMetrics
+    pid_implemented: LinearMetrics
+    peak_command: float
+    disturbance_settling_s: float
+    pid_sim: StepMetrics
+    bangbang: StepMetrics
+    bangbang_spec: BangBangSpec
+    pid_run: SimResult
+    bangbang_run: SimResult
+    evaluations: int
+
+
+def pid_tf(g: PIDGains) -> control.TransferFunction:
+    """C(s) = kp + ki/s + kd s/(tf s + 1) as one transfer function."""
+
+    # (kp + ki/s)(tf s + 1) + kd s, over s (tf s + 1)
+    num = [g.kp * g.tf + g.kd, g.kp + g.ki * g.tf, g.ki]
+    den = [g.tf, 1.0, 0.0]
+    if g.tf == 0.0:
+        num, den = [g.kd, g.kp, g.ki], [1.0, 0.0]
+    return control.tf(num, den)
+
+
+def _pi_tf(g: PIDGains) -> control.TransferFunction:
+    return control.tf([g.kp, g.ki], [1.0, 0.0])
+
+
+def margins(plant: AxisPlant, g: PIDGains) -> Margins:
+    """Gain margin, phase margin and crossover of the loop C P (delay as Pade)."""
+
+    loop = pid_tf(g) * plant.delayed(PADE_ORDER)
+    gm, pm, _sm, _wpc, wgc, _wms = control.stability_margins(loop)
+    return Margins(float(gm), float(pm), float(wgc))
+
+
+def _horizon(plant: AxisPlant) -> float:
+    # long enough for the integral's slow tail, where an integrating plant's overshoot hides
+    return 30.0 * plant.step / (plant.gain * plant.speed_limit) + 10.0
+
+
+def _settling(t: np.ndarray, y: np.ndarray, final: float, scale: float) -> float:
+    """Last time |y - final| > BAND * scale (t[-1] if still outside at the end)."""
+
+    outside = np.nonzero(np.abs(y - final) > BAND * scale)[0]
+    if outside.size == 0:
+        return 0.0
+    if outside[-1] == y.size - 1:
+        return float(t[-1]) * 2.0
+    return float(t[outside[-1] + 1])
+
+
+@dataclass(frozen=True)
+class _Evaluation:
+    cost: float
+    margins: Margins | None
+    one_dof: LinearMetrics | None
+    implemented: LinearMetrics | None
+    peak_command: float
+    disturbance_settling_s: float
+
+
+def _linear_metrics(t: np.ndarray, y: np.ndarray) -> LinearMetrics:
+    info = control.step_info(y, t, SettlingTimeThreshold=BAND)
+    return LinearMetrics(
+        float(info["RiseTime"]), float(info["SettlingTime"]), float(info["Overshoot"])
+    )
+
+
+@functools.lru_cache(maxsize=16)
+def _plant_ss(plant: AxisPlant) -> control.StateSpace:
+    return control.ss(plant.delayed(PADE_ORDER))
+
+
+def step(sys: control.StateSpace, t: np.ndarray) -> np.ndarray:
+    """Unit-step response of a SISO state-space system on the uniform grid ``t``.
+
+    Exact for a step input (zero-order hold of a constant): the same numbers as
+    ``control.step_response(sys, t)`` (checked in the tests), without its per-call overhead,
+    which matters inside the optimiser.
+    """
+
+    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    n = a.shape[0]
+    dt = float(t[1] - t[0])
+    big = np.zeros((n + 1, n + 1))
+    big[:n, :n] = a
+    big[:n, n:] = b
+    phi = linalg.expm(big * dt)
+    ad, bd = phi[:n, :n], phi[:n, n]
+    x = np.zeros(n)
+    states = np.empty((t.size, n))
+    for k in range(t.size):
+        states[k] = x
+        x = ad @ x + bd
+    return states @ c[0] + d[0, 0]
+
+
+def time_grid(plant: AxisPlant, points: int = TIME_POINTS) -> np.ndarray:
+    """The time points (s) of the linear step responses."""
+
+    return np.linspace(0.0, _horizon(plant), points)
+
+
+def evaluate(plant: AxisPlant, g: PIDGains, t: np.ndarray | None = None) -> _Evaluation:
+    """Cost and metrics of gains ``g`` on ``plant`` (see the module docstring)."""
+
+    if t is None:
+        t = time_grid(plant)
+    p = _plant_ss(plant)
+    loop_tf = pid_tf(g) * plant.delayed(PADE_ORDER)
+    c = control.ss(pid_tf(g))
+    cpi = control.ss(_pi_tf(g))
+    loop = c * p
+    closed = control.feedback(loop, 1)
+    if np.any(np.real(closed.poles()) >= -1e-9):
+        return _Evaluation(1e6, None, None, None, math.inf, math.inf)
+    try:
+        gm, pm, _sm, _wpc, wgc, _wms = control.stability_margins(loop_tf)
+    except Exception:  # noqa: BLE001 - python-control raises assorted errors on odd loops
+        return _Evaluation(1e6, None, None, None, math.inf, math.inf)
+    m = Margins(float(gm), float(pm), float(wgc))
+    sens = control.feedback(control.ss([], [], [], [[1.0]]), loop)  # 1 / (1 + C P)
+    u_impl = cpi * sens
+    y1 = step(closed, t)
+    y2 = step(p * u_impl, t)
+    u2 = step(u_impl, t) * plant.step
+    ed = step(-(p * sens), t) * plant.disturbance
+    one = _linear_metrics(t, y1)
+    impl = _linear_metrics(t, y2)
+    ts1 = _settling(t, y1, 1.0, 1.0)
+    ts2 = _settling(t, y2, 1.0, 1.0)
+    tsd = _settling(t, ed, 0.0, plant.step)
+    peak = float(np.max(np.abs(u2)))
+    base = max(ts1, ts2) + 0.5 * tsd
+    cost = base
+    if not math.isfinite(m.pm_deg) or m.pm_deg < PM_MIN_DEG + 0.2:
+        pm_short = PM_MIN_DEG + 0.2 - (m.pm_deg if math.isfinite(m.pm_deg) else 0.0)
+        cost += 10.0 + 2.0 * pm_short
+    for over in (one.overshoot_pct, impl.overshoot_pct):
+        if over > OVERSHOOT_MAX_PCT - 0.1:
+            cost += 10.0 + 5.0 * (over - OVERSHOOT_MAX_PCT + 0.1)
+    if cost == base:
+        # only feasible gains: the real PID (saturation, rate limit, sampling, exact delay)
+        # must keep the overshoot bound too
+        run = run_pid(plant, g, plant.step, float(t[-1]), substeps=5)
+        sim_over = step_metrics(run.t, run.error, BAND).overshoot_pct
+        if sim_over > OVERSHOOT_MAX_PCT - 0.1:
+            cost += 10.0 + 5.0 * (sim_over - OVERSHOOT_MAX_PCT + 0.1)
+    if g.tf < 0.5 * plant.tick_s:
+        # a derivative filter faster than half a control tick means nothing for a controller
+        # sampled at tick_s and only passes noise
+        cost += 2.0 * (0.5 * plant.tick_s - g.tf) / (0.5 * plant.tick_s)
+    if peak > plant.speed_limit:
+        cost += 10.0 + 50.0 * (peak / plant.speed_limit - 1.0)
+    return _Evaluation(cost, m, one, impl, peak, tsd)
+
+
+def _gains_from(x: np.ndarray, plant: AxisPlant) -> PIDGains:
+    kp_n, ki_n, kd_n, tf = np.exp(np.clip(x, -12.0, 6.0))
+    return PIDGains(kp_n / plant.gain, ki_n / plant.gain, kd_n / plant.gain, float(tf))
+
+
+def tune_gains(plant: AxisPlant, max_iter: int = 120) -> tuple[PIDGains, int]:
+    """Optimise (kp, ki, kd, tf) for ``plant``; returns the gains and the number of evaluations."""
+
+    t = time_grid(plant)
+    kp0 = 0.9 * plant.speed_limit * plant.gain / plant.step  # normalised 1/s
+    starts = [
+        [kp0, kp0**2 / 10.0, 0.05, 0.05],
+        [0.8 * kp0, kp0**2 / 40.0, 0.1, 0.1],
+    ]
+    evaluations = 0
+    best: tuple[float, np.ndarray] | None = None
+
+    def cost(x: np.ndarray) -> float:
+        nonlocal evaluations
+        evaluations += 1
+        return evaluate(plant, _gains_from(x, plant), t).cost
+
+    for start in starts:
+        res = optimize.minimize(
+            cost,
+            np.log(np.asarray(start)),
+            method="Nelder-Mead",
+            options={"maxiter": max_iter, "xatol": 1e-3, "fatol": 1e-3},
+        )
+        if best is None or res.fun < best[0]:
+            best = (float(res.fun), res.x)
+    assert best is not None
+    g = _gains_from(best[1], plant)
+    rounded = PIDGains(*(float(f"{v:.4g}") for v in (g.kp, g.ki, g.kd, g.tf)))
+    return rounded, evaluations
+
+
+def bangbang_for(plant: AxisPlant) -> BangBangSpec:
+    """The thesis's bang-bang law for an axis (speeds and thresholds documented here).
+
+    * threshold T = the 2 % band of the step that occurs, the accuracy the PID is held to
+      (about 1.3 px for Y, 0.9 px for yaw, 10 mm for X on the thesis robot);
+    * Y: full speed = the axis speed limit, 0.1 x speed in the slow zone of
+      :func:`~gh_bt.control.bangbang.default_slow_zone` (dead time = delay + drive lag), as
+      the thesis flowchart slows Y near alignment;
+    * yaw: the thesis rotates at +/- speed_yaw until inside the band: full speed, no slow zone;
+    * X: the thesis drives back at 0.1 x speed_x throughout (speed_x = 0.5 m/s: 0.05 m/s).
+    """
+
+    threshold = BAND * plant.step
+    if plant.axis == "x":
+        law = BangBang(speed=0.05, threshold=threshold, slow_zone=0.0)
+        text = f"constant 0.1 x speed_x = 0.05 m/s, T = {threshold:.3g} m"
+    elif plant.axis == "yaw":
+        law = BangBang(speed=plant.speed_limit, threshold=threshold, slow_zone=0.0)
+        text = (
+            f"{math.degrees(plant.speed_limit):.3g} deg/s, no slow zone, "
+            f"T = {threshold:.3g} {plant.error_unit}"
+        )
+    else:
+        dead = plant.delay_s + plant.lag_s
+        zone = default_slow_zone(plant.speed_limit, dead, plant.gain, threshold)
+        law = BangBang(speed=plant.speed_limit, threshold=threshold, slow_zone=zone)
+        text = (
+            f"{plant.speed_limit:g} {plant.output_unit}, 0.1 x within {zone:.3g} "
+            f"{plant.error_unit}, T = {threshold:.3g} {plant.error_unit}"
+        )
+    return BangBangSpec(law, text)
+
+
+def sim_duration(plant: AxisPlant) -> float:
+    """Long enough for the slow bang-bang approach and a view of its limit cycle (s)."""
+
+    return _horizon(plant)
+
+
+def run_pid(
+    plant: AxisPlant,
+    g: PIDGains,
+    initial_error: float,
+    duration_s: float,
+    substeps: int = 25,
+    **kwargs: float,
+) -> SimResult:
+    """The real :class:`PID` (saturation, rate limit, anti-windup) on the discrete-time plant."""
+
+    pid = PID(g, output_limit=plant.speed_limit, rate_limit=plant.accel_limit)
+    pid.reset()
+    return simulate(
+        plant,
+        lambda e, dt: pid.update_error(e, dt),
+        initial_error,
+        duration_s,
+        substeps=substeps,
+        **kwargs,
+    )
+
+
+def tune_axis(plant: AxisPlant, max_iter: int = 120) -> AxisResult:
+    """Tune one axis and evaluate PID and bang-bang on it."""
+
+    g, evaluations = tune_gains(plant, max_iter)
+    ev = evaluate(plant, g)
+    assert ev.margins is not None and ev.one_dof is not None and ev.implemented is not None
+    duration = sim_duration(plant)
+    pid_run = run_pid(plant, g, plant.step, duration)
+    spec = bangbang_for(plant)
+    bb_run = simulate(plant, lambda e, dt: spec.law(e), plant.step, duration)
+    return AxisResult(
+        plant=plant,
+        gains=g,
+        margins=ev.margins,
+        pid=ev.one_dof,
+        pid_implemented=ev.implemented,
+        peak_command=ev.peak_command,
+        disturbance_settling_s=ev.disturbance_settling_s,
+        pid_sim=step_metrics(pid_run.t, pid_run.error, BAND),
+        bangbang=step_metrics(bb_run.t, bb_run.error, BAND),
+        bangbang_spec=spec,
+        pid_run=pid_run,
+        bangbang_run=bb_run,
+        evaluations=evaluations,
+    )
