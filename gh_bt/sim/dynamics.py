@@ -1,0 +1,94 @@
+"""Drive dynamics of the simulated robot: first-order lag, acceleration limits and wheel slip.
+
+Each axis (vx, vy, wz) follows the command through a first-order lag of time constant
+``lag_s`` (``description.drive_lag_s``) whose rate of change is clipped to the acceleration
+limit (``accel`` when speeding up, ``decel`` when slowing down; ``yaw_accel`` for wz), the way
+a 312 kg robot with speed-controlled wheel drives responds. Slip is a slowly varying random
+error of the realised body velocity (an Ornstein-Uhlenbeck process per axis): a few per cent
+of the speed on the floor, much less on the rail.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gh_bt.description import Limits
+
+#: A wheel speed this close to its set point (m/s, rad/s) is at it: the drives hold it there.
+DEADBAND = 0.002
+
+
+@dataclass(frozen=True)
+class SlipModel:
+    """Random wheel slip, relative to speed (dimensionless) and its correlation time (s)."""
+
+    longitudinal: float = 0.02
+    lateral: float = 0.01
+    yaw_rad_per_m: float = 0.004
+    correlation_s: float = 1.0
+
+
+class Drive:
+    """Body velocity of the robot following commands within its limits.
+
+    Args:
+        limits: speed and acceleration limits (SI).
+        lag_s: first-order time constant (s); 0 means the rate limit alone shapes the response.
+    """
+
+    def __init__(self, limits: Limits, lag_s: float) -> None:
+        self.limits = limits
+        self.lag_s = float(lag_s)
+        self.velocity = np.zeros(3)  # vx, vy (m/s), wz (rad/s): realised by the wheels
+        self._slip = np.zeros(4)  # OU states: vx scale, vy scale, lateral creep, yaw creep
+
+    @property
+    def moving(self) -> bool:
+        return bool(np.any(np.abs(self.velocity) > 1e-4))
+
+    def halt(self) -> None:
+        """Stop dead (a collision or a derailment): velocity and slip state to zero."""
+
+        self.velocity[:] = 0.0
+        self._slip[:] = 0.0
+
+    def step(self, target: np.ndarray, dt: float) -> None:
+        """Advance the wheel velocity by ``dt`` (s) towards ``target`` (vx, vy, wz)."""
+
+        lim = self.limits
+        v = self.velocity
+        rate = (target - v) / max(self.lag_s, dt)
+        for i in range(3):
+            speeding_up = abs(target[i]) > abs(v[i]) and target[i] * v[i] >= 0.0
+            if i == 2:
+                cap = lim.yaw_accel_rad_s2
+            else:
+                cap = lim.accel_m_s2 if speeding_up else lim.decel_m_s2
+            rate[i] = min(max(rate[i], -cap), cap)
+        new = v + rate * dt
+        # never overshoot the target within one step; settle on it within the drives' deadband
+        for i in range(3):
+            if (target[i] - v[i]) * (target[i] - new[i]) < 0.0 or abs(target[i] - new[i]) < (
+                DEADBAND
+            ):
+                new[i] = target[i]
+        self.velocity = new
+
+    def slip(self, model: SlipModel, dt: float, rng: np.random.Generator) -> np.ndarray:
+        """The realised body velocity with slip (vx, vy, wz), drawing from ``rng``."""
+
+        a = math.exp(-dt / model.correlation_s)
+        self._slip = a * self._slip + math.sqrt(1.0 - a * a) * rng.standard_normal(4)
+        v = self.velocity
+        speed = math.hypot(v[0], v[1])
+        return np.array(
+            [
+                v[0] * (1.0 + model.longitudinal * self._slip[0]),
+                v[1] * (1.0 + model.longitudinal * self._slip[1])
+                + model.lateral * speed * self._slip[2],
+                v[2] + model.yaw_rad_per_m * speed * self._slip[3],
+            ]
+        )
