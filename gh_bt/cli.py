@@ -22,7 +22,6 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gh_bt.control.cli",
     "gh_bt.evaluation.cli",
     "gh_bt.evaluation.bench",
-    "gh_bt.drivers.cli",
 )
 
 
