@@ -35,6 +35,7 @@ def estimate_boundary(
     c: float,
     m: float,
     params: PerceptionParams,
+    aligned: bool = True,
 ) -> tuple[float | None, str]:
     """Distance (m) along robot x from the robot origin to the aisle edge, or (None, reason).
 
@@ -42,23 +43,50 @@ def estimate_boundary(
         qx, qy, h: floor-frame points (m); sigma: their depth noise (m).
         c, m: rail centreline ``qy = c + m qx`` in the floor frame (the direction the edge is
             perpendicular to).
+        aligned: True when (c, m) come from the fitted rail. False means the rail was not
+            found and the robot's axes stand in: the edge may then be slanted in those axes, so
+            the front is measured on each side separately and the edge line through both is
+            intersected with the robot's x axis.
     """
 
     s = math.sqrt(1.0 + m * m)
-    lat = np.abs(qy - c - m * qx) / s
+    lat = (qy - c - m * qx) / s
     along = (qx + m * (qy - c)) / s
-    zone = (lat >= params.canopy_clearance_m) & (lat <= params.canopy_outer_m)
+    alat = np.abs(lat)
+    zone = (alat >= params.canopy_clearance_m) & (alat <= params.canopy_outer_m)
     raised = zone & (h > 0.15 + 2.0 * sigma) & (h < 1.5)
-    n = int(raised.sum())
+    n = int(np.count_nonzero(raised))
     if n < params.min_boundary_points:
         return None, "no crop canopy beside the working path in view"
-    est = front_surface(along[raised], sigma[raised])
-    # along = (X - m c) / s on the robot's x axis (qy = 0): solve for X.
-    return est * s + m * c, ""
+    a, la, sg = along[raised], lat[raised], sigma[raised]
+    # Without the rail the edge is not perpendicular to the axes used, and a pooled estimate
+    # would find the nearer end of a slanted edge: take the front on each side separately and
+    # the edge line through both.
+    if aligned:
+        return front_surface(a, sg) * s + m * c, ""
+    fronts = []
+    half = max(params.min_boundary_points // 2, 8)
+    for left in (True, False):
+        sel = la > 0 if left else la < 0
+        if np.count_nonzero(sel) >= half:
+            e_s = front_surface(a[sel], sg[sel])
+            near = sel & (np.abs(a - e_s) < 2.0 * sg)
+            l_s = float(la[near].mean()) if near.any() else float(la[sel].mean())
+            fronts.append((e_s, l_s))
+    if len(fronts) == 2 and abs(fronts[0][1] - fronts[1][1]) > 0.2:
+        (e_l, l_l), (e_r, l_r) = fronts
+        k = (e_l - e_r) / (l_l - l_r)
+    else:
+        e_r, l_r = fronts[0] if fronts else (front_surface(a, sg), 0.0)
+        k = 0.0
+    # The robot's x axis (qy = 0) meets the edge line along = e_r + k (lat - l_r).
+    x = (e_r - k * (c / s + l_r) + m * c / s) * s / (1.0 + k * m)
+    return x, ""
 
 
 #: Mean of a standard normal truncated to [-3, 1]: (phi(-3) - phi(1)) / (Phi(1) - Phi(-3)).
 _TRUNC_MEAN = -0.28277
+FRONT_SHARE = 0.03
 
 
 def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 8) -> float:
@@ -77,7 +105,7 @@ def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 8) -> floa
     lo = float(a.min())
     idx = ((a - lo) / bin_m).astype(np.intp)
     counts = np.bincount(idx)
-    first = int(np.argmax(counts >= 0.3 * counts.max()))
+    first = int(np.argmax(counts >= max(3.0, FRONT_SHARE * counts.max())))
     est = lo + (first + 0.5) * bin_m
     inv = 1.0 / (sigma * sigma)
     for _ in range(iterations):

@@ -12,9 +12,12 @@ and x along the robot's x axis projected onto the plane. Pipe heights are measur
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from gh_bt.perception.lsq import normal_equations, solve3
 
 
 @dataclass(frozen=True)
@@ -37,12 +40,16 @@ class FloorPlane:
 
     @staticmethod
     def from_coeffs(a: float, b: float, c: float, inliers: int = 0, noise_scale: float = 1.0):  # type: ignore[no-untyped-def]
-        n = np.array([-a, -b, 1.0])
-        n /= np.linalg.norm(n)
-        ex = np.array([1.0, 0.0, a])
-        ex /= np.linalg.norm(ex)
-        ey = np.cross(n, ex)
-        rot = np.stack([ex, ey, n], axis=1)
+        nn = math.sqrt(a * a + b * b + 1.0)
+        n = (-a / nn, -b / nn, 1.0 / nn)
+        ne = math.sqrt(1.0 + a * a)
+        ex = (1.0 / ne, 0.0, a / ne)
+        ey = (
+            n[1] * ex[2] - n[2] * ex[1],
+            n[2] * ex[0] - n[0] * ex[2],
+            n[0] * ex[1] - n[1] * ex[0],
+        )
+        rot = np.array([ex, ey, n]).T
         return FloorPlane((a, b, c), rot, np.array([0.0, 0.0, c]), inliers, noise_scale)
 
     def to_floor(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -78,55 +85,46 @@ def fit_floor(
     sigma_h: np.ndarray,
     *,
     start_tolerance_m: float = 0.05,
-    iterations: int = 4,
+    iterations: int = 3,
     min_points: int = 50,
 ) -> FloorPlane | None:
     """Fit the floor plane to robot-frame points (1-D float arrays, m).
 
     ``sigma_h`` is each point's expected height noise (m): the depth noise times the vertical
     component of its ray. Besides the plane, the fit measures how noisy the frame really is:
-    ``noise_scale`` is the robust spread (1.4826 MAD) of the floor residuals in units of
-    ``sigma_h``, about 1 when the noise model holds (night) and larger in sunlight. Returns None
-    when fewer than ``min_points`` points lie near a plane, which means the floor is not in view.
+    ``noise_scale`` is the spread of the floor residuals in units of ``sigma_h`` (RMS within
+    3 spreads, corrected for the truncation), about 1 when the noise model holds (night) and
+    larger in sunlight. Returns None when fewer than ``min_points`` points lie near a plane,
+    which means the floor is not in view.
     """
 
-    a = b = c = 0.0
     w = (np.abs(z) < np.maximum(start_tolerance_m, 3.0 * sigma_h)).astype(np.float64)
-    if w.sum() < min_points:
+    if np.count_nonzero(w) < min_points:
         return None
     inv_var = 1.0 / (sigma_h * sigma_h)
+    design = np.stack([x, y, np.ones_like(x)], axis=1)
     scale = 1.0
-    rn = np.zeros_like(z)
+    coeffs = (0.0, 0.0, 0.0)
     for it in range(iterations):
-        if (w > 0).sum() < min_points:
+        a, rhs = normal_equations(design, w * inv_var, z)
+        sol = solve3(a, rhs)
+        if sol is None:
             return None
-        w = w * inv_var
-        sw = w.sum()
-        wx, wy = w * x, w * y
-        m = np.array(
-            [
-                [wx @ x, wx @ y, wx.sum()],
-                [wx @ y, wy @ y, wy.sum()],
-                [wx.sum(), wy.sum(), sw],
-            ]
-        )
-        rhs = np.array([wx @ z, wy @ z, w @ z])
-        try:
-            a, b, c = np.linalg.solve(m, rhs)
-        except np.linalg.LinAlgError:
-            return None
-        rn = (z - (a * x + b * y + c)) / sigma_h
+        coeffs = sol
+        rn = (z - design @ np.asarray(sol)) / sigma_h
         if it == 0:
             u = rn * (sigma_h / (4.685 * np.maximum(sigma_h, 0.01)))
         else:
-            near = np.abs(rn) < 6.0 * scale
-            if near.sum() >= min_points:
-                scale = min(max(1.4826 * float(np.median(np.abs(rn[near]))), 0.5), 4.0)
-            u = rn / (4.685 * scale)
+            r2 = rn * rn
+            near = r2 < (3.0 * scale) ** 2
+            n_near = np.count_nonzero(near)
+            if n_near >= min_points:
+                # RMS of a normal truncated at 3 sigma is 0.9866 sigma
+                scale = min(max(float(np.sqrt(r2[near].mean())) / 0.9866, 0.5), 4.0)
+            u = rn * (1.0 / (4.685 * scale))
         w = np.maximum(1.0 - u * u, 0.0)
-        w = w * w
-    n_in = int((w > 0).sum())
-    if n_in < min_points:
-        return None
-    plane = FloorPlane.from_coeffs(float(a), float(b), float(c), n_in, scale)
-    return plane
+        w *= w
+        if np.count_nonzero(w) < min_points:
+            return None
+    a_, b_, c_ = coeffs
+    return FloorPlane.from_coeffs(a_, b_, c_, int(np.count_nonzero(w)), scale)

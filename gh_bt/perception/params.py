@@ -30,6 +30,7 @@ class PerceptionParams:
 
     Sampling (pixels):
         coarse_stride: (row, column) step of the grid used for the floor and the pair search.
+        floor_subsample: the floor is fitted to every n-th valid coarse-grid point.
         far_stride, far_floor_m: a denser grid is added where the nominal floor is farther
             than far_floor_m (m) from the camera, where pipes are only a few pixels wide.
         fine_row_density_m: rows along each predicted pipe image are taken every
@@ -63,8 +64,9 @@ class PerceptionParams:
     coarse_stride: tuple[int, int] = (8, 8)
     far_stride: tuple[int, int] = (3, 3)
     far_floor_m: float = 1.8
-    fine_row_density_m: float = 3.0
-    fine_samples_per_row: int = 13
+    floor_subsample: int = 2
+    fine_row_density_m: float = 2.0
+    fine_samples_per_row: int = 11
     fine_margin_m: float = 0.035
 
     depth_rms_coeff: float = 0.0038

@@ -98,7 +98,7 @@ class RailPerception:
         near = x < tb.t[0] + p.max_range_m
         x, y, zz, z = x[near], y[near], zz[near], z[near]
         sigma = p.sigma(z)
-        in_grid = np.flatnonzero(valid[near] < tb.n_grid)
+        in_grid = np.flatnonzero(valid[near] < tb.n_grid)[:: p.floor_subsample]
         sigma_h = np.maximum(sigma[in_grid] * np.abs(tb.crz[valid[near][in_grid]]), 0.001)
         floor = fit_floor(x[in_grid], y[in_grid], zz[in_grid], sigma_h)
         roi = roi_depth(depth, tb.roi_flat, cam.depth_scale) if need_x else None
@@ -127,7 +127,7 @@ class RailPerception:
             out = replace(out, rail_found=True, confidence=self._confidence(pair))
         if need_x:
             c, m = (pair.c, pair.m) if pair_ok and pair is not None else (0.0, 0.0)
-            bd, why = estimate_boundary(qx, qy, h, sigma, c, m, p)
+            bd, why = estimate_boundary(qx, qy, h, sigma, c, m, p, aligned=pair_ok)
             if why:
                 reasons.append(why if pair_ok else f"{why} (rail not found: robot axes used)")
             else:
@@ -157,7 +157,7 @@ class RailPerception:
             fit = fit_pair_rays(origin, *rays, z, sigma, side, fit, p, margin_m=margin)
             moved = abs(fit.c - guess.c) + abs(fit.m - guess.m) * 2.0
             guess = PairGuess(fit.c, fit.m, guess.score)
-            if moved < 0.01:
+            if moved < 0.02:
                 break
         assert fit is not None
         names = ("left", "right")

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gh_bt.perception.lsq import normal_equations, solve3
 from gh_bt.perception.params import PerceptionParams
 
 _BIN_M = 0.01
@@ -158,25 +159,19 @@ def fit_pair(
         w = np.maximum(1.0 - u * u, 0.0)
         w = w * w * inv_var
         gcos = dhor / rho
-        jc = -gcos / s
-        jm = jc * gx - gcos * lat * m / (s * s * s)
-        jh = -dver / rho
-        wjc, wjm, wjh = w * jc, w * jm, w * jh
-        a = np.array(
-            [
-                [wjc @ jc, wjc @ jm, wjc @ jh],
-                [wjc @ jm, wjm @ jm, wjm @ jh],
-                [wjc @ jh, wjm @ jh, wjh @ jh + prior_dh],
-            ]
-        )
-        g = np.array([wjc @ e, wjm @ e, wjh @ e + prior_dh * dh])
-        try:
-            step = np.linalg.solve(a, -g)
-        except np.linalg.LinAlgError:
+        jac = np.empty((gx.size, 3))
+        jac[:, 0] = gcos * (-1.0 / s)
+        jac[:, 1] = jac[:, 0] * gx - gcos * lat * (m / (s * s * s))
+        jac[:, 2] = -dver / rho
+        mat, rhs = normal_equations(jac, w, -e)
+        mat[2, 2] += prior_dh
+        rhs[2] -= prior_dh * dh
+        step = solve3(mat, rhs)
+        if step is None:
             break
-        c += float(step[0])
-        m += float(step[1])
-        dh = min(max(dh + float(step[2]), -_DH_MAX), _DH_MAX)
+        c += step[0]
+        m += step[1]
+        dh = min(max(dh + step[2], -_DH_MAX), _DH_MAX)
         if it >= 3 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
             break
     stats = []
@@ -212,7 +207,7 @@ def fit_pair_rays(
     start: PairFit,
     params: PerceptionParams,
     *,
-    iterations: int = 5,
+    iterations: int = 4,
     margin_m: float = 0.012,
 ) -> PairFit:
     """Refine the pair by comparing measured depth with the depth the model predicts per pixel.
@@ -269,25 +264,20 @@ def fit_pair_rays(
         U = u0 + lam * du
         W = w0 + lam * dz
         px = ox + lam * dx
-        gc = U * (-1.0 / s) / sq
-        gm = U * (-px / s - (U + half_g_side) * m / (s * s)) / sq
-        gh = -W / sq
-        wgc, wgm, wgh = w * gc, w * gm, w * gh
-        mat = np.array(
-            [
-                [wgc @ gc, wgc @ gm, wgc @ gh],
-                [wgc @ gm, wgm @ gm, wgm @ gh],
-                [wgc @ gh, wgm @ gh, wgh @ gh + prior_dh],
-            ]
-        )
-        rhs = np.array([wgc @ e, wgm @ e, wgh @ e - prior_dh * dh])
-        try:
-            step = np.linalg.solve(mat, rhs)
-        except np.linalg.LinAlgError:
+        inv_sq = 1.0 / sq
+        g = np.empty((z.size, 3))
+        g[:, 0] = U * inv_sq * (-1.0 / s)
+        g[:, 1] = U * inv_sq * (-px / s - (U + half_g_side) * (m / (s * s)))
+        g[:, 2] = -W * inv_sq
+        mat, rhs = normal_equations(g, w, e)
+        mat[2, 2] += prior_dh
+        rhs[2] -= prior_dh * dh
+        step = solve3(mat, rhs)
+        if step is None:
             break
-        c += float(step[0])
-        m += float(step[1])
-        dh = min(max(dh + float(step[2]), -_DH_MAX), _DH_MAX)
+        c += step[0]
+        m += step[1]
+        dh = min(max(dh + step[2], -_DH_MAX), _DH_MAX)
         if it >= 2 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
             break
     inlier = ok & (w > 0) & (np.abs(e) < 2.5 * sigma)

@@ -56,7 +56,9 @@ class CameraTables:
         grid[sy // 2 :: sy, sx // 2 :: sx] = True
         with np.errstate(divide="ignore", invalid="ignore"):
             floor_depth = np.where(rz < -1e-6, -float(camera.mount.z) / rz, np.inf)
-        far = (floor_depth > params.far_floor_m) & (floor_depth < params.max_range_m + 0.5)
+        far = (floor_depth > params.far_floor_m) & (
+            (floor_depth < params.max_range_m + 0.5) | (rz > -0.1)
+        )
         fy, fx = params.far_stride
         dense = np.zeros((h, w), bool)
         dense[fy // 2 :: fy, fx // 2 :: fx] = True
