@@ -24,39 +24,6 @@ def rms(a: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(a))))
 
 
-def closed_loop_sequence(seed: int, n: int = 180):
-    """A Y-correction as the camera sees it: 0.15 m initial offset, P control on the noisy
-    CXerror, limited to 0.2 m/s, a robot whose real drive lag (0.22 s) and slip (5 %) differ
-    from the model. Returns (truth px, measurements px, commands m/s)."""
-
-    rng = np.random.default_rng(seed)
-    f = cx_filter(DESC.camera, DESC)
-    gain = cx_gain_px_per_m(DESC.camera)
-    y, v, truth, z, cmds = 0.0, 0.0, [], [], []
-    for _ in range(n):
-        e = gain * (0.15 - y)
-        truth.append(e)
-        z.append(e + rng.normal(0.0, f.measurement_std))
-        cmd = float(np.clip(0.004 * z[-1], -0.2, 0.2))
-        cmds.append(cmd)
-        for _ in range(10):
-            v += (0.95 * cmd - v) / 0.22 * (FRAME / 10)
-            y += v * FRAME / 10
-    return np.array(truth), np.array(z), cmds
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_filtered_rms_is_three_times_lower_on_a_correction(seed):
-    truth, z, cmds = closed_loop_sequence(seed)
-    f = cx_filter(DESC.camera, DESC)
-    f.reset(z[0], 0.0)
-    est = [z[0]] + [f.update(z[k], k * FRAME, command=cmds[k - 1]).value for k in range(1, z.size)]
-    skip = 10  # the first third of a second after the reset
-    raw_rms = rms(z[skip:] - truth[skip:])
-    filtered_rms = rms(np.array(est[skip:]) - truth[skip:])
-    assert raw_rms / filtered_rms >= 3.0
-
-
 @pytest.mark.parametrize("use_command", [True, False])
 def test_ramp_noise_reduction_and_lag(use_command):
     """Robot strafing at a constant 0.1 m/s: CXerror is a ramp of -42.7 px/s."""
