@@ -10,12 +10,18 @@ behaviour                   status change                  recorded (rail k = th
 ==========================  =============================  ========================================
 ``align_y``                 starts (first time on rail k)  ``y_start_mm``
 ``enter_rail``              starts                         one entry attempt
-``enter_rail``              SUCCESS                        ``y_entry_mm``, entered, entry time
+``enter_rail``              SUCCESS                        entered (if truly on the rail), time
 ``escape_rail``             SUCCESS                        escape time (a rail change starts)
 ``approach_edge``           SUCCESS                        ``x_error_mm`` = truth - target
 ``align_yaw``               starts (first time on rail k)  ``yaw_before_deg``
 ``align_yaw``               SUCCESS                        ``yaw_after_deg``
 ==========================  =============================  ========================================
+
+``y_entry_mm`` is taken at the moment the rail is entered: when the simulator reports the
+physical entry (its ``rail_entry`` or ``derailment`` event: the front rail wheels reaching the
+pipe ends, with the true lateral error then), converted to this project's sign (the rail
+centreline's offset in the robot frame, +left). Without simulator events (a fake robot) it is the
+true offset when ``enter_rail`` succeeds.
 
 A *rail change* is the time from the end of rail k-1's escape to rail k's entry (X-correction,
 Yaw-correction, the move to the next rail, Y-correction and the entry).
@@ -44,26 +50,7 @@ from gh_bt.sim.pose import Pose2D
 from gh_bt.sim.truth import ground_truth
 from gh_bt.sim.world import World
 
-PoseSource = Callable[[], Pose2D]
-
 _WATCHED = (AlignY, AlignYaw, ApproachEdge, EnterRail, EscapeRail)
-
-
-def sim_pose_source(robot: Any) -> PoseSource:
-    """The true pose of a simulator robot (``robot.truth.pose``).
-
-    Raises TypeError when the robot has no ground truth (real hardware).
-    """
-
-    truth = getattr(robot, "truth", None)
-    if truth is None or not hasattr(truth, "pose"):
-        raise TypeError(f"{type(robot).__name__} has no ground truth (robot.truth.pose)")
-
-    def pose() -> Pose2D:
-        p = robot.truth.pose
-        return p if isinstance(p, Pose2D) else Pose2D(float(p[0]), float(p[1]), float(p[2]))
-
-    return pose
 
 
 class TruthObserver:
@@ -71,7 +58,9 @@ class TruthObserver:
 
     Args:
         world: the simulated greenhouse (rail positions, aisle edge, end wall).
-        pose: returns the robot's true pose now.
+        truth: the robot's ground truth: ``pose`` (a :class:`Pose2D`, read every tick) and,
+            when the simulator keeps them, ``events`` (its :class:`~gh_bt.sim.robot.SimEvent`
+            list) and ``on_rail`` (carried by the rail).
         robot_length_m, robot_width_m: body size (m), for the rail-end contact check.
         path_every_s: keep the true pose this often (s, robot clock) in :attr:`path`; 0 = never.
         wheel_set: returns the wheel set in use now (default: read from the executive's
@@ -81,7 +70,7 @@ class TruthObserver:
     def __init__(
         self,
         world: World,
-        pose: PoseSource,
+        truth: Any,
         *,
         robot_length_m: float,
         robot_width_m: float,
@@ -89,7 +78,8 @@ class TruthObserver:
         wheel_set: Callable[[], WheelSet | None] | None = None,
     ):
         self.world = world
-        self.pose = pose
+        self.truth = truth
+        self._events_seen = 0
         self.half_length = robot_length_m / 2.0
         self.half_width = robot_width_m / 2.0
         self.path_every_s = path_every_s
@@ -112,7 +102,8 @@ class TruthObserver:
             self._last = {id(n): Status.INVALID for n in self._nodes}
         now = ex.clock.now()
         rail = ex.current_rail if ex.current_rail is not None else 0
-        pose = self.pose()
+        pose = self.truth.pose
+        self.read_events()
         for node in self._nodes:
             before, after = self._last[id(node)], node.status
             if after is before:
@@ -146,8 +137,9 @@ class TruthObserver:
             if started:
                 s.entry_attempts += 1
             elif succeeded:
-                s.y_entry_mm = 1000.0 * gt.lateral_offset_m
-                s.entered = True
+                if not hasattr(self.truth, "events"):
+                    s.y_entry_mm = 1000.0 * gt.lateral_offset_m
+                s.entered = bool(getattr(self.truth, "on_rail", True))
                 s.entry_t = now
                 if self._last_escape_t is not None:
                     s.change_time_s = now - self._last_escape_t
@@ -164,6 +156,20 @@ class TruthObserver:
                 s.yaw_before_deg = gt.yaw_deg
             elif succeeded:
                 s.yaw_after_deg = gt.yaw_deg
+
+    def read_events(self) -> None:
+        """Take the Y error at entry from the simulator's new entry/derailment events."""
+
+        events = getattr(self.truth, "events", None)
+        if events is None:
+            return
+        for ev in events[self._events_seen :]:
+            if ev.kind in ("rail_entry", "derailment"):
+                # the simulator gives the robot's offset from the rail (+left); the measure is
+                # the rail's offset seen from the robot, along the robot's y axis
+                offset = -ev.lateral_error_m / math.cos(ev.yaw_error_rad)
+                self.sample(ev.rail_index).y_entry_mm = 1000.0 * offset
+        self._events_seen = len(events)
 
     def check_contacts(self, pose: Pose2D, rail: int, wheels: WheelSet | None) -> None:
         """Count rail-end contacts and derailments (rising edges) from the true pose."""

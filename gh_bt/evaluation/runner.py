@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from gh_bt.evaluation.metrics import TrialResult
-from gh_bt.evaluation.observer import TruthObserver, sim_pose_source
+from gh_bt.evaluation.observer import TruthObserver
 from gh_bt.evaluation.trials import TrialSpec
 from gh_bt.sim.pose import Pose2D
 
@@ -84,7 +84,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
     )
     observer = TruthObserver(
         robot.world,
-        sim_pose_source(robot),
+        robot.truth,
         robot_length_m=robot.description.length_m,
         robot_width_m=robot.description.width_m,
         path_every_s=spec.path_every_s,
@@ -93,6 +93,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         summary = run_mission(mission, robot, on_tick=observer)
     finally:
         robot.close()
+    observer.read_events()  # events of the last tick (a run can end in the middle of one)
     result.status, result.reason = summary.status, summary.reason
     result.sim_time_s, result.wall_time_s = summary.sim_time_s, summary.wall_time_s
     result.rails = observer.samples()

@@ -91,10 +91,11 @@ class _Script:
 def _observe(world: World, script: _Script, steps):
     """Run the observer over ``steps``: (t, pose, {node: status}, rail, wheels)."""
 
-    state = {"pose": Pose2D(), "wheels": WheelSet.OUTER}
+    truth = SimpleNamespace(pose=Pose2D())
+    state = {"wheels": WheelSet.OUTER}
     obs = TruthObserver(
         world,
-        lambda: state["pose"],
+        truth,
         robot_length_m=1.83,
         robot_width_m=0.88,
         path_every_s=1.0,
@@ -103,7 +104,7 @@ def _observe(world: World, script: _Script, steps):
     for t, pose, statuses, rail, wheels in steps:
         script.clock.sleep_until(t)
         script.current_rail = rail
-        state["pose"], state["wheels"] = pose, wheels
+        truth.pose, state["wheels"] = pose, wheels
         for node, status in statuses.items():
             node.status = status
         obs(script)
@@ -171,3 +172,29 @@ def test_trial_rows_flatten_every_rail():
     assert [r["rail"] for r in rows] == [0, 1]
     assert all(r["trial"] == 3 and r["controller"] == "pid" for r in rows)
     assert "entry_t" not in rows[0]
+
+
+def test_the_y_error_at_entry_comes_from_the_simulators_entry_event():
+    """The pipes centre the robot as it climbs on: the error is the one at the physical entry."""
+
+    world = World.from_layout(2, 1.6, 10.0, "left")
+    s = _Script()
+    truth = SimpleNamespace(pose=Pose2D(-1.5, 0.0, 0.0), events=(), on_rail=False)
+    obs = TruthObserver(world, truth, robot_length_m=1.83, robot_width_m=0.88)
+    s.current_rail = 0
+    s.enter.status = Status.RUNNING
+    obs(s)
+    # the front rail wheels reach the pipe ends 12 mm right of the centreline, yaw 1 deg
+    entry = SimpleNamespace(kind="rail_entry", rail_index=0, lateral_error_m=-0.012,
+                            yaw_error_rad=math.radians(1.0))  # fmt: skip
+    truth.events, truth.on_rail, truth.pose = (entry,), True, Pose2D(-0.5, 0.0, 0.0)
+    s.enter.status = Status.SUCCESS
+    obs(s)
+    # a later derailment on rail 1 is an entry attempt whose error counts too
+    bad = SimpleNamespace(kind="derailment", rail_index=1, lateral_error_m=0.07, yaw_error_rad=0.0)
+    truth.events = (entry, bad)
+    obs(s)
+    r0, r1 = obs.samples()
+    assert r0.y_entry_mm == pytest.approx(12.0 / math.cos(math.radians(1.0)))
+    assert r0.entered and r0.entry_attempts == 1
+    assert r1.y_entry_mm == pytest.approx(-70.0)
