@@ -34,9 +34,9 @@ class GroundTruth:
 
     def to_dict(self) -> dict[str, float | int]:
         return {
-            "lateral_offset_m": round(self.lateral_offset_m, 6),
-            "yaw_deg": round(self.yaw_deg, 6),
-            "boundary_distance_m": round(self.boundary_distance_m, 6),
+            "lateral_offset_m": round(self.lateral_offset_m, 6) + 0.0,  # + 0.0: no "-0.0"
+            "yaw_deg": round(self.yaw_deg, 6) + 0.0,
+            "boundary_distance_m": round(self.boundary_distance_m, 6) + 0.0,
             "rail_index": self.rail_index,
         }
 
