@@ -10,7 +10,14 @@ A *trial* is one mission run from one randomized arrival. For every rail the mis
   the aisle than wanted, it backed up too far);
 * ``yaw_before_deg`` / ``yaw_after_deg``: true rail direction in the robot frame when the
   Yaw-correction starts (the first attempt on that rail) and when it ends successfully;
-* entry attempts and whether the rail was entered, and the rail-change time.
+* entry attempts and whether the rail was entered; the times (s, robot clock) the rail was
+  entered and escaped.
+
+A trial's *rail-change time* (:func:`rail_change_time`) is the time it spent off the rails per
+rail driven: everything but running along the rails (Y-correction, rail entry, X-correction,
+Yaw-correction and, between rails, the move to the next one), divided by the number of rails.
+For a multi-rail mission that is the mean time from leaving one rail to being on the next one;
+it is defined for a one-rail mission too.
 
 :func:`summarise` pools the samples of many trials of one (condition, controller) into a
 :class:`GroupResult`. Missing values (a correction that never finished) are left out of the RMSE
@@ -60,9 +67,8 @@ class RailSample:
     yaw_after_deg: float | None = None
     entry_attempts: int = 0
     entered: bool = False
-    change_time_s: float | None = None
-    entry_t: float | None = field(default=None, repr=False)
-    escape_t: float | None = field(default=None, repr=False)
+    entry_t: float | None = None
+    escape_t: float | None = None
 
     def value(self, measure: str) -> float | None:
         """The sample of ``measure`` (``y``, ``x``, ``yaw_before``, ``yaw_after``)."""
@@ -85,6 +91,8 @@ class TrialResult:
         status, reason: the executive's summary status and reason.
         sim_time_s, wall_time_s: simulated and real duration of the run (s).
         rails: one sample per rail reached.
+        rail_change_time_s: off-rail time per rail (:func:`rail_change_time`); None unless the
+            mission completed.
         derailments, rail_end_contacts: counted from ground truth during the run.
         path: true (x, y, yaw) poses, a few per second (for plots).
     """
@@ -100,6 +108,7 @@ class TrialResult:
     sim_time_s: float = 0.0
     wall_time_s: float = 0.0
     rails: list[RailSample] = field(default_factory=list)
+    rail_change_time_s: float | None = None
     derailments: int = 0
     rail_end_contacts: int = 0
     path: list[tuple[float, float, float]] = field(default_factory=list, repr=False)
@@ -126,6 +135,7 @@ class TrialResult:
             "reason": self.reason,
             "sim_time_s": round(self.sim_time_s, 3),
             "wall_time_s": round(self.wall_time_s, 3),
+            "rail_change_time_s": _round(self.rail_change_time_s),
             "derailments": self.derailments,
             "rail_end_contacts": self.rail_end_contacts,
         }
@@ -133,8 +143,6 @@ class TrialResult:
         rows = []
         for r in rails:
             d = asdict(r)
-            d.pop("entry_t")
-            d.pop("escape_t")
             rows.append({**base, **{k: _round(v) for k, v in d.items()}})
         return rows
 
@@ -167,7 +175,7 @@ class GroupResult:
     derailments: int
     rail_end_contacts: int
     rail_change_time_s: float | None
-    rail_changes: int
+    rail_change_trials: int
 
     @property
     def entry_success_rate(self) -> float | None:
@@ -201,7 +209,7 @@ class GroupResult:
             "missions_completed": self.completed,
             "entry_attempts": self.entry_attempts,
             "entries": self.entries,
-            "rail_changes": self.rail_changes,
+            "rail_change_trials": self.rail_change_trials,
         }
         return out
 
@@ -224,7 +232,7 @@ def summarise(trials: Sequence[TrialResult]) -> GroupResult:
         vals = [r.value(m.key) for r in samples]
         present = [v for v in vals if v is not None]
         stats[m.key] = Stat(rmse(present), max_abs(present), len(present), len(vals) - len(present))
-    changes = [r.change_time_s for r in samples if r.change_time_s is not None]
+    changes = [t.rail_change_time_s for t in trials if t.rail_change_time_s is not None]
     return GroupResult(
         condition=condition,
         controller=controller,
@@ -236,8 +244,19 @@ def summarise(trials: Sequence[TrialResult]) -> GroupResult:
         derailments=sum(t.derailments for t in trials),
         rail_end_contacts=sum(t.rail_end_contacts for t in trials),
         rail_change_time_s=mean(changes),
-        rail_changes=len(changes),
+        rail_change_trials=len(changes),
     )
+
+
+def rail_change_time(rails: Sequence[RailSample], t_start: float, t_end: float) -> float | None:
+    """Off-rail time per rail (s): the run's duration minus the time between each rail's entry
+    and escape, divided by the number of rails driven (entered and escaped). None if none was."""
+
+    driven = [r for r in rails if r.entry_t is not None and r.escape_t is not None]
+    if not driven:
+        return None
+    on_rails = sum(r.escape_t - r.entry_t for r in driven)  # type: ignore[operator]
+    return (t_end - t_start - on_rails) / len(driven)
 
 
 def group_trials(trials: Iterable[TrialResult]) -> dict[tuple[str, str], list[TrialResult]]:

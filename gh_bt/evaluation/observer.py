@@ -23,8 +23,9 @@ pipe ends, with the true lateral error then), converted to this project's sign (
 centreline's offset in the robot frame, +left). Without simulator events (a fake robot) it is the
 true offset when ``enter_rail`` succeeds.
 
-A *rail change* is the time from the end of rail k-1's escape to rail k's entry (X-correction,
-Yaw-correction, the move to the next rail, Y-correction and the entry).
+The entry and escape times give the trial's rail-change time
+(:func:`gh_bt.evaluation.metrics.rail_change_time`); :attr:`TruthObserver.t_start` is the time of
+the first tick.
 
 Rail-end contacts and derailments come from the simulator's own bookkeeping when it keeps any
 (``truth.summary()`` keys ``rail_end_contacts`` / ``derailments``); otherwise they are counted
@@ -93,7 +94,7 @@ class TruthObserver:
         self._next_path_t = -math.inf
         self._in_contact = False
         self._derailed = False
-        self._last_escape_t: float | None = None
+        self.t_start: float | None = None
 
     # -- the on_tick callback -----------------------------------------------------------------
     def __call__(self, ex: Any) -> None:
@@ -101,6 +102,8 @@ class TruthObserver:
             self._nodes = [n for n in ex.nodes if isinstance(n, _WATCHED)]
             self._last = {id(n): Status.INVALID for n in self._nodes}
         now = ex.clock.now()
+        if self.t_start is None:
+            self.t_start = now
         rail = ex.current_rail if ex.current_rail is not None else 0
         pose = self.truth.pose
         self.read_events()
@@ -141,13 +144,9 @@ class TruthObserver:
                     s.y_entry_mm = 1000.0 * gt.lateral_offset_m
                 s.entered = bool(getattr(self.truth, "on_rail", True))
                 s.entry_t = now
-                if self._last_escape_t is not None:
-                    s.change_time_s = now - self._last_escape_t
-                    self._last_escape_t = None
         elif isinstance(node, EscapeRail):
             if succeeded:
                 s.escape_t = now
-                self._last_escape_t = now
         elif isinstance(node, ApproachEdge):
             if succeeded:
                 s.x_error_mm = 1000.0 * (gt.boundary_distance_m - float(node.target_m))

@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from gh_bt.evaluation.metrics import TrialResult
+from gh_bt.evaluation.metrics import TrialResult, rail_change_time
 from gh_bt.evaluation.observer import TruthObserver
 from gh_bt.evaluation.trials import TrialSpec
 from gh_bt.sim.pose import Pose2D
@@ -97,6 +97,9 @@ def run_trial(spec: TrialSpec) -> TrialResult:
     result.status, result.reason = summary.status, summary.reason
     result.sim_time_s, result.wall_time_s = summary.sim_time_s, summary.wall_time_s
     result.rails = observer.samples()
+    if summary.status == "success" and observer.t_start is not None:
+        t0 = observer.t_start
+        result.rail_change_time_s = rail_change_time(result.rails, t0, t0 + summary.sim_time_s)
     truth = summary.truth or {}
     result.derailments = int(truth.get("derailments", observer.derailments))
     result.rail_end_contacts = int(truth.get("rail_end_contacts", observer.rail_end_contacts))

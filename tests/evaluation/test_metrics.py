@@ -9,7 +9,14 @@ import pytest
 from py_trees.common import Status
 
 from gh_bt.clock import ManualClock
-from gh_bt.evaluation.metrics import RailSample, TrialResult, max_abs, rmse, summarise
+from gh_bt.evaluation.metrics import (
+    RailSample,
+    TrialResult,
+    max_abs,
+    rail_change_time,
+    rmse,
+    summarise,
+)
 from gh_bt.evaluation.observer import TruthObserver
 from gh_bt.messages import WheelSet
 from gh_bt.sim.pose import Pose2D
@@ -46,8 +53,7 @@ def test_summarise_pools_rails_of_all_trials_and_counts_missing():
         0,
         [
             RailSample(0, y_entry_mm=3.0, x_error_mm=-6.0, entry_attempts=1, entered=True),
-            RailSample(1, y_entry_mm=-4.0, x_error_mm=None, entry_attempts=2, entered=True,
-                       change_time_s=20.0),
+            RailSample(1, y_entry_mm=-4.0, x_error_mm=None, entry_attempts=2, entered=True),
         ],
     )  # fmt: skip
     b = _trial(
@@ -58,6 +64,7 @@ def test_summarise_pools_rails_of_all_trials_and_counts_missing():
         derailments=1,
         contacts=2,
     )
+    a.rail_change_time_s = 20.0
     g = summarise([a, b])
     y = g.stats["y"]
     assert y.rmse == pytest.approx(math.sqrt((9 + 16 + 0) / 3)) and y.max == 4.0 and y.n == 3
@@ -66,7 +73,7 @@ def test_summarise_pools_rails_of_all_trials_and_counts_missing():
     assert g.entry_attempts == 4 and g.entries == 2 and g.entry_success_rate == 0.5
     assert g.derailments == 1 and g.rail_end_contacts == 2
     assert g.completed == 1 and g.trials == 2
-    assert g.rail_change_time_s == 20.0 and g.rail_changes == 1
+    assert g.rail_change_time_s == 20.0 and g.rail_change_trials == 1
 
 
 def test_summarise_refuses_mixed_groups():
@@ -138,10 +145,11 @@ def test_observer_records_truth_at_the_measured_moments():
     assert r0.x_error_mm == pytest.approx(1000 * (1.52 / math.cos(deg(2.2)) - 1.5))
     assert r0.yaw_before_deg == pytest.approx(-2.2)
     assert r0.yaw_after_deg == pytest.approx(0.3)
-    assert r0.change_time_s is None  # the first rail has no rail change before it
+    assert (r0.entry_t, r0.escape_t) == (8.0, 30.0)
     assert r1.y_start_mm == pytest.approx(-20.0)
     assert r1.y_entry_mm == pytest.approx(2.0)
-    assert r1.change_time_s == pytest.approx(60.0 - 30.0)
+    assert r1.entry_t == 60.0 and r1.escape_t is None
+    assert obs.t_start == 0.0
     assert obs.derailments == 0 and obs.rail_end_contacts == 0
     assert len(obs.path) == len(steps)
 
@@ -166,12 +174,23 @@ def test_observer_counts_each_rail_end_contact_and_derailment_once():
     assert obs.derailments == 1
 
 
+def test_rail_change_time_is_the_off_rail_time_per_rail_driven():
+    rails = [
+        RailSample(0, entry_t=10.0, escape_t=60.0),
+        RailSample(1, entry_t=90.0, escape_t=140.0),
+        RailSample(2, entry_t=170.0),  # entered, never escaped: not a rail driven
+    ]
+    # 200 s in all, 100 s on the rails, 2 rails driven
+    assert rail_change_time(rails, 0.0, 200.0) == pytest.approx(50.0)
+    assert rail_change_time([RailSample(0, entry_t=5.0)], 0.0, 10.0) is None
+
+
 def test_trial_rows_flatten_every_rail():
     t = _trial("pid", 3, [RailSample(0, y_entry_mm=1.0), RailSample(1, x_error_mm=2.0)])
     rows = t.to_rows()
     assert [r["rail"] for r in rows] == [0, 1]
     assert all(r["trial"] == 3 and r["controller"] == "pid" for r in rows)
-    assert "entry_t" not in rows[0]
+    assert rows[0]["rail_change_time_s"] is None
 
 
 def test_the_y_error_at_entry_comes_from_the_simulators_entry_event():
