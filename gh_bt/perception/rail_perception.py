@@ -111,15 +111,20 @@ class RailPerception:
         out = replace(empty, roi_depth_m=roi)
         pair: PairFit | None = None
         pair_ok = False
-        guess = search_pair(qx, qy, h, sigma, p)
-        if guess is None:
+        guesses = search_pair(qx, qy, h, sigma, p)
+        if not guesses:
             if need_rail:
                 reasons.append("no rail pair in view")
         else:
-            pair, why = self._fit(depth, floor, guess, float(qx.min()), floor.noise_scale)
-            pair_ok = not why
-            if why and need_rail:
-                reasons.append(why)
+            first_why = ""
+            for guess in guesses:
+                pair, why = self._fit(depth, floor, guess, float(qx.min()), floor.noise_scale)
+                if not why:
+                    pair_ok = True
+                    break
+                first_why = first_why or why
+            if not pair_ok and need_rail:
+                reasons.append(first_why)
         if pair_ok and need_rail:
             assert pair is not None
             out = replace(out, **self._rail_fields(floor, pair, want))

@@ -62,54 +62,61 @@ class PairFit:
 
 
 def search_pair(
-    qx: np.ndarray, qy: np.ndarray, h: np.ndarray, sigma: np.ndarray, params: PerceptionParams
-) -> PairGuess | None:
-    """Coarse search for the rail pair nearest to the robot among raised floor-frame points.
+    qx: np.ndarray,
+    qy: np.ndarray,
+    h: np.ndarray,
+    sigma: np.ndarray,
+    params: PerceptionParams,
+    max_candidates: int = 3,
+) -> list[PairGuess]:
+    """Coarse search for rail pairs among raised floor-frame points, best first.
 
     Points at pipe height are binned by ``qy - m * qx`` for a fan of slopes ``m``; a pair shows
-    as two peaks ``gauge`` apart. Among the pairs within ``max_lateral_m`` whose support is at
-    least half the best one's, the one nearest the robot's centre is returned. None when no slope
-    gives two supported peaks.
+    as two peaks ``gauge`` apart, scored by the smaller of the two peaks' support. Returns up to
+    ``max_candidates`` distinct peaks of that score within ``max_lateral_m`` (each is verified by
+    the fine fit; a false one is rejected there), or an empty list.
     """
 
     r = params.pipe_radius_m
     lo_h = params.pipe_height_m - r - 0.01
     hi_h = params.pipe_height_m + r + 0.02 + 2.0 * sigma
     band = (h > lo_h) & (h < hi_h)
-    if int(band.sum()) < 4:
-        return None
+    if int(np.count_nonzero(band)) < 4:
+        return []
     bx, by = qx[band], qy[band]
     n_slopes = 2 * int(math.ceil(math.degrees(params.max_yaw))) + 1
     slopes = np.tan(np.linspace(-params.max_yaw, params.max_yaw, n_slopes))
     half_span = params.max_lateral_m + params.gauge_m / 2.0 + 0.1
     n_bins = int(math.ceil(2.0 * half_span / _BIN_M))
     off = by[None, :] - slopes[:, None] * bx[None, :]
-    b = np.floor((off + half_span) / _BIN_M).astype(np.int64)
-    ok = (b >= 0) & (b < n_bins)
-    k = np.broadcast_to(np.arange(n_slopes)[:, None], b.shape)
-    hist = np.bincount((k * n_bins + b)[ok], minlength=n_slopes * n_bins).reshape(n_slopes, n_bins)
-    cs = np.concatenate([np.zeros((n_slopes, 1), np.int64), np.cumsum(hist, axis=1)], axis=1)
+    b = ((off + half_span) * (1.0 / _BIN_M)).astype(np.int64)
+    ok = (b >= 0) & (b < n_bins) & (off > -half_span)
+    b += (np.arange(n_slopes) * n_bins)[:, None]
+    hist = np.bincount(b[ok], minlength=n_slopes * n_bins).reshape(n_slopes, n_bins)
+    cs = np.zeros((n_slopes, n_bins + 1), np.int64)
+    np.cumsum(hist, axis=1, out=cs[:, 1:])
     win = cs[:, _WINDOW_BINS:] - cs[:, :-_WINDOW_BINS]  # win[k, j] = sum hist[k, j:j+W]
     n_win = win.shape[1]
     gap = np.rint(params.gauge_m * np.sqrt(1.0 + slopes * slopes) / _BIN_M).astype(np.int64)
     j = np.arange(n_win)[None, :]
     jl = j + gap[:, None]
-    valid = jl < n_win
     left = np.take_along_axis(win, np.minimum(jl, n_win - 1), axis=1)
-    score = np.where(valid, np.minimum(win, left), 0)
+    score = np.where(jl < n_win, np.minimum(win, left), 0)
     centre = -half_span + (j + _WINDOW_BINS / 2.0 + gap[:, None] / 2.0) * _BIN_M
-    score = np.where(np.abs(centre) <= params.max_lateral_m, score, 0)
+    score[np.abs(centre) > params.max_lateral_m] = 0
+    out: list[PairGuess] = []
     best = int(score.max())
-    if best < 3:
-        return None
-    cand = np.argwhere(score >= max(3, best // 2))
-    cc = centre[cand[:, 0], cand[:, 1]]
-    nearest = float(cc[np.argmin(np.abs(cc))])
-    near = np.abs(cc - nearest) < 0.1
-    sc = score[cand[:, 0], cand[:, 1]]
-    pick = int(np.argmax(np.where(near, sc, -1)))
-    kk, jj = cand[pick]
-    return PairGuess(float(cc[pick]), float(slopes[kk]), int(score[kk, jj]))
+    for _ in range(max_candidates):
+        kk, jj = np.unravel_index(int(np.argmax(score)), score.shape)
+        sc = int(score[kk, jj])
+        if sc < max(3, best // 4):
+            break
+        c = float(centre[kk, jj])
+        out.append(PairGuess(c, float(slopes[kk]), sc))
+        near_c = np.abs(centre - c) < 0.10
+        near_k = np.abs(np.arange(n_slopes) - kk) <= 3
+        score[near_c & near_k[:, None]] = 0
+    return out
 
 
 def fit_pair(
