@@ -25,6 +25,7 @@ frame (drawing 400 k normals per frame would cost more than the whole geometry).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from statistics import NormalDist
 
@@ -44,7 +45,7 @@ _LEAF_MIN_Z_M = 0.15  # leaves hang down to this height
 _FACE_CELL_M = 0.06  # canopy face roughness cells
 _FLOOR_LEAF_CELL_M = 0.15  # fallen leaves: at most one disc (radius 6 cm) per cell
 _FLOOR_LEAF_HEIGHT_M = 0.015
-_FLOOR_LEAF_RANGE_M = 5.0  # fallen leaves are drawn only this close (invisible beyond)
+_FLOOR_LEAF_RANGE_M = 4.0  # fallen leaves are drawn only this close (invisible beyond)
 _RAIL_LEAF_CELL_M = 0.20  # leaves on pipes: at most one per 20 cm of pipe
 _RAIL_LEAF_HALF_WIDTH_M = 0.06
 _RAIL_LEAF_LIFT_M = 0.004
@@ -167,12 +168,27 @@ class DepthRenderer:
         self._noise = np.random.default_rng(_NOISE_TABLE_SEED).standard_normal(
             max(1 << 21, 3 * self._n), dtype=np.float32
         )
+        self._keep: dict[float, np.ndarray] = {}
         self._hash_table = np.random.default_rng(world.seed).random(1 << 16, dtype=np.float32)
         shape = (self._block, w)
         names = ("dx", "dy", "inv", "t1", "t2", "a", "b", "c", "d")
         self._buf = {k: np.empty(shape, np.float32) for k in names}
         self._mask = np.empty(shape, dtype=bool)
         self._mask2 = np.empty(shape, dtype=bool)
+
+    def _keep_table(self, dropout: float) -> np.ndarray:
+        """Pixels kept by random dropout, one boolean per entry of the noise table.
+
+        An entry is dropped when its standard normal value is beyond the two-sided quantile
+        of ``dropout`` (read at another offset than the noise, so the two are independent).
+        """
+
+        table = self._keep.get(dropout)
+        if table is None:
+            threshold = np.float32(NormalDist().inv_cdf(1.0 - dropout / 2.0))
+            table = np.abs(self._noise) <= threshold
+            self._keep[dropout] = table
+        return table
 
     def _u(self, a: np.ndarray, b: np.ndarray, salt: int) -> np.ndarray:
         """A repeatable pseudo-random float32 in [0, 1) per integer cell pair (a, b)."""
@@ -187,13 +203,15 @@ class DepthRenderer:
     def depth_m(self, pose: Pose2D) -> np.ndarray:
         """Noise-free optical depth (m) per pixel, float32 (H, W); ``inf`` where nothing is hit."""
 
+        return self._trace(pose, None)
+
+    def _trace(
+        self, pose: Pose2D, sink: Callable[[int, int, np.ndarray], None] | None
+    ) -> np.ndarray:
+        """Depth of every pixel, block of rows by block; ``sink(r0, r1, z_rows)`` after each."""
+
         mx, my, mz = self._m
         ox, oy = pose.to_world(mx, my)
-        pipes = []
-        for pipe_id, yp in enumerate(self.world.all_pipe_centres_y()):
-            win = self._pipe_window(pose, yp)
-            if win is not None:
-                pipes.append((pipe_id, yp, *win))
         view = _View(
             pose,
             np.float32(math.cos(pose.yaw)),
@@ -201,15 +219,29 @@ class DepthRenderer:
             ox,
             oy,
             mz,
-            tuple(pipes),
+            (),
         )
-        h = self.camera.height
-        z = np.empty((h, self.camera.width), dtype=np.float32)
+        pipes = []
+        for pipe_id, yp in enumerate(self.world.all_pipe_centres_y()):
+            win = self._pipe_window(pose, yp)
+            if win is not None:
+                idx = self._pipe_pixels(view, yp, *win)
+                if idx.size:
+                    pipes.append((pipe_id, yp, idx))
+        h, w = self.camera.height, self.camera.width
+        z = np.empty((h, w), dtype=np.float32)
+        zf = z.reshape(-1)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             for r0 in range(0, h, self._block):
                 r1 = min(r0 + self._block, h)
-                self._depth_rows(view, r0, r1, z[r0:r1])
-            self._pipes(view, z)
+                zb = z[r0:r1]
+                self._depth_rows(view, r0, r1, zb)
+                for pipe_id, yp, idx in pipes:
+                    lo, hi = np.searchsorted(idx, (r0 * w, r1 * w))
+                    if hi > lo:
+                        self._pipe(view, zf, idx[lo:hi], yp, pipe_id)
+                if sink is not None:
+                    sink(r0, r1, zb)
         return z
 
     def _depth_rows(self, v: _View, r0: int, r1: int, z: np.ndarray) -> None:
@@ -407,46 +439,40 @@ class DepthRenderer:
             best[sel[keep]] = pen[keep]
         zf[base] = best
 
-    def _pipes(self, v: _View, z: np.ndarray) -> None:
-        """The pipes as finite cylinders with end caps, and leaves lying on them.
+    def _pipe(self, v: _View, zf: np.ndarray, idx: np.ndarray, yp: float, pipe_id: int) -> None:
+        """One pipe (a finite cylinder with end caps) and the leaves lying on it.
 
-        Candidate pixels come from the pipe's image: between the two silhouette lines of a
-        cylinder of radius 0.07 m around the axis (which also holds the leaves lying on it),
-        row by row, inside the bounding box of its visible part. On those pixels the ray is
-        intersected exactly with the cylinder of the pipe's radius and the slab
-        0 <= x <= rail_length (so the end caps are hit when a pipe is seen end-on).
+        ``idx`` are the candidate pixels (flat indices, see :meth:`_pipe_pixels`): between the
+        two silhouette lines of a cylinder of radius 0.07 m around the axis (which also holds
+        the leaves lying on it). On those pixels the ray is intersected exactly with the
+        cylinder of the pipe's radius and the slab 0 <= x <= rail_length (so the end caps are
+        hit when a pipe is seen end-on).
         """
 
         w = self.world
-        zf = z.reshape(-1)
         r = np.float32(w.pipe_radius_m)
         dzc = np.float32(v.oz - w.pipe_height_m)
-        for pipe_id, yp, r0, r1, c0, c1, xa, xb in v.pipes:
-            idx = self._pipe_pixels(v, yp, r0, r1, c0, c1, xa, xb)
-            if idx.size == 0:
-                continue
-            rx, ry = self._rx.reshape(-1)[idx], self._ry.reshape(-1)[idx]
-            dz = self._rz.reshape(-1)[idx]
-            dx = v.c * rx - v.s * ry
-            dy = v.s * rx + v.c * ry
-            dyc = np.float32(v.oy - yp)
-            a = dy * dy + dz * dz
-            bb = dyc * dy + dzc * dz
-            cc = np.float32(float(dyc) ** 2 + float(dzc) ** 2 - float(r) ** 2)
-            disc = bb * bb - a * cc
-            ok = disc >= 0
-            sq = np.sqrt(np.where(ok, disc, np.float32(0.0)))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ivx = np.float32(1.0) / dx
-            tx0 = np.float32(-v.ox) * ivx
-            tx1 = np.float32(w.rail_length_m - v.ox) * ivx
-            t_in = np.maximum((-bb - sq) / a, np.minimum(tx0, tx1))
-            t_out = np.minimum((-bb + sq) / a, np.maximum(tx0, tx1))
-            hit = ok & (t_in <= t_out) & (t_in > 0)
-            hi = idx[hit]
-            zf[hi] = np.minimum(zf[hi], t_in[hit])
-            if w.rail_leaf_density > 0.0:
-                self._rail_leaves(v, zf, idx, yp, pipe_id)
+        rx, ry = self._rx.reshape(-1)[idx], self._ry.reshape(-1)[idx]
+        dz = self._rz.reshape(-1)[idx]
+        dx = v.c * rx - v.s * ry
+        dy = v.s * rx + v.c * ry
+        dyc = np.float32(v.oy - yp)
+        a = dy * dy + dz * dz
+        bb = dyc * dy + dzc * dz
+        cc = np.float32(float(dyc) ** 2 + float(dzc) ** 2 - float(r) ** 2)
+        disc = bb * bb - a * cc
+        ok = disc >= 0
+        sq = np.sqrt(np.maximum(disc, np.float32(0.0)))
+        ivx = np.float32(1.0) / dx
+        tx0 = np.float32(-v.ox) * ivx
+        tx1 = np.float32(w.rail_length_m - v.ox) * ivx
+        t_in = np.maximum((-bb - sq) / a, np.minimum(tx0, tx1))
+        t_out = np.minimum((-bb + sq) / a, np.maximum(tx0, tx1))
+        hit = ok & (t_in <= t_out) & (t_in > 0)
+        hi = idx[hit]
+        zf[hi] = np.minimum(zf[hi], t_in[hit])
+        if w.rail_leaf_density > 0.0:
+            self._rail_leaves(v, zf, idx, yp, pipe_id)
 
     def _pipe_pixels(
         self, v: _View, yp: float, r0: int, r1: int, c0: int, c1: int, xa: float, xb: float
@@ -587,38 +613,49 @@ class DepthRenderer:
         cond = condition_named(condition)
         if rng is None:
             rng = np.random.default_rng(0)
-        z = self.depth_m(pose)
-        h, w = z.shape
+        h, w = self.camera.height, self.camera.width
         fx = float(self.camera.intrinsics.fx)
-        n = self._n
         table = self._noise
-        o1, o2 = (int(v) for v in rng.integers(0, table.size - n, size=2))
-        valid = z >= np.float32(MIN_DEPTH_M)
-        valid &= z <= np.float32(cond.max_range_m)
-        # stereo occlusion: pixel u is hidden from the right imager when some u' > u has
-        # disparity d(u') - d(u) >= u' - u, i.e. d(u') - u' >= d(u) - u (a nearer object just
-        # to its right); a running maximum from the right finds it for every pixel at once
-        key = np.where(valid, np.float32(fx * BASELINE_M) / z, np.float32(0.0))
-        key -= self._cols
-        right_max = np.maximum.accumulate(key[:, ::-1], axis=1)[:, ::-1]
-        valid[:, :-1] &= right_max[:, 1:] < key[:, :-1] + np.float32(0.5)
-        if cond.dropout > 0.0:
-            threshold = np.float32(NormalDist().inv_cdf(1.0 - cond.dropout / 2.0))
-            valid &= np.abs(table[o2 : o2 + n].reshape(h, w)) <= threshold
+        o1, o2 = (int(v) for v in rng.integers(0, table.size - self._n, size=2))
+        blobs = None
         if cond.blob_dropout > 0.0:
             small = rng.random((max(h // 16, 2), max(w // 16, 2)), dtype=np.float32)
             blobs = cv2.resize(small, (w, h), interpolation=cv2.INTER_CUBIC)
-            valid &= blobs > np.float32(np.quantile(small, cond.blob_dropout))
-        # z + sigma(z) * N(0, 1), sigma = z^2 * subpixel / (fx * baseline), in millimetres
+            blobs = blobs > np.float32(np.quantile(small, cond.blob_dropout))
+        drop = self._keep_table(cond.dropout) if cond.dropout > 0.0 else None
         k = np.float32(1000.0 * cond.subpixel / (fx * BASELINE_M))
-        zn = np.where(valid, z, np.float32(0.0))
-        noise = zn * zn
-        noise *= k
-        noise *= table[o1 : o1 + n].reshape(h, w)
-        zn *= np.float32(1000.0)
-        zn += noise
-        np.clip(zn, 0.0, 65535.0, out=zn)
-        return np.rint(zn, out=zn).astype(np.uint16)
+        fxb = np.float32(fx * BASELINE_M)
+        out = np.empty((h, w), dtype=np.uint16)
+
+        def sensor(r0: int, r1: int, z: np.ndarray) -> None:
+            n0, n1 = r0 * w, r1 * w
+            valid = z >= np.float32(MIN_DEPTH_M)
+            valid &= z <= np.float32(cond.max_range_m)
+            # stereo occlusion: pixel u is hidden from the right imager when some u' > u has
+            # disparity d(u') - d(u) >= u' - u, i.e. d(u') - u' >= d(u) - u (a nearer object
+            # just to its right); a running maximum from the right finds it for every pixel
+            key = fxb / z
+            np.copyto(key, np.float32(0.0), where=~valid)
+            key -= self._cols
+            right_max = np.maximum.accumulate(key[:, ::-1], axis=1)[:, ::-1]
+            key += np.float32(0.5)
+            valid[:, :-1] &= right_max[:, 1:] < key[:, :-1]
+            if drop is not None:
+                valid &= drop[o2 + n0 : o2 + n1].reshape(r1 - r0, w)
+            if blobs is not None:
+                valid &= blobs[r0:r1]
+            # z + sigma(z) * N(0, 1), sigma = z^2 * subpixel / (fx * baseline), in millimetres
+            zn = np.where(valid, z, np.float32(0.0))
+            noise = zn * zn
+            noise *= k
+            noise *= table[o1 + n0 : o1 + n1].reshape(r1 - r0, w)
+            zn *= np.float32(1000.0)
+            zn += noise
+            np.rint(zn, out=zn)  # z <= 10 m and 5 sigma < 2 m there: always within 0..65535
+            out[r0:r1] = zn
+
+        self._trace(pose, sensor)
+        return out
 
 
 def colour_preview(depth_mm: np.ndarray, near_m: float = 0.3, far_m: float = 5.0) -> np.ndarray:
