@@ -22,6 +22,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gh_bt.control.cli",
     "gh_bt.evaluation.cli",
     "gh_bt.evaluation.bench",
+    "gh_bt.sim.cli",
     "gh_bt.perception.cli",
 )
 
