@@ -49,10 +49,12 @@ from gh_bt.behaviours.base import (
     CorrectionResult,
     MissionContext,
 )
+from gh_bt.errors import GhBtError
 from gh_bt.governor import Governor, GovernorLimits
 from gh_bt.messages import ZERO_VELOCITY, BodyVelocity, Correction, DepthFrame, RailMeasurement
 from gh_bt.robot import Robot
 from gh_bt.trees.mission import Mission
+from gh_bt.trees.nodes import ForEachRail
 
 log = logging.getLogger(__name__)
 
@@ -274,6 +276,8 @@ class Executive:
         self._stop_reason: str | None = None
         self._last_entry: dict[str, Any] = {}
         self.start_time = self.clock.now()
+        # a tree without for_each_rail drives one rail: the executive keeps its record
+        self._implicit_rail = not any(isinstance(n, ForEachRail) for n in self.nodes)
 
     # -- control ---------------------------------------------------------------------------
     def estop(self, reason: str = "e-stop") -> None:
@@ -329,7 +333,11 @@ class Executive:
 
         wanted = bb.get(WHEEL_SET_REQUEST)
         if wanted is not None and wanted is not snap.wheel_set:
-            self.robot.set_wheel_set(wanted)
+            try:
+                self.robot.set_wheel_set(wanted)
+                outcome = "done"
+            except GhBtError as exc:  # e.g. still rolling: set_wheels keeps asking each tick
+                outcome = f"refused: {exc}"
             if self.log:
                 self.log.write(
                     {
@@ -337,6 +345,7 @@ class Executive:
                         "type": "wheels",
                         "from": snap.wheel_set.value,
                         "to": wanted.value,
+                        "outcome": outcome,
                     }
                 )
         command = bb.get(VELOCITY_COMMAND)
@@ -441,6 +450,8 @@ class Executive:
                     "params": self.mission.params.as_dict(),
                 }
             )
+        if self._implicit_rail:
+            self.ctx.emit("rail_started", rail=0)
         try:
             next_t = t0
             while True:
@@ -465,6 +476,11 @@ class Executive:
             log.exception("the executive stopped on an exception")
             status_text, reason = "error", f"{type(exc).__name__}: {exc}"
         finally:
+            if self._implicit_rail:
+                if status_text == "success":
+                    self.ctx.emit("rail_done", rail=0)
+                else:
+                    self.ctx.emit("rail_failed", rail=0, reason=reason)
             self._shutdown()
         summary = self._summary(
             status_text, reason, self.clock.now() - t0, time.perf_counter() - wall0
@@ -543,7 +559,15 @@ def _true_pose(robot: Any) -> tuple[float, float, float] | None:
 
 
 def _true_offset(robot: Any, rail: int) -> float | None:
+    """Simulator only: the true lateral offset at the last rail entry (or derailment) event,
+    else the offset relative to ``rail`` now; None on hardware."""
+
     truth = getattr(robot, "truth", None)
+    if truth is None:
+        return None
+    for ev in reversed(getattr(truth, "events", ())):
+        if getattr(ev, "kind", "") in ("rail_entry", "derailment"):
+            return float(ev.lateral_error_m)
     fn = getattr(truth, "relative_to", None)
     if fn is None:
         return None

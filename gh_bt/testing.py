@@ -19,7 +19,8 @@ simulator or perception::
   wall; its depth frames are tiny stand-ins (2x2 zeros) that :class:`FakePerception` answers
   from the pose instead of from pixels.
   Faults are switches on it: ``depth_ok``, ``rail_visible``, ``on_rail_stuck``,
-  ``front_range_stuck``, ``sensor_age_s``.
+  ``front_range_stuck``, ``sensor_age_s`` (all sensors this old), ``depth_latency_s`` (frames
+  stamped this long before they are read).
 * :class:`FakePerception` turns the pose into a :class:`~gh_bt.messages.RailMeasurement` with the
   camera's small-signal gains (optionally with noise).
 * :class:`ManualClock` (re-exported) is the fake clock; FakeRobot's clock advances its physics
@@ -43,6 +44,7 @@ from gh_bt.behaviours.base import MissionContext
 from gh_bt.camera import CameraModel
 from gh_bt.clock import ManualClock
 from gh_bt.description import RobotDescription
+from gh_bt.errors import GhBtError
 from gh_bt.estimation.sensitivity import cx_gain_px_per_m, vx_gain_px_per_rad
 from gh_bt.messages import (
     ZERO_VELOCITY,
@@ -59,6 +61,12 @@ from gh_bt.trees.mission import Layout, Mission, MissionParams
 __all__ = ["FakePerception", "FakeRobot", "Harness", "ManualClock", "tick"]
 
 GAUGE_M = 0.55
+
+
+class WheelChangeRefused(GhBtError):
+    """FakeRobot refuses a wheel-set change while it still moves (like the simulator)."""
+
+
 WALL_GAP_M = 0.3
 
 
@@ -119,6 +127,7 @@ class FakeRobot:
         self.commands: list[BodyVelocity] = []
         self.wheel_changes: list[WheelSet] = []
         self.stops = 0
+        self.refusals = 0
         self.closed = False
         self.frames = 0
         # fault switches
@@ -127,6 +136,7 @@ class FakeRobot:
         self.on_rail_stuck: bool | None = None
         self.front_range_stuck: float | None = None
         self.sensor_age_s = 0.0
+        self.depth_latency_s = 0.0
 
     # -- ground truth (for tests only) --------------------------------------------------------
     def rail_y(self, k: int) -> float:
@@ -171,7 +181,9 @@ class FakeRobot:
         frame = None
         if depth and self.depth_ok:
             self.frames += 1
-            frame = DepthFrame(np.zeros((2, 2), np.uint16), self.camera, stamp, self.frames)
+            frame = DepthFrame(
+                np.zeros((2, 2), np.uint16), self.camera, stamp - self.depth_latency_s, self.frames
+            )
         on_rail = self.true_on_rail() if self.on_rail_stuck is None else self.on_rail_stuck
         rng = self.true_front_range() if self.front_range_stuck is None else self.front_range_stuck
         return SensorSnapshot(now, frame, on_rail, stamp, rng, stamp, self.wheel_set)
@@ -181,7 +193,15 @@ class FakeRobot:
         self.commands.append(velocity)
 
     def set_wheel_set(self, wheel_set: WheelSet) -> None:
-        self.stop()
+        """Change wheels at rest; while still rolling the robot stops and refuses (as the
+        simulator does), so the caller must ask again once it has stopped."""
+
+        if wheel_set is self.wheel_set:
+            return
+        if not self.at_rest:
+            self.stop()
+            self.refusals += 1
+            raise WheelChangeRefused("cannot change wheels while moving: stop first")
         self.velocity = ZERO_VELOCITY
         self.wheel_set = wheel_set
         if wheel_set is WheelSet.INNER and self.true_on_rail():

@@ -43,7 +43,7 @@ subtrees:
           - traverse_rail
           - escape_rail
           - set_wheels: {wheels: outer}
-          - approach_edge
+          - approach_edge: {speed_m_s: 0.15}
           - recovery:
               name: square up
               retries: 2

@@ -1,7 +1,7 @@
 # The thesis's full path (Fig. 2-22) through a default greenhouse: 4 rails, 1.6 m apart, 20 m
 # long, the next rail always on the left. README's main command:  gh-bt run missions/thesis.yaml
 #
-# Per rail: line up (Y-correction), climb on, change to the rail wheels, run to the rail end,
+# First square up to the rails. Then per rail: line up (Y-correction), climb on, change to the rail wheels, run to the rail end,
 # come back off, change to the mecanum wheels, stop at the aisle edge (X-correction), square up
 # (Yaw-correction), and move over to the next rail unless this was the last one.
 # What can be retried is retried, each as an explicit recovery (try, recover, try again):
@@ -86,7 +86,7 @@ subtrees:
           - traverse_rail
           - escape_rail
           - set_wheels: {name: mecanum wheels, wheels: outer}
-          - approach_edge
+          - approach_edge: {speed_m_s: 0.15}   # the PID slows down near the target by itself
           - subtree: square_up
 
   change_rail:
@@ -101,11 +101,15 @@ subtrees:
           - shift_to_next_rail: {speed_m_s: $speed_m_s}
 
 tree:
-  for_each_rail:
-    name: every rail
-    child:
-      sequence:
-        name: rail
-        children:
-          - subtree: drive_rail
-          - subtree: {name: change_rail, params: {speed_m_s: 0.25}}
+  sequence:
+    name: greenhouse
+    children:
+      - subtree: square_up      # start square to the rails, so the first entry is straight
+      - for_each_rail:
+          name: every rail
+          child:
+            sequence:
+              name: rail
+              children:
+                - subtree: drive_rail
+                - subtree: {name: change_rail, params: {speed_m_s: 0.25}}

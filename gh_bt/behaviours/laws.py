@@ -118,8 +118,9 @@ class PidLaw(Law):
                 self._have = True
             else:
                 self.kf.update(error, stamp)
-        elif self._have:
-            self.kf.update(None, max(stamp, self.kf.stamp or stamp))
+        # Between frames the filter is left at the last frame's capture time (advancing it to
+        # "now" would make the next frame, captured before now, look old and be ignored); the
+        # command below extrapolates the estimate to now with its rate instead.
         if not self._have:
             self._last_t = now
             return 0.0

@@ -309,6 +309,7 @@ class EscapeRail(Action):
     "Change kinematics: carry the robot on the inner (rail) or outer (mecanum) wheels.",
     params=(
         Param("wheels", "choice", choices=("inner", "outer"), description="the wheel set to use"),
+        seconds("settle_s", 0.6, "stand still this long before asking (the drive must be at rest)"),
         seconds("timeout_s", 5.0, "fail when the robot has not switched within this time"),
     ),
     thesis="Fig. 2-22 steps 2 and 4",
@@ -316,20 +317,25 @@ class EscapeRail(Action):
 class SetWheels(Action):
     """Ask the executive to switch wheel sets (``/wheel_set_request``); wait until done.
 
-    The robot is held at rest meanwhile. SUCCESS: ``/wheel_set`` equals the wanted set (at once
-    if it already does). FAILURE: ``timeout_s``. Terminate: zero velocity; the request stays.
+    The robot is held at rest meanwhile; the request goes out after ``settle_s`` at rest (the
+    executive repeats it every tick while the robot refuses). SUCCESS: ``/wheel_set`` equals the
+    wanted set (at once if it already does). FAILURE: ``timeout_s``. Terminate: zero velocity; the request stays.
     """
 
-    def __init__(self, name: str, ctx: MissionContext, *, wheels, timeout_s):  # type: ignore[no-untyped-def]
+    def __init__(self, name: str, ctx: MissionContext, *, wheels, settle_s, timeout_s):  # type: ignore[no-untyped-def]
         super().__init__(name, ctx, timeout_s)
         self.wheels = WheelSet(wheels)
+        self.settle_s = settle_s
 
     def step(self, now: float) -> Status:
         if self.get(WHEEL_SET) is self.wheels:
             self.ctx.emit("wheels", node=self.name, wheels=self.wheels.value)
             return self.succeed(f"on the {self.wheels.value} wheels")
-        self.bb.set(WHEEL_SET_REQUEST, self.wheels)
         self.drive()
+        if self.elapsed() < self.settle_s - 1e-9:
+            self.feedback_message = "standing still before the wheel change"
+            return Status.RUNNING
+        self.bb.set(WHEEL_SET_REQUEST, self.wheels)
         self.feedback_message = f"switching to the {self.wheels.value} wheels"
         return Status.RUNNING
 

@@ -106,3 +106,14 @@ def test_approach_edge_fails_without_a_boundary(params):
     h = Harness("approach_edge: {lost_timeout_s: 0.3}", robot=robot, params=params)
     trace = h.tick(50, until="done")
     assert trace[-1] is Status.FAILURE and robot.command_v.is_zero
+
+
+def test_corrections_converge_with_camera_latency_longer_than_a_tick(params):
+    # frames stamped 70 ms before they are read (more than the 50 ms tick): each must still count
+    robot = FakeRobot(x=-0.9)
+    robot.depth_latency_s = 0.07
+    h = Harness("approach_edge: {target_m: 1.5, speed_m_s: 0.15}", robot=robot, params=params)
+    trace = h.tick(1200, until="done")
+    assert trace[-1] is Status.SUCCESS
+    assert abs(robot.boundary_distance_m - 1.5) < 0.03
+    assert len(trace) < 400  # well under 20 s

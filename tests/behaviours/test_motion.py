@@ -93,11 +93,22 @@ def test_escape_rail_times_out():
 
 def test_set_wheels_asks_the_executive_and_waits_for_the_change():
     robot = FakeRobot(x=0.0)
-    h = Harness("set_wheels: {wheels: inner}", robot=robot)
-    trace = h.tick(5, until="done")
-    assert trace == [Status.RUNNING, Status.SUCCESS]
+    h = Harness("set_wheels: {wheels: inner, settle_s: 0.5}", robot=robot)
+    trace = h.tick(50, until="done")
+    assert trace[-1] is Status.SUCCESS and len(trace) == 10 + 2  # 0.5 s at rest, ask, done
     assert robot.wheel_changes == [WheelSet.INNER]
     assert h.executive.bb.get(WHEEL_SET_REQUEST) is WheelSet.INNER
+    assert all(c.is_zero for c in robot.commands)
+
+
+def test_set_wheels_keeps_asking_while_the_robot_refuses_because_it_still_rolls():
+    robot = FakeRobot(x=-1.5)
+    robot.velocity = robot.command_v = type(robot.velocity)(0.3)  # rolling at 0.3 m/s
+    h = Harness("set_wheels: {wheels: inner, settle_s: 0.05}", robot=robot)
+    trace = h.tick(100, until="done")
+    assert trace[-1] is Status.SUCCESS
+    assert robot.refusals > 0 and robot.at_rest
+    assert robot.wheel_changes == [WheelSet.INNER]
 
 
 @pytest.mark.parametrize("side,sign", [("left", 1), ("right", -1)])
