@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gh_bt.evaluation.bench",
     "gh_bt.sim.cli",
     "gh_bt.perception.cli",
+    "gh_bt.drivers.cli",
 )
 
 

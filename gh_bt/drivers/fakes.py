@@ -261,6 +261,9 @@ class FakeTF03Can(_TF03Model):
 def serve_tf03(args: argparse.Namespace) -> int:
     """Serve a fake TF-03 on a pty until interrupted; prints the pty path first."""
 
+    done = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: done.set())
     jitter = max(0.0, float(args.noise_cm))
     rng = random.Random(args.seed)
     base_cm = round(args.distance * 100.0)
@@ -276,9 +279,6 @@ def serve_tf03(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     print(fake.path, flush=True)
-    done = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: done.set())
     try:
         while not done.wait(0.2):
             pass

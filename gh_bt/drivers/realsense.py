@@ -17,6 +17,8 @@ libusb-1.0-0``); :func:`available` says why it cannot be imported.
 from __future__ import annotations
 
 import contextlib
+import queue
+import threading
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -109,40 +111,77 @@ class RealSenseCamera:
         self._rs = rs
         self.clock = clock
         self.seq = 0
-        self.pipeline = rs.pipeline()
-        config = rs.config()
+        self.real_time = real_time
+        self.pipeline = None
+        self._sensor = None
+        self._closing = threading.Event()
+        self._frames: queue.Queue[object] = queue.Queue(maxsize=4)
         if recording is not None:
-            path = Path(recording)
-            if not path.is_file():
-                raise DriverError(f"camera recording {path} not found")
-            if path.suffix not in RECORDING_SUFFIXES:
-                raise DriverError(f"camera recording {path}: expected a .bag or .db3 file")
-            config.enable_device_from_file(str(path), repeat_playback=False)
-            self.source = f"recording {path}"
+            device, stream, scale = self._open_recording(Path(recording))
         else:
+            self.source = f"camera {serial or '(first found)'}"
+            self.pipeline = rs.pipeline()
+            config = rs.config()
             if serial:
                 config.enable_device(serial)
             config.enable_stream(rs.stream.depth, width, height, rs.format.z16, fps)
-            self.source = f"camera {serial or '(first found)'}"
-        try:
-            profile = self.pipeline.start(config)
-        except RuntimeError as exc:
-            raise DriverError(f"RealSense {self.source}: {exc}") from None
-        device = profile.get_device()
-        self.playback = recording is not None
-        if self.playback:
-            device.as_playback().set_real_time(real_time)
+            try:
+                profile = self.pipeline.start(config)
+            except RuntimeError as exc:
+                raise DriverError(f"RealSense {self.source}: {exc}") from None
+            device = profile.get_device()
+            stream = profile.get_stream(rs.stream.depth).as_video_stream_profile()
+            scale = float(device.first_depth_sensor().get_depth_scale())
         self.serial = (
             device.get_info(rs.camera_info.serial_number)
             if device.supports(rs.camera_info.serial_number)
             else ""
         )
-        stream = profile.get_stream(rs.stream.depth).as_video_stream_profile()
         self.fps = stream.fps()
-        scale = float(device.first_depth_sensor().get_depth_scale())
         self.camera = CameraModel(
             intrinsics_from_rs(stream.get_intrinsics()), mount or Mount(), round(scale, 9)
         )
+
+    def _open_recording(self, path: Path) -> tuple[object, object, float]:
+        """Play a recording through its depth sensor (the pipeline can lose the first frame)."""
+
+        rs = self._rs
+        if not path.is_file():
+            raise DriverError(f"camera recording {path} not found")
+        if path.suffix not in RECORDING_SUFFIXES:
+            raise DriverError(f"camera recording {path}: expected a .bag or .db3 file")
+        self.source = f"recording {path}"
+        try:
+            device = rs.context().load_device(str(path))
+        except RuntimeError as exc:
+            raise DriverError(f"camera recording {path}: {exc}") from None
+        self._playback = device.as_playback()
+        self._playback.set_real_time(self.real_time)
+        for sensor in device.query_sensors():
+            depth = [p for p in sensor.get_stream_profiles() if p.stream_type() == rs.stream.depth]
+            if depth:
+                break
+        else:
+            raise DriverError(f"camera recording {path} has no depth stream")
+        stream = depth[0].as_video_stream_profile()
+        scale = float(sensor.as_depth_sensor().get_depth_scale())
+        sensor.open(depth[0])
+        sensor.start(self._on_frame)
+        self._sensor = sensor
+        return device, stream, scale
+
+    def _on_frame(self, frame: object) -> None:
+        """Playback callback: blocks when not in real time (no frame lost), else keeps newest."""
+
+        frame.keep()  # type: ignore[attr-defined]
+        while not self._closing.is_set():
+            try:
+                self._frames.put(frame, timeout=0.05)
+                return
+            except queue.Full:
+                if self.real_time:
+                    with contextlib.suppress(queue.Empty):
+                        self._frames.get_nowait()
 
     def read(self, timeout_s: float = 1.0) -> DepthFrame | None:
         """The next depth frame, or None when none came within ``timeout_s`` (or playback ended).
@@ -151,10 +190,14 @@ class RealSenseCamera:
         the transport delay is subtracted; otherwise it is the arrival time.
         """
 
-        ok, frames = self.pipeline.try_wait_for_frames(int(timeout_s * 1000))
-        if not ok:
-            return None
-        depth = frames.get_depth_frame()
+        if self.pipeline is not None:
+            ok, frames = self.pipeline.try_wait_for_frames(int(timeout_s * 1000))
+            depth = frames.get_depth_frame() if ok else None
+        else:
+            try:
+                depth = self._frames.get(timeout=timeout_s).as_depth_frame()  # type: ignore[attr-defined]
+            except queue.Empty:
+                depth = None
         if not depth:
             return None
         now = self.clock()
@@ -166,8 +209,16 @@ class RealSenseCamera:
         return DepthFrame(image, self.camera, stamp, depth.get_frame_number())
 
     def close(self) -> None:
-        with contextlib.suppress(RuntimeError):
-            self.pipeline.stop()
+        self._closing.set()
+        if self.pipeline is not None:
+            with contextlib.suppress(RuntimeError):
+                self.pipeline.stop()
+            self.pipeline = None
+        if self._sensor is not None:
+            with contextlib.suppress(RuntimeError):
+                self._sensor.stop()
+                self._sensor.close()
+            self._sensor = None
 
     def __enter__(self) -> RealSenseCamera:
         return self
