@@ -50,15 +50,16 @@ def estimate_boundary(
     """
 
     s = math.sqrt(1.0 + m * m)
-    lat = (qy - c - m * qx) / s
-    along = (qx + m * (qy - c)) / s
+    high = np.flatnonzero((h > 0.15 + 2.0 * sigma) & (h < 1.5))
+    qx, qy, sg = qx[high], qy[high], sigma[high]
+    lat = (qy - c - m * qx) * (1.0 / s)
     alat = np.abs(lat)
     zone = (alat >= params.canopy_clearance_m) & (alat <= params.canopy_outer_m)
-    raised = zone & (h > 0.15 + 2.0 * sigma) & (h < 1.5)
-    n = int(np.count_nonzero(raised))
+    n = int(np.count_nonzero(zone))
     if n < params.min_boundary_points:
         return None, "no crop canopy beside the working path in view"
-    a, la, sg = along[raised], lat[raised], sigma[raised]
+    qx, qy, la, sg = qx[zone], qy[zone], lat[zone], sg[zone]
+    a = (qx + m * (qy - c)) * (1.0 / s)
     # Without the rail the edge is not perpendicular to the axes used, and a pooled estimate
     # would find the nearer end of a slanted edge: take the front on each side separately and
     # the edge line through both.
@@ -115,7 +116,7 @@ def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 8) -> floa
         if wsum <= 0.0:
             break
         new = float(((a[win] - _TRUNC_MEAN * sigma[win]) * inv[win]).sum() / wsum)
-        if abs(new - est) < 1e-5:
+        if abs(new - est) < 2e-4:
             est = new
             break
         est = new

@@ -28,10 +28,8 @@ from gh_bt.messages import Correction, DepthFrame, RailMeasurement
 from gh_bt.perception.boundary import estimate_boundary, roi_depth
 from gh_bt.perception.floor import FloorPlane, fit_floor
 from gh_bt.perception.params import PerceptionParams
-from gh_bt.perception.rails import PairFit, PairGuess, fit_pair, fit_pair_rays, search_pair
+from gh_bt.perception.rails import PairFit, PairGuess, fit_pair_rays, search_pair
 from gh_bt.perception.tables import CameraTables
-
-POINT_ITERATIONS = 0
 
 
 class RailPerception:
@@ -156,10 +154,9 @@ class RailPerception:
             pts = self._pipe_windows(depth, floor, guess, qx_min, noise_scale)
             if pts is None:
                 return None, "rail pair out of view"
-            qx, qy, h, sigma, side, z, rays = pts
-            fit = fit_pair(qx, qy, h, sigma, side, guess, p, iterations=POINT_ITERATIONS)
+            z, sigma, side, rays = pts
             margin = 0.03 if attempt == 0 else 0.012
-            fit = fit_pair_rays(origin, *rays, z, sigma, side, fit, p, margin_m=margin)
+            fit = fit_pair_rays(origin, *rays, z, sigma, side, guess, p, margin_m=margin)
             moved = abs(fit.c - guess.c) + abs(fit.m - guess.m) * 2.0
             guess = PairGuess(fit.c, fit.m, guess.score)
             if moved < 0.02:
@@ -241,13 +238,8 @@ class RailPerception:
         flat, side = flat[good], side[good]
         z = d[good].astype(np.float64) * cam.depth_scale
         tb = self.tables
-        rx, ry, rz = tb.rx.ravel()[flat], tb.ry.ravel()[flat], tb.rz.ravel()[flat]
-        x = tb.t[0] + z * rx
-        y = tb.t[1] + z * ry
-        zz = tb.t[2] + z * rz
-        qx, qy, h = floor.to_floor(x, y, zz)
-        rays = floor.dir_to_floor(rx, ry, rz)
-        return qx, qy, h, p.sigma(z) * noise_scale, side, z, rays
+        rays = floor.dir_to_floor(tb.rx.ravel()[flat], tb.ry.ravel()[flat], tb.rz.ravel()[flat])
+        return z, p.sigma(z) * noise_scale, side, rays
 
     def _confidence(self, fit: PairFit) -> float:
         p = self.params

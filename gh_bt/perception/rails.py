@@ -119,90 +119,6 @@ def search_pair(
     return out
 
 
-def fit_pair(
-    qx: np.ndarray,
-    qy: np.ndarray,
-    h: np.ndarray,
-    sigma: np.ndarray,
-    side: np.ndarray,
-    guess: PairGuess,
-    params: PerceptionParams,
-    *,
-    iterations: int = 8,
-) -> PairFit:
-    """Refine the pair by robust Gauss-Newton on the distance of each point to its pipe surface.
-
-    Args:
-        qx, qy, h: floor-frame points near the predicted pipes (m).
-        sigma: each point's depth noise (m).
-        side: +1 for points near the left pipe, -1 near the right one.
-        guess: the starting pair.
-    """
-
-    r = params.pipe_radius_m
-    half_g = params.gauge_m / 2.0
-    c, m, dh = guess.c, guess.m, 0.0
-    s = math.sqrt(1.0 + m * m)
-    dhor_all = (qy - c - m * qx) / s - half_g * side
-    dver_all = h - params.pipe_height_m
-    # Gate: keep points within a few centimetres of the guessed pipe surfaces.
-    gate = np.abs(np.sqrt(dhor_all * dhor_all + dver_all * dver_all) - r) < 0.04 + 3.0 * sigma
-    gx, gy, gh, gs, gside = qx[gate], qy[gate], h[gate], sigma[gate], side[gate]
-    inv_var = 1.0 / (gs * gs)
-    prior_dh = 1.0 / (0.02**2)
-    half_g_side = half_g * gside
-    it = 0
-    w = np.zeros_like(gx)
-    e = np.zeros_like(gx)
-    for it in range(1, iterations + 1):
-        s = math.sqrt(1.0 + m * m)
-        lat = gy - c - m * gx
-        dhor = lat / s - half_g_side
-        dver = gh - (params.pipe_height_m + dh)
-        rho = np.sqrt(dhor * dhor + dver * dver) + 1e-9
-        e = rho - r
-        scale = np.maximum(gs, 0.03) if it == 1 else (np.maximum(gs, 0.01) if it == 2 else gs)
-        u = e / (_TUKEY * scale)
-        w = np.maximum(1.0 - u * u, 0.0)
-        w = w * w * inv_var
-        gcos = dhor / rho
-        jac = np.empty((gx.size, 3))
-        jac[:, 0] = gcos * (-1.0 / s)
-        jac[:, 1] = jac[:, 0] * gx - gcos * lat * (m / (s * s * s))
-        jac[:, 2] = -dver / rho
-        mat, rhs = normal_equations(jac, w, -e)
-        mat[2, 2] += prior_dh
-        rhs[2] -= prior_dh * dh
-        step = solve3(mat, rhs)
-        if step is None:
-            break
-        c += step[0]
-        m += step[1]
-        dh = min(max(dh + step[2], -_DH_MAX), _DH_MAX)
-        if it >= 3 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
-            break
-    stats = []
-    inlier = (w > 0) & (np.abs(e) < 2.5 * gs)
-    s = math.sqrt(1.0 + m * m)
-    dhor = (qy - c - m * qx) / s - half_g * side
-    footprint = (np.abs(dhor) < r) & np.isfinite(h)
-    tall = h > params.pipe_height_m + dh + r + np.maximum(0.04, 3.0 * sigma)
-    for sgn in (1.0, -1.0):
-        sel = inlier & (gside == sgn)
-        n = int(sel.sum())
-        if n >= 2:
-            xs = gx[sel]
-            extent = float(xs.max() - xs.min())
-            rms = float(np.sqrt(np.mean((e[sel] / gs[sel]) ** 2)))
-        else:
-            extent, rms = 0.0, float("inf")
-        over = footprint & (side == sgn)
-        n_over = int(over.sum())
-        raised = float((tall & over).sum()) / n_over if n_over else 1.0
-        stats.append(PipeStats(n, extent, rms, raised))
-    return PairFit(c, m, dh, (stats[0], stats[1]), it)
-
-
 def fit_pair_rays(
     origin: np.ndarray,
     dx: np.ndarray,
@@ -211,7 +127,7 @@ def fit_pair_rays(
     z: np.ndarray,
     sigma: np.ndarray,
     side: np.ndarray,
-    start: PairFit,
+    start: PairGuess | PairFit,
     params: PerceptionParams,
     *,
     iterations: int = 4,
@@ -228,7 +144,9 @@ def fit_pair_rays(
 
     r = params.pipe_radius_m
     ox, oy, oz = (float(v) for v in origin)
-    c, m, dh = start.c, start.m, start.dh
+    c, m = start.c, start.m
+    dh = start.dh if isinstance(start, PairFit) else 0.0
+    all_pts = (dx, dy, dz, z, sigma, side)
     # Keep the pixels whose ray passes within a margin of the starting cylinders; the others
     # cannot hit the pipe during the few-millimetre moves the refinement makes.
     s = math.sqrt(1.0 + m * m)
@@ -287,6 +205,7 @@ def fit_pair_rays(
         dh = min(max(dh + step[2], -_DH_MAX), _DH_MAX)
         if it >= 2 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
             break
+    raised = _raised_fractions(origin, all_pts, c, m, dh, params)
     inlier = ok & (w > 0) & (np.abs(e) < 2.5 * sigma)
     stats = []
     for k, sgn in enumerate((1.0, -1.0)):
@@ -305,5 +224,36 @@ def fit_pair_rays(
             agree = n / hits if hits else 0.0
         else:
             extent, rms = 0.0, float("inf")
-        stats.append(PipeStats(n, extent, rms, start.pipes[k].raised_fraction, agree))
-    return PairFit(c, m, dh, (stats[0], stats[1]), start.iterations + it)
+        stats.append(PipeStats(n, extent, rms, raised[k], agree))
+    return PairFit(c, m, dh, (stats[0], stats[1]), it)
+
+
+def _raised_fractions(
+    origin: np.ndarray,
+    pts: tuple[np.ndarray, ...],
+    c: float,
+    m: float,
+    dh: float,
+    params: PerceptionParams,
+) -> tuple[float, float]:
+    """Per pipe (left, right): share of the points over its footprint that stand well above it.
+
+    A pipe is a ridge: seen from above, what lies over its footprint is the pipe (or a leaf on
+    it). A wall or the canopy edge at pipe height fails this test.
+    """
+
+    dx, dy, dz, z, sigma, side = pts
+    r = params.pipe_radius_m
+    s = math.sqrt(1.0 + m * m)
+    qx = origin[0] + z * dx
+    qy = origin[1] + z * dy
+    h = origin[2] + z * dz
+    dhor = (qy - c - m * qx) * (1.0 / s) - (params.gauge_m / 2.0) * side
+    over = np.abs(dhor) < r
+    tall = over & (h > params.pipe_height_m + dh + r + np.maximum(0.04, 3.0 * sigma))
+    out = []
+    for sgn in (1.0, -1.0):
+        mine = side == sgn
+        n_over = int(np.count_nonzero(over & mine))
+        out.append(np.count_nonzero(tall & mine) / n_over if n_over else 1.0)
+    return out[0], out[1]

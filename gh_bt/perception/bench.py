@@ -1,0 +1,103 @@
+"""Speed and accuracy of rail perception against the Hough baseline, on the same frames.
+
+``bench_perception()`` is what ``benchmarks/bench_perception.py`` prints and what a project-wide
+``gh-bt bench`` can call. For "one core" numbers run it with ``OPENBLAS_NUM_THREADS=1`` (the
+benchmark script sets it, pins itself to one CPU and calls ``cv2.setNumThreads(1)``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+from gh_bt.messages import DepthFrame, RailMeasurement
+from gh_bt.perception.baseline import HoughBaseline
+from gh_bt.perception.evaluation import Sample, Score, make_samples, score
+from gh_bt.perception.rail_perception import RailPerception
+
+
+def _method(cls: type) -> Callable[[DepthFrame], RailMeasurement]:
+    cache: dict[int, Any] = {}
+
+    def run(frame: DepthFrame) -> RailMeasurement:
+        key = id(frame.camera)
+        if key not in cache:
+            cache[key] = cls(frame.camera)
+        return cache[key].measure(frame)
+
+    return run
+
+
+def interleaved_times(
+    methods: dict[str, Callable[[DepthFrame], RailMeasurement]],
+    samples: list[Sample],
+    repeats: int,
+) -> dict[str, list[float]]:
+    """Per-call wall times (s): every frame through every method in turn, ``repeats`` times,
+    so that both methods see the same frames under the same machine load."""
+
+    times: dict[str, list[float]] = {name: [] for name in methods}
+    for f in (s.frame for s in samples):
+        for fn in methods.values():
+            fn(f)  # warm: the first call of a camera builds its tables
+        for _ in range(repeats):
+            for name, fn in methods.items():
+                t0 = time.perf_counter()
+                fn(f)
+                times[name].append(time.perf_counter() - t0)
+    return times
+
+
+def bench_perception(
+    n_frames: int = 48, repeats: int = 5, seed: int = 3, n_no_rail: int = 8
+) -> dict[str, Any]:
+    """Time and score both methods on the same simulator frames (848x480).
+
+    Returns a dict with ``ours`` and ``baseline`` summaries (see :meth:`Score.summary`; the
+    ``median_ms`` there is from the interleaved timing loop), ``ratio`` (baseline median time
+    over ours) and the frame count.
+    """
+
+    samples = make_samples(n_frames, n_no_rail, seed=seed)
+    methods = {"ours": _method(RailPerception), "baseline": _method(HoughBaseline)}
+    scores: dict[str, Score] = {name: score(name, fn, samples) for name, fn in methods.items()}
+    times = interleaved_times(methods, samples, repeats)
+    out: dict[str, Any] = {"frames": len(samples), "repeats": repeats}
+    for name, sc in scores.items():
+        sc.times_s = times[name]
+        out[name] = sc.summary()
+    out["ratio"] = out["baseline"]["median_ms"] / out["ours"]["median_ms"]
+    return out
+
+
+def format_report(result: dict[str, Any]) -> str:
+    """The benchmark result as a small side-by-side table."""
+
+    rows = [
+        ("median step time (ms)", "median_ms", "{:.3f}"),
+        ("rail found rate (in view)", "found_rate", "{:.3f}"),
+        ("RMSE lateral offset (mm)", "rmse_lateral_mm", "{:.2f}"),
+        ("RMSE yaw (deg)", "rmse_yaw_deg", "{:.3f}"),
+        ("RMSE boundary (mm)", "rmse_boundary_mm", "{:.1f}"),
+        ("boundary reported rate", "boundary_rate", "{:.3f}"),
+        ("false rail reports (no-rail frames)", "false_rail_reports", "{:d}"),
+    ]
+    ours, base = result["ours"], result["baseline"]
+    lines = [
+        f"perception benchmark: {result['frames']} frames of 848x480, "
+        f"{result['repeats']} timed runs each, interleaved",
+        f"{'measure':<38} {'RailPerception':>15} {'Hough baseline':>15}",
+    ]
+    for label, key, fmt in rows:
+        a, b = ours[key], base[key]
+        fa = fmt.format(a) if not (isinstance(a, float) and math.isnan(a)) else "n/a"
+        fb = fmt.format(b) if not (isinstance(b, float) and math.isnan(b)) else "n/a"
+        lines.append(f"{label:<38} {fa:>15} {fb:>15}")
+    lines.append(f"speed ratio (baseline / ours): {result['ratio']:.2f}")
+    lines.append(
+        f"frames with both rails in view: {ours['frames_in_view']}, "
+        f"no-rail frames: {ours['no_rail_frames']}"
+    )
+    return "\n".join(lines)
