@@ -3,7 +3,8 @@
 One tick (:meth:`Executive.step`), the way the thesis's ROS 2 graph flows (Fig. 2-21):
 
 1. read the sensors (``robot.read(depth=...)``: a depth frame only while a correction is
-   requested, at most ``params.perception_rate_hz`` per second) and publish them on the blackboard (``/on_rail``, ``/front_range``, ...);
+   requested, at most at the running correction's ``frame_rate_hz``, by default
+   ``params.perception_rate_hz``) and publish them on the blackboard (``/on_rail``, ``/front_range``, ...);
 2. run only the requested perception (``perception.measure(frame, want)``) and publish the
    ``/correction_result``;
 3. zero ``/velocity_command`` and tick the tree once;
@@ -267,7 +268,6 @@ class Executive:
         self._seq = 0
         self._last_frame: tuple[int, float] | None = None
         self._depth_stamp: float | None = None
-        self._depth_period = 1.0 / mission.params.perception_rate_hz
         self._last_depth_t = -math.inf
         self.last_command = ZERO_VELOCITY
         self.last_reasons: tuple[str, ...] = ()
@@ -297,7 +297,8 @@ class Executive:
         now = self.clock.now()
         bb = self.bb
         request = bb.get(CORRECTION_REQUEST)
-        want_depth = request is not None and now - self._last_depth_t >= self._depth_period - 1e-9
+        period = 1.0 / self.ctx.frame_rate_hz(self.mission.params.perception_rate_hz)
+        want_depth = request is not None and now - self._last_depth_t >= period - 1e-9
         if want_depth:
             self._last_depth_t = now
         snap = self.robot.read(depth=want_depth)

@@ -43,7 +43,7 @@ subtrees:
           - traverse_rail
           - escape_rail
           - set_wheels: {wheels: outer}
-          - approach_edge: {speed_m_s: 0.15}
+          - approach_edge: {speed_m_s: 0.15, frame_rate_hz: 5}
           - recovery:
               name: square up
               retries: 2

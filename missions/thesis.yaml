@@ -86,7 +86,7 @@ subtrees:
           - traverse_rail
           - escape_rail
           - set_wheels: {name: mecanum wheels, wheels: outer}
-          - approach_edge: {speed_m_s: 0.15}   # the PID slows down near the target by itself
+          - approach_edge: {speed_m_s: 0.15, frame_rate_hz: 5}   # the PID slows near the target
           - subtree: square_up
 
   change_rail:

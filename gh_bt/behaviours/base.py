@@ -106,6 +106,12 @@ class MissionContext:
 
         self.events.append({"t": round(self.clock.now(), 4), "event": event, **data})
 
+    def frame_rate_hz(self, default: float) -> float:
+        """Depth frames per second the running actions want (the highest), else ``default``."""
+
+        rates = [r for a in self.active if (r := getattr(a, "frame_rate_hz", None))]
+        return max(rates) if rates else default
+
     def needs(self) -> frozenset[str]:
         """Union of the sensors the running actions need."""
 

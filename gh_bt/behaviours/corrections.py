@@ -41,7 +41,11 @@ def _common(timeout: float) -> tuple[Param, ...]:
         HOLD,
         LOST,
         seconds("timeout_s", timeout, "fail when not aligned within this time"),
-    )
+        Param(
+            "frame_rate_hz", "number", unit="Hz", min=0.0, exclusive_min=True, max=200.0,
+            inherit="perception_rate_hz", description="depth frames per second to measure while it runs",
+        ),
+    )  # fmt: skip
 
 
 class CorrectionAction(Action):
@@ -69,9 +73,11 @@ class CorrectionAction(Action):
         lost_timeout_s: float,
         timeout_s: float,
         accel: float,
+        frame_rate_hz: float | None = None,
         rate_tolerance: float | None = None,
     ):
         super().__init__(name, ctx, timeout_s)
+        self.frame_rate_hz = frame_rate_hz
         self.hold_s = hold_s
         self.lost_timeout_s = lost_timeout_s
         self.spec = LawSpec(
@@ -207,11 +213,21 @@ class AlignY(CorrectionAction):
     correction = Correction.Y
 
     def __init__(
-        self, name, ctx, *, speed_m_s, tolerance_px, controller, hold_s, lost_timeout_s, timeout_s
+        self,
+        name,
+        ctx,
+        *,
+        speed_m_s,
+        tolerance_px,
+        controller,
+        hold_s,
+        lost_timeout_s,
+        timeout_s,
+        frame_rate_hz,
     ):  # type: ignore[no-untyped-def]
         super().__init__(
             name, ctx, controller=controller, speed=speed_m_s, tolerance=tolerance_px,
-            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s,
+            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s, frame_rate_hz=frame_rate_hz,
             accel=ctx.description.limits.accel_m_s2,
         )  # fmt: skip
 
@@ -263,11 +279,21 @@ class AlignYaw(CorrectionAction):
     correction = Correction.YAW
 
     def __init__(
-        self, name, ctx, *, speed_deg_s, tolerance_px, controller, hold_s, lost_timeout_s, timeout_s
+        self,
+        name,
+        ctx,
+        *,
+        speed_deg_s,
+        tolerance_px,
+        controller,
+        hold_s,
+        lost_timeout_s,
+        timeout_s,
+        frame_rate_hz,
     ):  # type: ignore[no-untyped-def]
         super().__init__(
             name, ctx, controller=controller, speed=speed_deg_s, tolerance=tolerance_px,
-            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s,
+            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s, frame_rate_hz=frame_rate_hz,
             accel=ctx.description.limits.yaw_accel_rad_s2,
         )  # fmt: skip
 
@@ -341,13 +367,14 @@ class ApproachEdge(CorrectionAction):
         hold_s,
         lost_timeout_s,
         timeout_s,
+        frame_rate_hz,
     ):  # type: ignore[no-untyped-def]
         if speed_m_s is None:
             speed_m_s = ctx.params.slow_factor * ctx.params.speed_x_m_s
         self.target_m = target_m
         super().__init__(
             name, ctx, controller=controller, speed=speed_m_s, tolerance=tolerance_m,
-            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s,
+            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s, frame_rate_hz=frame_rate_hz,
             accel=ctx.description.limits.accel_m_s2,
         )  # fmt: skip
 
