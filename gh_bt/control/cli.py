@@ -78,7 +78,13 @@ def result_text(r: AxisResult) -> str:
         f"overshoot {r.pid.overshoot_pct:.2f} %   (linear, C P / (1 + C P))",
         f"  PID sim   rise {_fmt(r.pid_sim.rise_s)}, settling {_fmt(r.pid_sim.settling_s)}, "
         f"overshoot {r.pid_sim.overshoot_pct:.2f} %, peak command {r.peak_command:.3g} "
-        f"{p.output_unit}, slip recovery {_fmt(r.disturbance_settling_s)}   (discrete, saturated)",
+        f"{p.output_unit}   (discrete, saturated)",
+        f"  slip      {p.disturbance:.3g} {p.output_unit} at the input: back in the 2 % band after "
+        + (
+            _fmt(r.disturbance_settling_s)
+            if r.disturbance_settling_s is not None
+            else f"more than {r.horizon_s:.3g} s (integral limited by the overshoot bound)"
+        ),
         f"  bang-bang settling {_fmt(r.bangbang.settling_s)}, overshoot "
         f"{r.bangbang.overshoot_pct:.2f} %, limit cycle +/-{r.bangbang.limit_cycle_amplitude:.3g} {u}"
         f"   ({r.bangbang_spec.description})",

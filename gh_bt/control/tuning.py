@@ -3,13 +3,13 @@
 For each axis plant ``P(s)`` (:mod:`gh_bt.control.plants`, delay as a 5th-order Pade) and the
 controller ``C(s) = kp + ki/s + kd s/(tf s + 1)``, :func:`tune_axis` minimises
 
-    J = max(Ts_1dof, Ts_impl) + 0.5 * Ts_dist
+    J = max(Ts_1dof, Ts_impl) + 0.02 * IAE_dist / (0.02 * step)
 
 where ``Ts_1dof`` is the 2 % settling time of ``C P / (1 + C P)`` (the loop as the JSON states it),
 ``Ts_impl`` that of the loop as :class:`~gh_bt.control.pid.PID` implements it (derivative on the
-measurement: ``C_pi P / (1 + C P)``), and ``Ts_dist`` the time the error takes to return within
-the 2 % band after a wheel-slip step ``d`` at the plant input (``-P / (1 + C P)``): it makes the
-integral gain matter. Subject to
+measurement: ``C_pi P / (1 + C P)``), and ``IAE_dist`` the integrated absolute error after a
+wheel-slip step ``d`` at the plant input (``-P / (1 + C P)``), in units of seconds spent at the
+edge of the 2 % band: it makes the integral gain matter. Subject to
 
 * phase margin >= 50 deg (``control.stability_margins`` of the loop ``C P``);
 * overshoot <= 2 % (crossing the rail centre / passing the stop point) for both structures;
@@ -46,6 +46,7 @@ OVERSHOOT_MAX_PCT = 2.0
 BAND = 0.02
 PADE_ORDER = 5
 TIME_POINTS = 600
+DISTURBANCE_WEIGHT = 0.02
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,8 @@ class AxisResult:
     pid: LinearMetrics
     pid_implemented: LinearMetrics
     peak_command: float
-    disturbance_settling_s: float
+    disturbance_settling_s: float | None
+    horizon_s: float
     pid_sim: StepMetrics
     bangbang: StepMetrics
     bangbang_spec: BangBangSpec
@@ -140,7 +142,7 @@ class _Evaluation:
     one_dof: LinearMetrics | None
     implemented: LinearMetrics | None
     peak_command: float
-    disturbance_settling_s: float
+    disturbance_settling_s: float | None
 
 
 def _linear_metrics(t: np.ndarray, y: np.ndarray) -> LinearMetrics:
@@ -156,21 +158,34 @@ def _plant_ss(plant: AxisPlant) -> control.StateSpace:
 
 
 def step(sys: control.StateSpace, t: np.ndarray) -> np.ndarray:
-    """Unit-step response of a SISO state-space system on the uniform grid ``t``.
+    """Unit-step response of a SISO state-space system at the times ``t`` (from rest).
 
-    Exact for a step input (zero-order hold of a constant): the same numbers as
-    ``control.step_response(sys, t)`` (checked in the tests), without its per-call overhead,
-    which matters inside the optimiser.
+    The same numbers as ``control.step_response(sys, t)`` (checked in the tests) without its
+    per-call overhead, which matters inside the optimiser: with the modal decomposition
+    ``A = V diag(lambda) V^-1`` the response is ``C V ((e^(lambda t) - 1) / lambda . V^-1 B) + D``
+    for all ``t`` at once. Badly conditioned (near-defective) systems fall back to the exact
+    zero-order-hold recursion with ``expm``.
     """
 
     a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
     n = a.shape[0]
+    if n == 0:
+        return np.full(t.shape, float(d[0, 0]))
+    lam, v = np.linalg.eig(a)
+    if np.linalg.cond(v) < 1e8:
+        w = np.linalg.solve(v, b[:, 0].astype(complex))
+        cv = c[0] @ v
+        lt = np.outer(t, lam)
+        small = np.abs(lam) < 1e-12
+        safe = np.where(small, 1.0, lam)
+        phi = np.where(small[None, :], t[:, None], np.expm1(lt) / safe[None, :])
+        return np.real(phi @ (cv * w)) + d[0, 0]
     dt = float(t[1] - t[0])
     big = np.zeros((n + 1, n + 1))
     big[:n, :n] = a
     big[:n, n:] = b
-    phi = linalg.expm(big * dt)
-    ad, bd = phi[:n, :n], phi[:n, n]
+    ph = linalg.expm(big * dt)
+    ad, bd = ph[:n, :n], ph[:n, n]
     x = np.zeros(n)
     states = np.empty((t.size, n))
     for k in range(t.size):
@@ -185,58 +200,138 @@ def time_grid(plant: AxisPlant, points: int = TIME_POINTS) -> np.ndarray:
     return np.linspace(0.0, _horizon(plant), points)
 
 
+def closed_loops(plant: AxisPlant, g: PIDGains) -> tuple[control.StateSpace, control.StateSpace]:
+    """The two closed loops as minimal state-space systems (``tf > 0``).
+
+    * implemented (:class:`~gh_bt.control.pid.PID`): inputs ``[r, d]`` (setpoint, input
+      disturbance), outputs ``[y, u]``; ``u = kp e + ki int(e) - kd s/(tf s + 1) y``;
+    * 1-DOF: input ``r``, output ``y``; ``u = C(s) e`` with the whole C(s) on the error.
+
+    States: the plant's (drive lag, integrator, Pade), the integral and the derivative filter.
+    Both share the closed-loop poles (those of ``1 + C P = 0``).
+    """
+
+    p = _plant_ss(plant)
+    ap, bp, cp = (np.asarray(m, dtype=float) for m in (p.A, p.B, p.C))
+    n = ap.shape[0]
+    kd_tf = g.kd / g.tf
+    cy = cp[0]
+    # x = [xp, xi, xd]
+    a = np.zeros((n + 2, n + 2))
+    a1 = np.zeros((n + 2, n + 2))
+    bcol = bp[:, 0]
+    # implemented: u = kp (r - y) + ki xi - kd/tf (y - xd)
+    u_x = np.concatenate([-(g.kp + kd_tf) * cy, [g.ki, kd_tf]])
+    a[:n] = np.outer(bcol, u_x)
+    a[:n, :n] += ap
+    a[n, :n] = -cy
+    a[n + 1, :n] = cy / g.tf
+    a[n + 1, n + 1] = -1.0 / g.tf
+    b = np.zeros((n + 2, 2))
+    b[:n, 0] = bcol * g.kp
+    b[:n, 1] = bcol
+    b[n, 0] = 1.0
+    c = np.zeros((2, n + 2))
+    c[0, :n] = cy
+    c[1] = u_x
+    d = np.array([[0.0, 0.0], [g.kp, 0.0]])
+    # 1-DOF: e = r - y, u = kp e + ki xi + kd/tf (e - xd), xd' = (e - xd)/tf
+    u1_x = np.concatenate([-(g.kp + kd_tf) * cy, [g.ki, -kd_tf]])
+    a1[:n] = np.outer(bcol, u1_x)
+    a1[:n, :n] += ap
+    a1[n, :n] = -cy
+    a1[n + 1, :n] = -cy / g.tf
+    a1[n + 1, n + 1] = -1.0 / g.tf
+    b1 = np.zeros((n + 2, 1))
+    b1[:n, 0] = bcol * (g.kp + kd_tf)
+    b1[n, 0] = 1.0
+    b1[n + 1, 0] = 1.0 / g.tf
+    c1 = np.zeros((1, n + 2))
+    c1[0, :n] = cy
+    return control.ss(a, b, c, d), control.ss(a1, b1, c1, np.zeros((1, 1)))
+
+
+def modal_steps(sys: control.StateSpace, t: np.ndarray) -> np.ndarray:
+    """Step responses of every input-output pair, shape ``(len(t), outputs, inputs)``.
+
+    Uses the modal decomposition of A once for all pairs (see :func:`step`); falls back to
+    :func:`step` per pair for a badly conditioned eigenbasis.
+    """
+
+    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    # balance first (a diagonal similarity): companion-form Pade states are badly scaled
+    a, scale = linalg.matrix_balance(a, permute=False)
+    b = np.linalg.solve(scale, b)
+    c = c @ scale
+    lam, v = np.linalg.eig(a)
+    if np.linalg.cond(v) >= 1e8:
+        out = np.empty((t.size, c.shape[0], b.shape[1]))
+        for i in range(c.shape[0]):
+            for j in range(b.shape[1]):
+                out[:, i, j] = step(control.ss(a, b[:, [j]], c[[i]], d[i, j]), t)
+        return out
+    w = np.linalg.solve(v, b.astype(complex))  # (n, m)
+    cv = c @ v  # (p, n)
+    small = np.abs(lam) < 1e-12
+    safe = np.where(small, 1.0, lam)
+    phi = np.where(small[None, :], t[:, None], np.expm1(np.outer(t, lam)) / safe[None, :])
+    resp = np.einsum("tn,pn,nm->tpm", phi, cv, w)
+    return np.real(resp) + d[None, :, :]
+
+
 def evaluate(plant: AxisPlant, g: PIDGains, t: np.ndarray | None = None) -> _Evaluation:
     """Cost and metrics of gains ``g`` on ``plant`` (see the module docstring)."""
 
     if t is None:
         t = time_grid(plant)
-    p = _plant_ss(plant)
-    loop_tf = pid_tf(g) * plant.delayed(PADE_ORDER)
-    c = control.ss(pid_tf(g))
-    cpi = control.ss(_pi_tf(g))
-    loop = c * p
-    closed = control.feedback(loop, 1)
-    if np.any(np.real(closed.poles()) >= -1e-9):
+    if g.tf <= 0.0:
+        raise ValueError("tuning needs a derivative filter tf > 0")
+    impl_sys, one_sys = closed_loops(plant, g)
+    if np.any(np.real(impl_sys.poles()) >= -1e-9):
         return _Evaluation(1e6, None, None, None, math.inf, math.inf)
+    loop_tf = pid_tf(g) * plant.delayed(PADE_ORDER)
     try:
         gm, pm, _sm, _wpc, wgc, _wms = control.stability_margins(loop_tf)
     except Exception:  # noqa: BLE001 - python-control raises assorted errors on odd loops
         return _Evaluation(1e6, None, None, None, math.inf, math.inf)
     m = Margins(float(gm), float(pm), float(wgc))
-    sens = control.feedback(control.ss([], [], [], [[1.0]]), loop)  # 1 / (1 + C P)
-    u_impl = cpi * sens
-    y1 = step(closed, t)
-    y2 = step(p * u_impl, t)
-    u2 = step(u_impl, t) * plant.step
-    ed = step(-(p * sens), t) * plant.disturbance
+    impl = modal_steps(impl_sys, t)
+    y1 = modal_steps(one_sys, t)[:, 0, 0]
+    y2 = impl[:, 0, 0]
+    u2 = impl[:, 1, 0] * plant.step
+    ed = -impl[:, 0, 1] * plant.disturbance
     one = _linear_metrics(t, y1)
-    impl = _linear_metrics(t, y2)
+    impl_m = _linear_metrics(t, y2)
     ts1 = _settling(t, y1, 1.0, 1.0)
     ts2 = _settling(t, y2, 1.0, 1.0)
-    tsd = _settling(t, ed, 0.0, plant.step)
+    tsd_raw = _settling(t, ed, 0.0, plant.step)
+    tsd = tsd_raw if tsd_raw <= t[-1] else None  # None: not back in the band within t[-1]
     peak = float(np.max(np.abs(u2)))
-    base = max(ts1, ts2) + 0.5 * tsd
+    # slip: integrated absolute error, in seconds-outside-the-band, so every bit of integral
+    # action that the overshoot bound allows counts (a settling time would be flat here)
+    iae_d = float(np.sum(np.abs(ed)) * (t[1] - t[0])) / (BAND * plant.step)
+    base = max(ts1, ts2) + DISTURBANCE_WEIGHT * iae_d
     cost = base
     if not math.isfinite(m.pm_deg) or m.pm_deg < PM_MIN_DEG + 0.2:
         pm_short = PM_MIN_DEG + 0.2 - (m.pm_deg if math.isfinite(m.pm_deg) else 0.0)
         cost += 10.0 + 2.0 * pm_short
-    for over in (one.overshoot_pct, impl.overshoot_pct):
+    for over in (one.overshoot_pct, impl_m.overshoot_pct):
         if over > OVERSHOOT_MAX_PCT - 0.1:
             cost += 10.0 + 5.0 * (over - OVERSHOOT_MAX_PCT + 0.1)
-    if cost == base:
-        # only feasible gains: the real PID (saturation, rate limit, sampling, exact delay)
-        # must keep the overshoot bound too
-        run = run_pid(plant, g, plant.step, float(t[-1]), substeps=5)
-        sim_over = step_metrics(run.t, run.error, BAND).overshoot_pct
-        if sim_over > OVERSHOOT_MAX_PCT - 0.1:
-            cost += 10.0 + 5.0 * (sim_over - OVERSHOOT_MAX_PCT + 0.1)
+    if peak > 0.995 * plant.speed_limit:  # 0.5 % margin for the rounding of the gains
+        cost += 10.0 + 50.0 * (peak / (0.995 * plant.speed_limit) - 1.0)
     if g.tf < 0.5 * plant.tick_s:
         # a derivative filter faster than half a control tick means nothing for a controller
         # sampled at tick_s and only passes noise
         cost += 2.0 * (0.5 * plant.tick_s - g.tf) / (0.5 * plant.tick_s)
-    if peak > plant.speed_limit:
-        cost += 10.0 + 50.0 * (peak / plant.speed_limit - 1.0)
-    return _Evaluation(cost, m, one, impl, peak, tsd)
+    if cost == base:
+        # only feasible gains: the real PID (saturation, rate limit, sampling, exact delay)
+        # must keep the overshoot bound too
+        run = run_pid(plant, g, plant.step, float(t[-1]), substeps=2)
+        sim_over = step_metrics(run.t, run.error, BAND).overshoot_pct
+        if sim_over > OVERSHOOT_MAX_PCT - 0.1:
+            cost += 10.0 + 5.0 * (sim_over - OVERSHOOT_MAX_PCT + 0.1)
+    return _Evaluation(cost, m, one, impl_m, peak, tsd)
 
 
 def _gains_from(x: np.ndarray, plant: AxisPlant) -> PIDGains:
@@ -252,6 +347,7 @@ def tune_gains(plant: AxisPlant, max_iter: int = 120) -> tuple[PIDGains, int]:
     starts = [
         [kp0, kp0**2 / 10.0, 0.05, 0.05],
         [0.8 * kp0, kp0**2 / 40.0, 0.1, 0.1],
+        [kp0, kp0**2 / 30.0, 0.1, 0.3],
     ]
     evaluations = 0
     best: tuple[float, np.ndarray] | None = None
@@ -355,6 +451,7 @@ def tune_axis(plant: AxisPlant, max_iter: int = 120) -> AxisResult:
         pid_implemented=ev.implemented,
         peak_command=ev.peak_command,
         disturbance_settling_s=ev.disturbance_settling_s,
+        horizon_s=_horizon(plant),
         pid_sim=step_metrics(pid_run.t, pid_run.error, BAND),
         bangbang=step_metrics(bb_run.t, bb_run.error, BAND),
         bangbang_spec=spec,

@@ -96,7 +96,7 @@ def test_committed_thesis_gains_meet_the_bounds():
         ev = evaluate(axis_plant(axis, desc), a.gains)
         assert ev.margins is not None and ev.margins.pm_deg >= 50.0
         assert ev.one_dof is not None and ev.one_dof.overshoot_pct <= 2.0
-        assert ev.peak_command <= a.output_limit + 1e-9
+        assert ev.peak_command <= a.output_limit * (1 + 1e-5)  # the file rounds to 6 digits
 
 
 def test_bad_robot_file_is_one_line_and_exit_2(tmp_path, capsys):

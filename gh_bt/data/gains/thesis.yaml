@@ -2,10 +2,10 @@
 # Units: kp per error unit, ki per error unit per s, kd s per error unit, tf s.
 robot: thesis
 y:
-  kp: 0.003718
-  ki: 9.99e-05
-  kd: 0.0008422
-  tf: 0.513
+  kp: 0.003874
+  ki: 0.0001255
+  kd: 0.0003048
+  tf: 0.3839
   error_unit: px
   output_unit: m/s
   output_limit: 0.25
@@ -15,10 +15,10 @@ y:
     den: [0.2, 1.0, 0.0]
     delay_s: 0.0883333
 yaw:
-  kp: 0.003294
-  ki: 9.922e-05
-  kd: 0.0002712
-  tf: 0.1426
+  kp: 0.004033
+  ki: 0.0001437
+  kd: 0.0003779
+  tf: 0.1523
   error_unit: px
   output_unit: rad/s
   output_limit: 0.174533
@@ -28,10 +28,10 @@ yaw:
     den: [0.2, 1.0, 0.0]
     delay_s: 0.0883333
 x:
-  kp: 0.4981
-  ki: 0.00135
-  kd: 0.0801
-  tf: 0.09908
+  kp: 0.4974
+  ki: 0.005401
+  kd: 0.02537
+  tf: 0.07582
   error_unit: m
   output_unit: m/s
   output_limit: 0.25
