@@ -10,7 +10,7 @@ behaviour                   status change                  recorded (rail k = th
 ==========================  =============================  ========================================
 ``align_y``                 starts (first time on rail k)  ``y_start_mm``
 ``enter_rail``              starts                         one entry attempt
-``enter_rail``              SUCCESS                        entered (if truly on the rail), time
+``enter_rail``              SUCCESS                        entry time (and entered, no simulator)
 ``escape_rail``             SUCCESS                        escape time (a rail change starts)
 ``approach_edge``           SUCCESS                        ``x_error_mm`` = truth - target
 ``align_yaw``               starts (first time on rail k)  ``yaw_before_deg``
@@ -21,7 +21,9 @@ behaviour                   status change                  recorded (rail k = th
 physical entry (its ``rail_entry`` or ``derailment`` event: the front rail wheels reaching the
 pipe ends, with the true lateral error then), converted to this project's sign (the rail
 centreline's offset in the robot frame, +left). Without simulator events (a fake robot) it is the
-true offset when ``enter_rail`` succeeds.
+true offset when ``enter_rail`` succeeds. Likewise a rail counts as *entered* when the
+simulator reports a ``rail_entry`` on it (a ``derailment`` is a failed entry); without simulator
+events, when ``enter_rail`` succeeds. Entry *attempts* are the starts of ``enter_rail``.
 
 The entry and escape times give the trial's rail-change time
 (:func:`gh_bt.evaluation.metrics.rail_change_time`); :attr:`TruthObserver.t_start` is the time of
@@ -142,7 +144,7 @@ class TruthObserver:
             elif succeeded:
                 if not hasattr(self.truth, "events"):
                     s.y_entry_mm = 1000.0 * gt.lateral_offset_m
-                s.entered = bool(getattr(self.truth, "on_rail", True))
+                    s.entered = True
                 s.entry_t = now
         elif isinstance(node, EscapeRail):
             if succeeded:
@@ -167,7 +169,9 @@ class TruthObserver:
                 # the simulator gives the robot's offset from the rail (+left); the measure is
                 # the rail's offset seen from the robot, along the robot's y axis
                 offset = -ev.lateral_error_m / math.cos(ev.yaw_error_rad)
-                self.sample(ev.rail_index).y_entry_mm = 1000.0 * offset
+                s = self.sample(ev.rail_index)
+                s.y_entry_mm = 1000.0 * offset
+                s.entered = s.entered or ev.kind == "rail_entry"
         self._events_seen = len(events)
 
     def check_contacts(self, pose: Pose2D, rail: int, wheels: WheelSet | None) -> None:

@@ -198,7 +198,7 @@ def test_the_y_error_at_entry_comes_from_the_simulators_entry_event():
 
     world = World.from_layout(2, 1.6, 10.0, "left")
     s = _Script()
-    truth = SimpleNamespace(pose=Pose2D(-1.5, 0.0, 0.0), events=(), on_rail=False)
+    truth = SimpleNamespace(pose=Pose2D(-1.5, 0.0, 0.0), events=())
     obs = TruthObserver(world, truth, robot_length_m=1.83, robot_width_m=0.88)
     s.current_rail = 0
     s.enter.status = Status.RUNNING
@@ -206,7 +206,8 @@ def test_the_y_error_at_entry_comes_from_the_simulators_entry_event():
     # the front rail wheels reach the pipe ends 12 mm right of the centreline, yaw 1 deg
     entry = SimpleNamespace(kind="rail_entry", rail_index=0, lateral_error_m=-0.012,
                             yaw_error_rad=math.radians(1.0))  # fmt: skip
-    truth.events, truth.on_rail, truth.pose = (entry,), True, Pose2D(-0.5, 0.0, 0.0)
+    truth.events, truth.pose = (entry,), Pose2D(-0.5, 0.0, 0.0)
+    obs(s)
     s.enter.status = Status.SUCCESS
     obs(s)
     # a later derailment on rail 1 is an entry attempt whose error counts too
@@ -216,4 +217,4 @@ def test_the_y_error_at_entry_comes_from_the_simulators_entry_event():
     r0, r1 = obs.samples()
     assert r0.y_entry_mm == pytest.approx(12.0 / math.cos(math.radians(1.0)))
     assert r0.entered and r0.entry_attempts == 1
-    assert r1.y_entry_mm == pytest.approx(-70.0)
+    assert r1.y_entry_mm == pytest.approx(-70.0) and not r1.entered
