@@ -45,8 +45,11 @@ class PerceptionParams:
         min_valid_fraction: below this fraction of valid pixels the frame is refused.
         min_pipe_inliers: inlier points each pipe needs to count as found.
         min_pipe_extent_m: length along the rail each pipe's inliers must span (m).
-        min_pipe_agreement: share of the valid pixels the fitted pipe should cover whose depth
-            agrees with it (leaves and stray points make up the rest).
+        min_pipe_agreement: of the pixels the fitted pipe covers, the share that agree with
+            it among those that agree or see through it (deeper than the pipe: evidence that
+            there is no pipe; nearer pixels, a leaf on the pipe, do not count against it).
+        accept_confidence: a candidate pair this confident ends the search; below it the other
+            candidates are fitted too and the most confident one is taken.
         min_boundary_points: canopy-face points needed to report the ground boundary.
         roi_half_height_px: half height of the ROI-depth window around the reference row (px).
     """
@@ -74,7 +77,8 @@ class PerceptionParams:
     min_valid_fraction: float = 0.05
     min_pipe_inliers: int = 40
     min_pipe_extent_m: float = 0.30
-    min_pipe_agreement: float = 0.5
+    min_pipe_agreement: float = 0.7
+    accept_confidence: float = 0.5
     min_boundary_points: int = 25
     roi_half_height_px: int = 24
 

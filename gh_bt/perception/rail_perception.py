@@ -114,13 +114,22 @@ class RailPerception:
             if need_rail:
                 reasons.append("no rail pair in view")
         else:
+            # Candidates best first; a confident pair ends the search, otherwise the most
+            # confident one that passes the checks wins (a pair shifted by one gauge, made of
+            # one pipe and a canopy edge, passes weakly).
             first_why = ""
+            best_conf = -1.0
             for guess in guesses:
-                pair, why = self._fit(depth, floor, guess, float(qx.min()), floor.noise_scale)
-                if not why:
-                    pair_ok = True
+                fit, why = self._fit(depth, floor, guess, float(qx.min()), floor.noise_scale)
+                if why:
+                    first_why = first_why or why
+                    continue
+                assert fit is not None
+                conf = self._confidence(fit)
+                if conf > best_conf:
+                    pair, best_conf, pair_ok = fit, conf, True
+                if conf >= p.accept_confidence:
                     break
-                first_why = first_why or why
             if not pair_ok and need_rail:
                 reasons.append(first_why)
         if pair_ok and need_rail:

@@ -47,7 +47,7 @@ class PipeStats:
     extent_m: float
     rms_sigma: float
     raised_fraction: float
-    agreement: float = 1.0
+    agreement: float = 1.0  # inliers / (inliers + pixels that see through the model pipe)
 
 
 @dataclass(frozen=True)
@@ -218,10 +218,11 @@ def fit_pair_rays(
             lo, hi = float(xs.min()), float(xs.max())
             extent = hi - lo
             rms = float(np.sqrt(np.mean((e[sel] / sigma[sel]) ** 2)))
-            # agreement over the stretch where the pipe was seen (pipes start and end)
+            # Over the stretch where the pipe was seen (pipes start and end): pixels that see
+            # *through* the model pipe contradict it; nearer depth (a leaf on it) does not.
             hx = ox + lam * dx
-            hits = int((ok & mine & (hx >= lo) & (hx <= hi)).sum())
-            agree = n / hits if hits else 0.0
+            through = ok & mine & (hx >= lo) & (hx <= hi) & (e > 2.5 * sigma)
+            agree = n / (n + int(np.count_nonzero(through)))
         else:
             extent, rms = 0.0, float("inf")
         stats.append(PipeStats(n, extent, rms, raised[k], agree))
