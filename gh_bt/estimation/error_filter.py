@@ -186,6 +186,15 @@ class ErrorFilter:
         self.missed = 0
         self.reinitialisations = 0
 
+    def clear(self) -> None:
+        """Forget the state: the next measurement starts the filter (counters restart too)."""
+
+        self.stamp = None
+        self._consecutive_rejections = 0
+        self.rejections = 0
+        self.missed = 0
+        self.reinitialisations = 0
+
     def _init_state(self, z0: float, stamp: float, rate0: float = 0.0) -> None:
         self.kf.x = np.array([[float(z0)], [float(rate0)]])
         self.kf.P = np.diag([self.measurement_std**2, self.initial_rate_std**2])

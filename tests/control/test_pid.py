@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gh_bt.control.pid import PID, PIDGains
 
@@ -111,3 +113,20 @@ def test_bad_arguments_are_refused():
         pid.update(0.0, 0.0)
     with pytest.raises(ValueError):
         PID(PIDGains(kp=1.0), output_limit=0.0)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.lists(st.floats(-50.0, 50.0), min_size=1, max_size=40),
+    st.floats(0.01, 0.2),
+    st.floats(0.05, 2.0),
+    st.floats(0.1, 5.0),
+)
+def test_output_respects_limit_and_rate_for_any_error_sequence(errors, dt, limit, rate):
+    pid = PID(PIDGains(kp=3.0, ki=2.0, kd=0.5, tf=0.05), output_limit=limit, rate_limit=rate)
+    previous = 0.0
+    for e in errors:
+        out = pid.update_error(e, dt)
+        assert abs(out) <= limit + 1e-12
+        assert abs(out - previous) <= rate * dt + 1e-12
+        previous = out

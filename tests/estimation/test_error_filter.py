@@ -148,3 +148,12 @@ def test_uninitialised_filter_needs_a_measurement():
         f.update(None, 0.0)
     with pytest.raises(ValueError):
         ErrorFilter(0.0, 1.0)
+
+
+def test_clear_waits_for_the_next_measurement():
+    f = ErrorFilter(1.0, 5.0)
+    f.reset(3.0, 0.0)
+    f.update(None, 0.1)
+    f.clear()
+    assert not f.initialised and f.missed == 0
+    assert f.update(7.0, 0.2).value == 7.0
