@@ -13,8 +13,9 @@ behaviour                   status change                  recorded (rail k = th
 ``enter_rail``              SUCCESS                        entry time (and entered, no simulator)
 ``escape_rail``             SUCCESS                        escape time (a rail change starts)
 ``approach_edge``           SUCCESS                        ``x_error_mm`` = truth - target
-``align_yaw``               starts (first time on rail k)  ``yaw_before_deg``
-``align_yaw``               SUCCESS                        ``yaw_after_deg``
+``align_yaw``               starts (first time after the   ``yaw_before_deg``
+                            X-correction of rail k)
+``align_yaw``               SUCCESS (after that start)     ``yaw_after_deg``
 ==========================  =============================  ========================================
 
 ``y_entry_mm`` is taken at the moment the rail is entered: when the simulator reports the
@@ -153,9 +154,9 @@ class TruthObserver:
             if succeeded:
                 s.x_error_mm = 1000.0 * (gt.boundary_distance_m - float(node.target_m))
         elif isinstance(node, AlignYaw):
-            if started and s.yaw_before_deg is None:
+            if started and s.yaw_before_deg is None and s.x_error_mm is not None:
                 s.yaw_before_deg = gt.yaw_deg
-            elif succeeded:
+            elif succeeded and s.yaw_before_deg is not None:
                 s.yaw_after_deg = gt.yaw_deg
 
     def read_events(self) -> None:

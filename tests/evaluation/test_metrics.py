@@ -90,7 +90,7 @@ class _Script:
         by = {type(n).__name__: n for n in self.nodes}
         self.align_y, self.enter, self.escape = by["AlignY"], by["EnterRail"], by["EscapeRail"]
         self.edge, self.yaw = by["ApproachEdge"], by["AlignYaw"]
-        self.clock = ManualClock()
+        self.clock = ManualClock(-10.0)
         self.current_rail: int | None = None
         self.bb = SimpleNamespace(get=lambda key: None)
 
@@ -125,7 +125,10 @@ def test_observer_records_truth_at_the_measured_moments():
     deg = math.radians
     y1 = world.rail_centre_y(1)
     steps = [
-        (0.0, Pose2D(-1.5, -0.10, deg(2.0)), {s.align_y: R}, 0, OUT),
+        # a square-up on arrival is not the thesis's Yaw-correction (that follows the X one)
+        (-5.0, Pose2D(-1.5, -0.10, deg(3.0)), {s.yaw: R}, 0, OUT),
+        (-1.0, Pose2D(-1.5, -0.10, deg(2.0)), {s.yaw: S}, 0, OUT),
+        (0.0, Pose2D(-1.5, -0.10, deg(2.0)), {s.align_y: R, s.yaw: Status.INVALID}, 0, OUT),
         (5.0, Pose2D(-1.5, -0.003, deg(2.0)), {s.align_y: S, s.enter: R}, 0, OUT),
         (8.0, Pose2D(-0.3, -0.004, deg(0.5)), {s.enter: S}, 0, OUT),
         (9.0, Pose2D(0.0, 0.0, 0.0), {s.escape: R}, 0, IN),
@@ -149,7 +152,7 @@ def test_observer_records_truth_at_the_measured_moments():
     assert r1.y_start_mm == pytest.approx(-20.0)
     assert r1.y_entry_mm == pytest.approx(2.0)
     assert r1.entry_t == 60.0 and r1.escape_t is None
-    assert obs.t_start == 0.0
+    assert obs.t_start == -5.0
     assert obs.derailments == 0 and obs.rail_end_contacts == 0
     assert len(obs.path) == len(steps)
 
