@@ -76,7 +76,8 @@ class RailRecord:
         time_s: time from the rail's start to its end (s, executive clock).
         entry_offset_m: lateral offset measured by the last Y-correction before entering (m).
         entry_offset_px: the CXerror it ended with (px).
-        entry_yaw_deg: the measured rail yaw at that moment (deg), when known.
+        entry_yaw_deg: the rail's yaw as the last Yaw-correction before the entry measured it
+            (deg, +CCW), when there was one.
         truth_entry_offset_m: simulator only: true lateral offset when the rail was entered.
         recoveries: recovery attempts during this rail.
         reason: why it failed, when it did.
@@ -275,6 +276,7 @@ class Executive:
         self.current_rail: int | None = None
         self._stop_reason: str | None = None
         self._last_entry: dict[str, Any] = {}
+        self._last_yaw: float | None = None
         self.start_time = self.clock.now()
         # a tree without for_each_rail drives one rail: the executive keeps its record
         self._implicit_rail = not any(isinstance(n, ForEachRail) for n in self.nodes)
@@ -421,11 +423,13 @@ class Executive:
             rec.reason = ev.get("reason", "")
         elif kind == "aligned_y":
             self._last_entry = ev
+        elif kind == "aligned_yaw":
+            self._last_yaw = ev.get("yaw_deg")
         elif kind == "rail_entered" and self.current_rail is not None:
             rec = self.rails[self.current_rail]
             rec.entry_offset_m = self._last_entry.get("lateral_offset_m")
             rec.entry_offset_px = self._last_entry.get("error")
-            rec.entry_yaw_deg = self._last_entry.get("yaw_deg")
+            rec.entry_yaw_deg = self._last_yaw
             truth = _true_offset(self.robot, self.current_rail)
             if truth is not None:
                 rec.truth_entry_offset_m = round(truth, 4)
