@@ -75,16 +75,18 @@ def bar_chart(measure: str, groups: Sequence[GroupResult], path: str | Path) -> 
 
 
 def path_plot(trials: Sequence[TrialResult], world: object, path: str | Path) -> Path:
-    """True driven paths of ``trials`` (top view, world frame) over the rail pipes."""
+    """True driven paths of ``trials`` (top view, world frame) over the rail pipes: the whole
+    greenhouse on top, the aisle (where the corrections happen) below at a larger scale."""
 
-    fig, ax = plt.subplots(figsize=(8.0, 4.8), dpi=100)
+    fig, (top, low) = plt.subplots(2, 1, figsize=(8.0, 7.2), dpi=100, height_ratios=(1, 1.4))
     rails = int(getattr(world, "rails", 1))
     length = float(getattr(world, "rail_length_m", 10.0))
-    for k in range(rails):
-        for yp in world.pipe_centres_y(k):  # type: ignore[attr-defined]
-            ax.plot([0.0, length], [yp, yp], color="0.6", lw=1.5)
     edge = float(getattr(world, "edge_x_m", 0.0))
-    ax.axvline(edge, color="g", ls=":", lw=1, label="aisle edge")
+    for ax in (top, low):
+        for k in range(rails):
+            for yp in world.pipe_centres_y(k):  # type: ignore[attr-defined]
+                ax.plot([0.0, length], [yp, yp], color="0.6", lw=1.5)
+        ax.axvline(edge, color="g", ls=":", lw=1, label="aisle edge")
     seen: set[str] = set()
     for t in trials:
         if not t.path:
@@ -92,21 +94,22 @@ def path_plot(trials: Sequence[TrialResult], world: object, path: str | Path) ->
         xs = [p[0] for p in t.path]
         ys = [p[1] for p in t.path]
         key = f"{t.condition}/{t.controller}"
-        colour = _COLOURS.get(t.controller)
-        ax.plot(
-            xs,
-            ys,
-            lw=0.6,
-            alpha=0.6,
-            color=colour,
-            ls="-" if t.condition == "night" else "--",
-            label=None if key in seen else key,
-        )
+        style = {
+            "lw": 0.6,
+            "alpha": 0.6,
+            "color": _COLOURS.get(t.controller),
+            "ls": "-" if t.condition == "night" else "--",
+        }
+        top.plot(xs, ys, label=None if key in seen else key, **style)
+        low.plot(xs, ys, **style)
         seen.add(key)
-    ax.set_xlabel("x along the rails (m)")
-    ax.set_ylabel("y (m, +left)")
-    ax.set_title("driven paths (ground truth)", fontsize=10)
-    ax.legend(fontsize=8, loc="best")
+    low.set_xlim(edge - 2.2, edge + 0.6)
+    top.set_title("driven paths (ground truth, robot origin)", fontsize=10)
+    low.set_title("the aisle: corrections, entries and exits", fontsize=10)
+    for ax in (top, low):
+        ax.set_xlabel("x along the rails (m)")
+        ax.set_ylabel("y (m, +left)")
+    top.legend(fontsize=8, loc="best")
     fig.tight_layout()
     out = Path(path)
     fig.savefig(out)
