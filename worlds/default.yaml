@@ -22,7 +22,7 @@ canopy:
   gap_fraction: 0.08
   hole_fraction: 0.20
   leaf_reach_m: 0.14
-  leaf_density: 0.35
+  leaf_density: 0.12
 leaves:
   floor_density: 0.04
   rail_density: 0.05

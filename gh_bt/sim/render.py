@@ -34,19 +34,25 @@ import numpy as np
 
 from gh_bt.camera import CameraModel
 from gh_bt.sim.pose import Pose2D
+from gh_bt.sim.texture import (
+    FACE_RES_M,
+    FACE_SHAPE,
+    FACE_STEP_M,
+    FLOOR_RES_M,
+    FLOOR_SHAPE,
+    LEAF_RES_M,
+    LEAF_SHAPE,
+    RAIL_LEN,
+    RAIL_RES_M,
+    make_textures,
+)
 from gh_bt.sim.world import World
 
 BASELINE_M = 0.050
 MIN_DEPTH_M = 0.10
 _NOISE_TABLE_SEED = 20260613
-_LEAF_CELL_M = 0.12  # hanging leaves: one leaf (an ellipse) per cell of the leaf layer
-_LEAF_LAYERS = 1  # vertical leaf layers between the canopy face and the working path
-_LEAF_MIN_Z_M = 0.15  # leaves hang down to this height
-_FACE_CELL_M = 0.06  # canopy face roughness cells
-_FLOOR_LEAF_CELL_M = 0.15  # fallen leaves: at most one disc (radius 6 cm) per cell
 _FLOOR_LEAF_HEIGHT_M = 0.015
-_FLOOR_LEAF_RANGE_M = 4.0  # fallen leaves are drawn only this close (invisible beyond)
-_RAIL_LEAF_CELL_M = 0.20  # leaves on pipes: at most one per 20 cm of pipe
+_FLOOR_LEAF_RANGE_M = 3.0  # fallen leaves are drawn only this close (invisible beyond)
 _RAIL_LEAF_HALF_WIDTH_M = 0.06
 _RAIL_LEAF_LIFT_M = 0.004
 _PIPE_HULL_M = 0.07  # radius around a pipe axis that holds the pipe and leaves on it
@@ -89,12 +95,6 @@ def noise_sigma_m(z_m: np.ndarray | float, fx: float, subpixel: float = 0.08) ->
     """The D435 depth RMS error (m) at optical depth ``z_m`` (m) for focal length ``fx`` (px)."""
 
     return np.asarray(z_m) ** 2 * (subpixel / (fx * BASELINE_M))
-
-
-def _cell(v: np.ndarray, size: float) -> np.ndarray:
-    """Integer cell index (int32) of coordinates ``v`` (m) on a grid of ``size`` (m)."""
-
-    return np.floor(v * np.float32(1.0 / size)).astype(np.int32)
 
 
 @dataclass(frozen=True)
@@ -169,7 +169,11 @@ class DepthRenderer:
             max(1 << 21, 3 * self._n), dtype=np.float32
         )
         self._keep: dict[float, np.ndarray] = {}
-        self._hash_table = np.random.default_rng(world.seed).random(1 << 16, dtype=np.float32)
+        tex = make_textures(world)
+        self._face = tex.face.reshape(-1)
+        self._leaves = tex.leaves.reshape(-1)
+        self._floor_tex = tex.floor.reshape(-1)
+        self._rail_tex = tex.rail
         shape = (self._block, w)
         names = ("dx", "dy", "inv", "t1", "t2", "a", "b", "c", "d")
         self._buf = {k: np.empty(shape, np.float32) for k in names}
@@ -189,15 +193,6 @@ class DepthRenderer:
             table = np.abs(self._noise) <= threshold
             self._keep[dropout] = table
         return table
-
-    def _u(self, a: np.ndarray, b: np.ndarray, salt: int) -> np.ndarray:
-        """A repeatable pseudo-random float32 in [0, 1) per integer cell pair (a, b)."""
-
-        idx = a * np.int32(73856093)
-        idx ^= b * np.int32(19349663)
-        idx ^= np.int32((salt * 83492791) & 0x7FFFFFFF)
-        idx &= np.int32(0xFFFF)
-        return np.take(self._hash_table, idx)
 
     # -- geometry --------------------------------------------------------------------------
     def depth_m(self, pose: Pose2D) -> np.ndarray:
@@ -232,16 +227,14 @@ class DepthRenderer:
         z = np.empty((h, w), dtype=np.float32)
         zf = z.reshape(-1)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            for r0 in range(0, h, self._block):
-                r1 = min(r0 + self._block, h)
-                zb = z[r0:r1]
-                self._depth_rows(view, r0, r1, zb)
-                for pipe_id, yp, idx in pipes:
-                    lo, hi = np.searchsorted(idx, (r0 * w, r1 * w))
-                    if hi > lo:
-                        self._pipe(view, zf, idx[lo:hi], yp, pipe_id)
-                if sink is not None:
-                    sink(r0, r1, zb)
+            blocks = [(r0, min(r0 + self._block, h)) for r0 in range(0, h, self._block)]
+            for r0, r1 in blocks:
+                self._depth_rows(view, r0, r1, z[r0:r1])
+            for pipe_id, yp, idx in pipes:  # few pixels each: one pass over the frame
+                self._pipe(view, zf, idx, yp, pipe_id)
+            if sink is not None:
+                for r0, r1 in blocks:
+                    sink(r0, r1, z[r0:r1])
         return z
 
     def _depth_rows(self, v: _View, r0: int, r1: int, z: np.ndarray) -> None:
@@ -276,34 +269,32 @@ class DepthRenderer:
         np.minimum(z, t, out=z)
 
     def _floor_leaves(self, v: _View, r0: int, r1: int, z: np.ndarray) -> None:
-        """Fallen leaves: discs (radius 6 cm) a little above the floor on a grid of cells."""
+        """Fallen leaves: 1.5 cm above the floor where the floor texture has one (not in the
+        aisle, which is kept clean)."""
 
-        w = self.world
-        if w.floor_leaf_density <= 0.0:
+        if self.world.floor_leaf_density <= 0.0:
             return
         lx, ly = self._fl_x[r0:r1], self._fl_y[r0:r1]
-        inv = np.float32(1.0 / _FLOOR_LEAF_CELL_M)
-        gx = (np.float32(v.pose.x) + v.c * lx - v.s * ly) * inv
-        gy = (np.float32(v.pose.y) + v.s * lx + v.c * ly) * inv
-        ix = np.floor(gx)
-        iy = np.floor(gy)
-        gx -= ix
-        gy -= iy
-        gx -= np.float32(0.5)
-        gy -= np.float32(0.5)
-        gx *= gx
-        gy *= gy
-        gx += gy
-        idx = np.flatnonzero(gx < np.float32(0.16))
-        if idx.size == 0:
-            return
-        ixs = ix.ravel()[idx] * np.float32(_FLOOR_LEAF_CELL_M)
-        keep = (ixs > np.float32(w.edge_x_m - 1.0)) & (ixs < np.float32(w.rail_length_m))
-        idx = idx[keep]
-        u = self._u(ix.ravel()[idx].astype(np.int32), iy.ravel()[idx].astype(np.int32), 7)
-        leaf = idx[u < np.float32(w.floor_leaf_density)]
-        zs = z.reshape(-1)
-        zs[leaf] = np.minimum(zs[leaf], self._t_floor_leaf[r0:r1].reshape(-1)[leaf])
+        inv = np.float32(1.0 / FLOOR_RES_M)
+        gx = np.float32(v.pose.x) + v.c * lx
+        gx -= v.s * ly
+        gx *= inv
+        swept = gx < np.float32(self.world.edge_x_m / FLOOR_RES_M)  # the aisle is kept clean
+        gy = np.float32(v.pose.y) + v.s * lx
+        gy += v.c * ly
+        gy *= inv
+        ix = gx.astype(np.int32)
+        ix &= np.int32(FLOOR_SHAPE[1] - 1)
+        iy = gy.astype(np.int32)
+        iy &= np.int32(FLOOR_SHAPE[0] - 1)
+        iy *= np.int32(FLOOR_SHAPE[1])
+        iy += ix
+        leaf = np.take(self._floor_tex, iy)
+        leaf &= ~swept
+        leaf = np.flatnonzero(leaf)
+        if leaf.size:
+            zs = z.reshape(-1)
+            zs[leaf] = np.minimum(zs[leaf], self._t_floor_leaf[r0:r1].reshape(-1)[leaf])
 
     def _canopy(
         self,
@@ -359,6 +350,7 @@ class DepthRenderer:
         if base.size == 0:
             return
         zf = z.reshape(-1)
+        te_outer = t_e.reshape(-1)[base]
         t_lo_c = t_lo.reshape(-1)[base]
         dx_c = dx.reshape(-1)[base]
         dy_c = dy.reshape(-1)[base]
@@ -383,54 +375,30 @@ class DepthRenderer:
             sel = np.flatnonzero(t_e < best)
             return sel, t_e[sel], front[sel]
 
-        def point(sel: np.ndarray, te: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            return ox + te * dx_c[sel], oy + te * dy_c[sel], oz + te * dz_c[sel]
-
-        # hanging leaves first (they are in front of the face): in each vertical leaf layer, at
-        # most one leaf (an ellipse of random size and place) per cell
-        if w.leaf_density > 0.0 and w.leaf_reach_m > 0.0:
-            for layer in range(_LEAF_LAYERS):
-                off = w.canopy_offset_m - w.leaf_reach_m * (layer + 1) / _LEAF_LAYERS
-                sel, te, _ = entry(off)
-                if sel.size == 0:
-                    continue
-                gh = (ox + oy) + te * dxy_c[sel]
-                gh *= np.float32(1.0 / _LEAF_CELL_M)
-                pz = oz + te * dz_c[sel]
-                gz = pz * np.float32(1.0 / _LEAF_CELL_M)
-                ih = np.floor(gh)
-                iz = np.floor(gz)
-                u = self._u(ih.astype(np.int32), iz.astype(np.int32), 10 + layer)
-                density = np.float32(w.leaf_density * (1.0 - 0.35 * layer))
-                cand = np.flatnonzero((u < density) & (pz > np.float32(_LEAF_MIN_Z_M)))
-                if cand.size == 0:
-                    continue
-                shape = u[cand] / density  # 0..1, the leaf's own random number
-                fh = gh[cand] - ih[cand] - (np.float32(0.3) + np.float32(0.4) * shape)
-                fz = gz[cand] - iz[cand] - (np.float32(0.7) - np.float32(0.4) * shape)
-                radius = np.float32(0.25) + np.float32(0.2) * shape
-                leaf = fh * fh + (fz * fz) * np.float32(2.5) < radius * radius
-                hit = cand[leaf]
-                best[sel[hit]] = te[hit]
-        # the face, pushed back by the plant's jitter, a hole or a missing plant
+        # hanging leaves first (they are in front of the face): one layer ``leaf_reach_m``
+        # in front of it, where the leaf texture has a leaf
+        if leaves:  # every compressed ray enters the leaf layer (the outermost) before best
+            ih = (ox + oy) + te_outer * dxy_c
+            ih *= np.float32(1.0 / LEAF_RES_M)
+            iz = oz + te_outer * dz_c
+            iz *= np.float32(1.0 / LEAF_RES_M)
+            flat = np.clip(iz.astype(np.int32), 0, LEAF_SHAPE[0] - 1)
+            flat *= np.int32(LEAF_SHAPE[1])
+            flat += ih.astype(np.int32) & np.int32(LEAF_SHAPE[1] - 1)
+            hit = np.flatnonzero(np.take(self._leaves, flat))
+            best[hit] = te_outer[hit]
+        # the face, pushed back by the face texture (plant jitter, holes, missing plants)
         sel, te, front = entry(w.canopy_offset_m)
         if sel.size:
-            px, py, pz = point(sel, te)
-            strip = np.floor(py * (sign / pitch)).astype(np.int32)
-            # plants stand in rows along x; the front face (x = edge_x) is the first plant's
-            plant = _cell(np.maximum(px - np.float32(w.edge_x_m), 0.0), w.plant_spacing_m)
-            u_plant = self._u(plant, strip, 1)
-            u_cell = self._u(_cell(px + py, _FACE_CELL_M), _cell(pz, _FACE_CELL_M), 3)
-            gap_frac = np.float32(w.gap_fraction)
-            gap = u_plant < gap_frac  # a missing plant
-            pen = u_plant * np.float32(0.8 * w.canopy_face_jitter_m)
-            pen += u_cell * np.float32(0.2 * w.canopy_face_jitter_m)
-            hole_frac = np.float32(w.hole_fraction)
-            if hole_frac > 0:
-                hole = u_cell < hole_frac
-                pen += hole * (np.float32(0.05) + np.float32(0.30) * u_cell / hole_frac)
-            if gap_frac > 0:
-                pen += gap * (np.float32(0.25) + np.float32(0.5) * u_cell)
+            ih = (ox + oy) + te * dxy_c[sel]
+            ih *= np.float32(1.0 / FACE_RES_M)
+            iz = oz + te * dz_c[sel]
+            iz *= np.float32(1.0 / FACE_RES_M)
+            flat = np.clip(iz.astype(np.int32), 0, FACE_SHAPE[0] - 1)
+            flat *= np.int32(FACE_SHAPE[1])
+            flat += ih.astype(np.int32) & np.int32(FACE_SHAPE[1] - 1)
+            pen = np.take(self._face, flat).astype(np.float32)
+            pen *= np.float32(FACE_STEP_M)
             speed = np.where(front, np.abs(dx_c[sel]), np.abs(dyr_c[sel]))
             np.maximum(speed, np.float32(1e-4), out=speed)
             pen /= speed
@@ -529,16 +497,11 @@ class DepthRenderer:
         lx = self._rl_x.reshape(-1)[idx]
         ly = self._rl_y.reshape(-1)[idx]
         off = np.abs(np.float32(v.pose.y - yp) + v.s * lx + v.c * ly)
-        g = (np.float32(v.pose.x) + v.c * lx - v.s * ly) * np.float32(1.0 / _RAIL_LEAF_CELL_M)
-        cell = np.floor(g)
-        frac = g - cell
-        cell_i = cell.astype(np.int32)
-        u = self._u(cell_i, np.full(cell_i.shape, pipe_id, dtype=np.int32), 30)
-        shape = u / np.float32(max(w.rail_leaf_density, 1e-9))
-        half_width = np.float32(_RAIL_LEAF_HALF_WIDTH_M) * (np.float32(0.5) + 0.5 * shape)
-        leaf = (shape < 1.0) & (off < half_width) & (frac < np.float32(0.4) + 0.5 * shape)
-        leaf &= (cell > np.float32(-0.5)) & (g * np.float32(_RAIL_LEAF_CELL_M) < w.rail_length_m)
-        leaf &= np.isfinite(t)
+        g = (np.float32(v.pose.x) + v.c * lx - v.s * ly) * np.float32(1.0 / RAIL_RES_M)
+        cell = g.astype(np.int32)
+        inside = (g >= 0) & (g * np.float32(RAIL_RES_M) < w.rail_length_m)
+        half_width = np.take(self._rail_tex[pipe_id], cell & np.int32(RAIL_LEN - 1))
+        leaf = inside & (off < half_width) & np.isfinite(t)
         hi = idx[leaf]
         zf[hi] = np.minimum(zf[hi], t[leaf])
 

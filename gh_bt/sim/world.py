@@ -34,7 +34,7 @@ A world file (YAML, every field optional except ``layout``)::
       gap_fraction: 0.08     # plants missing
       hole_fraction: 0.20    # face cells where the view goes deeper into the canopy
       leaf_reach_m: 0.14     # hanging leaves reach this far into the working path
-      leaf_density: 0.35     # share of leaf-cluster cells that hold leaves
+      leaf_density: 0.12     # share of the leaf layer covered by leaves
     leaves:
       floor_density: 0.04    # share of the working-path floor with fallen leaves
       rail_density: 0.05     # share of pipe length with a leaf lying on it
@@ -75,7 +75,7 @@ class World:
     gap_fraction: float = 0.08
     hole_fraction: float = 0.20
     leaf_reach_m: float = 0.14
-    leaf_density: float = 0.35
+    leaf_density: float = 0.12
     floor_leaf_density: float = 0.04
     rail_leaf_density: float = 0.05
     seed: int = 1

@@ -149,7 +149,7 @@ def test_scene_shows_canopy_beside_the_working_path_and_floor_between_the_pipes(
     assert np.median(height[between]) < 0.03
     # beside the path (beyond the canopy face) most of what is seen stands up: plants
     beside = valid & (lateral > 0.45)
-    assert (height[beside] > 0.05).mean() > 0.6
+    assert (height[beside] > 0.05).mean() > 0.4  # the lowest 30 cm are partly stripped
 
 
 def test_canopy_clutter_differs_with_the_world_seed() -> None:
