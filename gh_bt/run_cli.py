@@ -30,7 +30,9 @@ from gh_bt.errors import ConfigError, GhBtError, Location
 
 def register(subparsers: Any) -> None:
     run = subparsers.add_parser(
-        "run", help="run a mission (in the simulator by default)", description=_doc("run")
+        "run",
+        help="run a mission (in the simulator by default)",
+        description="Run a mission. The simulator is the default robot; the summary lists every rail.",
     )
     run.add_argument("mission", help="mission YAML file")
     run.add_argument("--world", help="simulator world YAML (default: built from the layout)")
@@ -60,12 +62,6 @@ def register(subparsers: Any) -> None:
     group.add_argument("--json", action="store_true", help="as JSON")
     group.add_argument("--markdown", action="store_true", help="as Markdown (docs/missions.md)")
     beh.set_defaults(func=cmd_behaviours)
-
-
-def _doc(name: str) -> str:
-    return {
-        "run": "Run a mission. The simulator is the default robot; the summary lists every rail.",
-    }[name]
 
 
 # -- validate / show / behaviours ----------------------------------------------------------------
@@ -215,6 +211,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     from gh_bt.trees import load_mission
 
     mission = load_mission(args.mission).with_controller(args.controller)
+    if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
+        raise ConfigError(
+            f"--time-limit must be a positive number of seconds, got {args.time_limit}",
+            Location("<command line>"),
+        )
     if args.world is not None and not Path(args.world).exists():
         raise ConfigError("world file not found", Location(args.world))
     if args.robot == "hardware":

@@ -362,8 +362,8 @@ class Harness:
         return out
 
     def halt(self) -> None:
-        """Halt the tree the way a higher-priority branch or the executive's shutdown does, then
-        run one more executive tick with nothing running (so the governor sends zero)."""
+        """Halt the tree the way a higher-priority branch or the executive's shutdown does, and
+        send the robot the zero command the executive sends when nothing runs."""
 
         self.root.stop(Status.INVALID)
         self.robot.command(ZERO_VELOCITY)

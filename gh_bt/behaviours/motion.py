@@ -25,21 +25,9 @@ from gh_bt.behaviours.base import (
     MissionContext,
     finite_or_none,
 )
+from gh_bt.governor import stopping_speed
 from gh_bt.messages import WheelSet
 from gh_bt.trees.schema import Param, register, seconds, speed
-
-
-def stopping_speed(distance_m: float, decel_m_s2: float, lag_s: float) -> float:
-    """Largest speed (m/s) from which the robot stops within ``distance_m``.
-
-    Solves ``v * lag + v^2 / (2 a) = d`` (the drive keeps going for about its lag, then brakes
-    at ``a``); 0 for ``d <= 0``.
-    """
-
-    if distance_m <= 0.0:
-        return 0.0
-    a = decel_m_s2
-    return a * (-lag_s + math.sqrt(lag_s * lag_s + 2.0 * distance_m / a))
 
 
 class _Ramp:

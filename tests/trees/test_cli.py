@@ -72,8 +72,27 @@ def test_the_installed_command_exits_2_without_a_traceback(tmp_path):
     assert proc.stderr.startswith("gh-bt: error: ") and proc.stderr.count("\n") == 1
 
 
-@pytest.mark.parametrize("fmt,marker", [("ascii", "-->"), ("unicode", "drive the rail"), ("dot", "digraph")])
+@pytest.mark.parametrize(
+    "fmt,marker", [("ascii", "-->"), ("unicode", "drive the rail"), ("dot", "digraph")]
+)
 def test_show_prints_the_tree(capsys, fmt, marker):
     assert main(["show", str(ROOT / "missions" / "thesis_bangbang.yaml"), "--format", fmt]) == 0
     out = capsys.readouterr().out
     assert marker in out and "align_yaw" in out
+
+
+def test_run_stops_at_the_time_limit_with_a_summary_and_exit_1(capsys):
+    path = ROOT / "missions" / "single_rail.yaml"
+    assert main(["run", str(path), "--json", "--time-limit", "3"]) == 1
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["status"] == "stopped" and "time limit" in summary["reason"]
+    assert 3.0 <= summary["sim_time_s"] < 3.2
+    assert summary["rails"][0]["result"] == "failed"
+
+
+@pytest.mark.parametrize("args", [["--time-limit", "-1"], ["--world", "nowhere.yaml"]])
+def test_run_refuses_bad_arguments_with_exit_2(capsys, args):
+    path = ROOT / "missions" / "single_rail.yaml"
+    assert main(["run", str(path), "--json", *args]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1
