@@ -164,8 +164,12 @@ class RailPerception:
             if pts is None:
                 return None, "rail pair out of view"
             z, sigma, side, rays = pts
-            margin = 0.03 if attempt == 0 else 0.012
-            fit = fit_pair_rays(origin, *rays, z, sigma, side, guess, p, margin_m=margin)
+            # one wide step from the coarse guess, then the fine fit on the pixels near it
+            start: PairGuess | PairFit = guess
+            if attempt == 0:
+                start = fit_pair_rays(origin, *rays, z, sigma, side, guess, p, iterations=1,
+                                      margin_m=0.03)  # fmt: skip
+            fit = fit_pair_rays(origin, *rays, z, sigma, side, start, p, iterations=3)
             moved = abs(fit.c - guess.c) + abs(fit.m - guess.m) * 2.0
             guess = PairGuess(fit.c, fit.m, guess.score)
             if moved < 0.02:

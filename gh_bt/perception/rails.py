@@ -145,7 +145,8 @@ def fit_pair_rays(
     r = params.pipe_radius_m
     ox, oy, oz = (float(v) for v in origin)
     c, m = start.c, start.m
-    dh = start.dh if isinstance(start, PairFit) else 0.0
+    wide = not isinstance(start, PairFit)  # a coarse guess: first step with a wide scale
+    dh = 0.0 if wide else start.dh
     all_pts = (dx, dy, dz, z, sigma, side)
     # Keep the pixels whose ray passes within a margin of the starting cylinders; the others
     # cannot hit the pipe during the few-millimetre moves the refinement makes.
@@ -180,7 +181,7 @@ def fit_pair_rays(
         lam = (-b - sq) / a
         ok &= lam > 0
         e = z - lam
-        scale = np.maximum(sigma, 0.02) if it == 1 else sigma
+        scale = np.maximum(sigma, 0.02) if it == 1 and wide else sigma
         uu = e / (_TUKEY * scale)
         w = np.maximum(1.0 - uu * uu, 0.0)
         w = np.where(ok, w * w * inv_var, 0.0)
