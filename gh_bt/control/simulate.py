@@ -84,7 +84,7 @@ def simulate(
     err, v, u = float(initial_error), 0.0, 0.0
     e[0], u_hist[0], v_hist[0] = err, 0.0, 0.0
     k = 0
-    for tick_index in range(n_ticks):
+    for _tick in range(n_ticks):
         # the measurement the controller sees now: the error delay_steps fine steps ago
         pos = k - delay_steps
         if pos <= 0.0:
@@ -103,8 +103,6 @@ def simulate(
             err -= plant.gain * distance
             k += 1
             e[k], u_hist[k], v_hist[k] = err, u, v
-        if tick_index == n_ticks - 1:
-            break
     return SimResult(t, e, u_hist, v_hist)
 
 

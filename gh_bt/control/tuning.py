@@ -3,7 +3,7 @@
 For each axis plant ``P(s)`` (:mod:`gh_bt.control.plants`, delay as a 5th-order Pade) and the
 controller ``C(s) = kp + ki/s + kd s/(tf s + 1)``, :func:`tune_axis` minimises
 
-    J = max(Ts_1dof, Ts_impl) + 0.02 * IAE_dist / (0.02 * step)
+    J = max(Ts_1dof, Ts_impl) + w * IAE_dist / (0.02 * step),    w = DISTURBANCE_WEIGHT = 0.02
 
 where ``Ts_1dof`` is the 2 % settling time of ``C P / (1 + C P)`` (the loop as the JSON states it),
 ``Ts_impl`` that of the loop as :class:`~gh_bt.control.pid.PID` implements it (derivative on the
@@ -15,7 +15,7 @@ edge of the 2 % band: it makes the integral gain matter. Subject to
 * overshoot <= 2 % (crossing the rail centre / passing the stop point) for both structures;
 * the command never above the axis speed limit for the step that occurs: the peak of
   ``|u|`` of the implemented loop (``C_pi / (1 + C P)``) for the step ``plant.step``;
-* a stable closed loop;
+* a stable closed loop and a derivative filter no faster than half a control tick;
 * and, for gains that meet the above, the same overshoot bound for the real
   :class:`~gh_bt.control.pid.PID` (saturation, rate limit, 20 Hz sampling, exact delay) in the
   discrete-time simulation.
@@ -105,10 +105,6 @@ def pid_tf(g: PIDGains) -> control.TransferFunction:
     if g.tf == 0.0:
         num, den = [g.kd, g.kp, g.ki], [1.0, 0.0]
     return control.tf(num, den)
-
-
-def _pi_tf(g: PIDGains) -> control.TransferFunction:
-    return control.tf([g.kp, g.ki], [1.0, 0.0])
 
 
 def margins(plant: AxisPlant, g: PIDGains) -> Margins:
