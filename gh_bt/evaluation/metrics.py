@@ -153,12 +153,13 @@ def _round(v: Any) -> Any:
 
 @dataclass(frozen=True)
 class Stat:
-    """RMSE, max magnitude and count of one measure over a group (unit of the measure)."""
+    """RMSE, max magnitude, mean (the bias) and count of one measure over a group (its unit)."""
 
     rmse: float | None
     max: float | None
     n: int
     missing: int
+    mean: float | None = None
 
 
 @dataclass(frozen=True)
@@ -203,6 +204,10 @@ class GroupResult:
             "x_max_mm": r(s["x"].max),
             "yaw_before_max_deg": r(s["yaw_before"].max, 4),
             "yaw_after_max_deg": r(s["yaw_after"].max, 4),
+            "y_mean_mm": r(s["y"].mean),
+            "x_mean_mm": r(s["x"].mean),
+            "yaw_before_mean_deg": r(s["yaw_before"].mean, 4),
+            "yaw_after_mean_deg": r(s["yaw_after"].mean, 4),
             "samples": {k: v.n for k, v in s.items()},
             "missing": {k: v.missing for k, v in s.items()},
             "trials": self.trials,
@@ -231,7 +236,9 @@ def summarise(trials: Sequence[TrialResult]) -> GroupResult:
     for m in MEASURES:
         vals = [r.value(m.key) for r in samples]
         present = [v for v in vals if v is not None]
-        stats[m.key] = Stat(rmse(present), max_abs(present), len(present), len(vals) - len(present))
+        stats[m.key] = Stat(
+            rmse(present), max_abs(present), len(present), len(vals) - len(present), mean(present)
+        )
     changes = [t.rail_change_time_s for t in trials if t.rail_change_time_s is not None]
     return GroupResult(
         condition=condition,

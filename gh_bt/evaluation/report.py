@@ -38,14 +38,16 @@ def format_tables(groups: Sequence[GroupResult]) -> str:
     for m in MEASURES:
         digits = 2 if m.unit == "deg" else 1
         lines.append(f"{m.title}, {m.unit}")
-        lines.append(f"  {'condition':<9}  {'source':<16}  {'RMSE':>7}  {'max':>7}  {'n':>4}")
+        lines.append(
+            f"  {'condition':<9}  {'source':<16}  {'RMSE':>7}  {'max':>7}  {'mean':>7}  {'n':>4}"
+        )
         for cond in conditions:
             runs = thesis_runs(m.key, cond)
             if runs:
                 per = " / ".join(f"{r:.2f}" for r in runs)
                 lines.append(
                     f"  {cond:<9}  {'thesis (pooled)':<16}  {_f(thesis_pooled(m.key, cond)):>7}"
-                    f"  {'-':>7}  {'-':>4}   runs: {per}"
+                    f"  {'-':>7}  {'-':>7}  {'-':>4}   runs: {per}"
                 )
             else:
                 lines.append(f"  {cond:<9}  {'thesis':<16}  {'n/a':>7}  (not legible in our copy)")
@@ -56,7 +58,7 @@ def format_tables(groups: Sequence[GroupResult]) -> str:
                 miss = f"   ({s.missing} missing)" if s.missing else ""
                 lines.append(
                     f"  {cond:<9}  {g.controller:<16}  {_f(s.rmse, digits):>7}"
-                    f"  {_f(s.max, digits):>7}  {s.n:>4}{miss}"
+                    f"  {_f(s.max, digits):>7}  {_f(s.mean, digits):>7}  {s.n:>4}{miss}"
                 )
         if m.target is not None:
             lines.append(f"  target for pid: RMSE <= {m.target:g} {m.unit}")

@@ -9,6 +9,7 @@ jobs.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import multiprocessing
 import os
@@ -44,28 +45,66 @@ def arrival_pose(world: Any, standoff_m: float, offset_m: float, yaw_deg: float)
     return Pose2D(world.edge_x_m - standoff_m, y, yaw)
 
 
-def make_robot(mission: Any, condition: str, seed: int, start: Callable[[Any], Pose2D]) -> Any:
+class TrialModel:
+    """Changes to the simulated robot for one trial; the default changes nothing.
+
+    What-if experiments (:mod:`gh_bt.evaluation.calibration`) and fault injection subclass it:
+    ``world`` and ``description`` may return changed copies, ``wrap`` may put a layer between
+    the executive and the simulator (it must keep ``world``, ``truth``, ``description``,
+    ``camera`` and ``clock``), and ``patch`` is a context manager held for the whole run.
+    Subclasses must be picklable (they travel to the worker processes).
+    """
+
+    name = "as built"
+
+    def world(self, world: Any) -> Any:
+        return world
+
+    def description(self, description: Any) -> Any:
+        return description
+
+    def wrap(self, robot: Any) -> Any:
+        return robot
+
+    def patch(self) -> contextlib.AbstractContextManager[Any]:
+        return contextlib.nullcontext()
+
+
+def make_robot(
+    mission: Any,
+    condition: str,
+    seed: int,
+    start: Callable[[Any], Pose2D],
+    model: TrialModel | None = None,
+) -> Any:
     """The simulator robot for ``mission`` (world from the mission, else from its layout),
-    placed at ``start(world)``."""
+    placed at ``start(world)``, with ``model``'s changes."""
 
     from gh_bt.description import RobotDescription
     from gh_bt.sim import SimRobot, World
 
-    description = RobotDescription.load(mission.robot)
+    model = model or TrialModel()
+    description = model.description(RobotDescription.load(mission.robot))
     if mission.world is not None:
         world = World.load(mission.world)
     else:
         lay = mission.layout
         world = World.from_layout(lay.rails, lay.rail_pitch_m, lay.rail_length_m, lay.next_rail)
-    return SimRobot(world, description, condition=condition, seed=seed, start=start(world))
+    world = model.world(world)
+    robot = SimRobot(world, description, condition=condition, seed=seed, start=start(world))
+    return model.wrap(robot)
 
 
-def run_trial(spec: TrialSpec) -> TrialResult:
-    """Run one trial to the end and measure it (never raises for a fault in the run itself)."""
+def run_trial(spec: TrialSpec, model: TrialModel | None = None) -> TrialResult:
+    """Run one trial to the end and measure it (never raises for a fault in the run itself).
+
+    ``model`` changes the simulated robot (what-if experiments); None runs it as built.
+    """
 
     from gh_bt.executive import run_mission
     from gh_bt.trees import load_mission
 
+    model = model or TrialModel()
     mission = load_mission(spec.mission).with_controller(spec.controller)
     standoff = mission.params.edge_distance_m
     robot = make_robot(
@@ -73,6 +112,7 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         spec.condition,
         spec.seed,
         lambda world: arrival_pose(world, standoff, spec.start_offset_m, spec.start_yaw_deg),
+        model,
     )
     result = TrialResult(
         condition=spec.condition,
@@ -90,7 +130,8 @@ def run_trial(spec: TrialSpec) -> TrialResult:
         path_every_s=spec.path_every_s,
     )
     try:
-        summary = run_mission(mission, robot, on_tick=observer)
+        with model.patch():
+            summary = run_mission(mission, robot, on_tick=observer)
     finally:
         robot.close()
     observer.read_events()  # events of the last tick (a run can end in the middle of one)
