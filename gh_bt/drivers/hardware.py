@@ -156,6 +156,7 @@ class HardwareRobot:
                 fps=cc.fps,
                 mount=self.description.camera.mount,
                 clock=now,
+                real_time=cc.real_time,
             )
             if cc.device_intrinsics:
                 self.camera = self.depth_camera.camera

@@ -72,6 +72,7 @@ class CameraConfig:
     fps: int = 30
     device_intrinsics: bool = True
     timeout_s: float = 0.5
+    real_time: bool = True
 
 
 @dataclass(frozen=True)
@@ -257,6 +258,7 @@ def _camera(s: Section) -> CameraConfig:
         fps=s.integer("fps", 30, min=1, max=300),
         device_intrinsics=s.boolean("device_intrinsics", True),
         timeout_s=s.positive("timeout_s", 0.5, unit="s", max=10.0),
+        real_time=s.boolean("real_time", True),
     )
     s.finish()
     return cfg

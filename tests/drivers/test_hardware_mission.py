@@ -60,7 +60,7 @@ drives:
   inner: {{fl: {{node: 5}}, fr: {{node: 6, invert: true}}, rl: {{node: 7}}, rr: {{node: 8, invert: true}}}}
 lidar: {{port: {lidar.path}}}
 proximity: {{port: "loop://", line: cd, active_level: low}}
-camera: {{recording: {recording}, device_intrinsics: false}}
+camera: {{recording: {recording}, device_intrinsics: false, real_time: false}}
 """
     )
     robot = HardwareRobot.load(hw)

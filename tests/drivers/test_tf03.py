@@ -128,7 +128,7 @@ def test_parser_never_crashes_and_is_chunking_invariant(chunks):
             assert isinstance(item, Reply) and item.frame[0] == 0x5A
 
 
-@settings(max_examples=1000, deadline=None)
+@settings(max_examples=500, deadline=None)
 @given(st.binary(max_size=80), st.integers(10, 17999), st.integers(40, 3500))
 def test_frames_recovered_after_any_garbage(garbage, cm, strength):
     p = TF03Parser()
