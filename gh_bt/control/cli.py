@@ -172,9 +172,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser = subparsers.add_parser(
         "tune",
         help="tune the PID gains of the Y, yaw and X corrections (python-control)",
-        description=__doc__.split("\n\n")[1] if __doc__ else None,
+        description=" ".join(__doc__.split("\n\n")[2].split()) if __doc__ else None,
     )
-    parser.add_argument("--axis", choices=("y", "yaw", "x", "all"), default="all")
+    parser.add_argument(
+        "--axis",
+        choices=("y", "yaw", "x", "all"),
+        default="all",
+        help="which correction: y (CXerror), yaw (VXerror), x (boundary) or all (default)",
+    )
     parser.add_argument(
         "--robot", default="thesis", help="robot description: a built-in name or a YAML path"
     )
