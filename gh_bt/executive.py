@@ -101,7 +101,8 @@ class RunSummary:
     error (an exception; ``reason`` holds it).
 
     ``sim_time_s`` is the robot clock's elapsed time (simulated or wall), ``wall_time_s`` the
-    real time the run took; their ratio is the speed-up over real time.
+    real time the run took; their ratio is the speed-up over real time. ``cpu_time_s`` is the
+    process CPU time of the run (on a busy machine wall time grows, CPU time does not).
     """
 
     mission: str
@@ -117,6 +118,7 @@ class RunSummary:
     interventions: dict[str, int]
     corrections: int
     truth: dict[str, Any] = field(default_factory=dict)
+    cpu_time_s: float = 0.0
     path: list[tuple[float, float, float]] = field(default_factory=list, repr=False)
 
     @property
@@ -142,6 +144,7 @@ class RunSummary:
             "sim_time_s": round(self.sim_time_s, 3),
             "wall_time_s": round(self.wall_time_s, 3),
             "speedup": round(self.speedup, 1) if math.isfinite(self.speedup) else None,
+            "cpu_time_s": round(self.cpu_time_s, 3),
             "ticks": self.ticks,
             "controller": self.controller,
             "corrections": self.corrections,
@@ -443,6 +446,7 @@ class Executive:
         limit = self.mission.params.time_limit_s if time_limit_s is None else time_limit_s
         period = self.mission.tick_period_s
         wall0 = time.perf_counter()
+        cpu0 = time.process_time()
         t0 = self.start_time = self.clock.now()
         status_text, reason = "failure", ""
         if self.log:
@@ -490,6 +494,7 @@ class Executive:
         summary = self._summary(
             status_text, reason, self.clock.now() - t0, time.perf_counter() - wall0
         )
+        summary.cpu_time_s = time.process_time() - cpu0
         if self.log:
             self.log.write({"t": round(self.clock.now(), 4), "type": "end", **summary.to_dict()})
             self.log.close()

@@ -247,7 +247,8 @@ def format_summary(s: Any) -> str:
     lines = [
         f"{s.mission}: {s.status.upper()} ({s.reason})",
         f"rails {s.rails_done}/{s.rails_total}, {s.sim_time_s:.1f} s robot time in "
-        f"{s.wall_time_s:.1f} s ({s.speedup:.0f}x real time), controller {s.controller}, "
+        f"{s.wall_time_s:.1f} s ({s.speedup:.0f}x real time; CPU {s.cpu_time_s:.1f} s), "
+        f"controller {s.controller}, "
         f"{s.ticks} ticks, {s.corrections} corrections",
     ]
     if s.interventions:
