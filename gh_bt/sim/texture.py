@@ -53,37 +53,35 @@ def _ellipses(
     rows: tuple[int, int] | None = None,
     clusters: int = 0,
 ) -> None:
-    """Draw random filled ellipses into ``img`` until about ``coverage`` of it is covered.
+    """Draw random filled ellipses into ``img`` so that about ``coverage`` of it is covered.
 
-    ``value`` None draws random values in 0..1 (per ellipse); ``rows`` limits the centres;
-    ``clusters`` > 0 groups the centres around that many cluster centres (leaf bunches).
+    Semi-axes are uniform in 0.5..1 times ``axes_px``; the count follows from the coverage of
+    overlapping random shapes (``1 - exp(-n * area / total)``). ``value`` None draws a random
+    value in 0..1 per ellipse; ``rows`` limits the centres; ``clusters`` > 0 groups the centres
+    around that many cluster centres (leaf bunches).
     """
 
     h, w = img.shape
     r0, r1 = rows or (0, h)
-    target = coverage * (r1 - r0) * w
-    mean_area = math.pi * axes_px[0] * axes_px[1] / 4.0
-    n = int(target / max(mean_area, 1e-9) * 1.25) + 1
+    total = (r1 - r0) * w
+    mean_area = math.pi * 0.75 * axes_px[0] * 0.75 * axes_px[1]
+    n = int(-math.log(max(1.0 - coverage, 1e-6)) * total / mean_area) + 1
     if clusters:
         centres = np.column_stack([rng.uniform(0, w, clusters), rng.uniform(r0, r1, clusters)])
-    for _ in range(n):
-        if clusters:
-            cx, cy = centres[rng.integers(0, clusters)] + rng.normal(0, 3 * axes_px[0], 2)
-        else:
-            cx, cy = rng.uniform(0, w), rng.uniform(r0, r1)
-        a = rng.uniform(0.5, 1.0) * axes_px[0]
-        b = rng.uniform(0.5, 1.0) * axes_px[1]
-        colour = float(rng.uniform(0.0, 1.0)) if value is None else value
-        cv2.ellipse(
-            img,
-            (int(cx) % w, int(min(max(cy, 0), h - 1))),
-            (max(int(a), 1), max(int(b), 1)),
-            float(rng.uniform(0, 180)),
-            0,
-            360,
-            colour,
-            -1,
-        )
+        pick = centres[rng.integers(0, clusters, n)]
+        xy = pick + rng.normal(0.0, 3.0 * axes_px[0], (n, 2))
+    else:
+        xy = np.column_stack([rng.uniform(0, w, n), rng.uniform(r0, r1, n)])
+    a = np.maximum(rng.uniform(0.5, 1.0, n) * axes_px[0], 1.0).astype(int)
+    b = np.maximum(rng.uniform(0.5, 1.0, n) * axes_px[1], 1.0).astype(int)
+    angle = rng.uniform(0.0, 180.0, n)
+    colour = rng.uniform(0.0, 1.0, n) if value is None else np.full(n, value, dtype=float)
+    cx = xy[:, 0].astype(int) % w
+    cy = np.clip(xy[:, 1], 0, h - 1).astype(int)
+    for i in range(n):
+        centre = (int(cx[i]), int(cy[i]))
+        axes = (int(a[i]), int(b[i]))
+        cv2.ellipse(img, centre, axes, float(angle[i]), 0, 360, float(colour[i]), -1)
 
 
 def make_textures(world: World) -> Textures:
