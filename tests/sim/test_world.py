@@ -6,6 +6,8 @@ import math
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gh_bt.errors import ConfigError
 from gh_bt.sim import Pose2D, World, ground_truth
@@ -120,3 +122,44 @@ def test_ground_truth_matches_the_definitions() -> None:
     assert gt0.lateral_offset_m == pytest.approx(-1.0)
     with pytest.raises(ValueError):
         ground_truth(w, Pose2D(0.0, 0.0, 0.0), rail_index=3)
+
+
+_FIELDS = {
+    "layout": ["rails", "rail_pitch_m", "rail_length_m", "next_rail"],
+    "rails": ["gauge_m", "pipe_diameter_m", "pipe_height_m"],
+    "canopy": ["offset_m", "leaf_reach_m", "leaf_density", "hole_fraction"],
+    "end_wall": ["gap_m"],
+}
+_VALUES = st.one_of(
+    st.integers(-5, 50),
+    st.floats(allow_nan=True, allow_infinity=True, width=32),
+    st.sampled_from(["left", "right", "up", "", "1.6"]),
+    st.booleans(),
+    st.none(),
+    st.lists(st.integers(0, 3), max_size=2),
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    section=st.sampled_from(sorted(_FIELDS)),
+    data=st.data(),
+    value=_VALUES,
+)
+def test_any_single_bad_field_is_a_located_config_error(
+    tmp_path_factory: pytest.TempPathFactory, section: str, data: st.DataObject, value: object
+) -> None:
+    import yaml
+
+    doc = World().to_dict()
+    key = data.draw(st.sampled_from(_FIELDS[section]))
+    doc[section][key] = value
+    path = tmp_path_factory.mktemp("w") / "w.yaml"
+    path.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    try:
+        w = World.load(path)
+    except ConfigError as exc:
+        assert exc.location is not None and exc.location.file == str(path)
+        return
+    assert isinstance(w, World)  # a value that is acceptable gives a valid world
+    assert w.rail_pitch_m > 0 and w.rails >= 1
