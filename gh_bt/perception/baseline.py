@@ -219,6 +219,7 @@ class HoughBaseline:
         lat = np.abs(pts[:, 1] - c - m * pts[:, 0]) / s
         ok = horiz & np.isfinite(lat) & (lat >= self.params.canopy_clearance_m)
         ok &= lat <= self.params.canopy_outer_m
+        ok &= pts[:, 0] < self.camera.mount.x + self.params.max_range_m
         if not ok.any():
             return None
         i = int(np.argmax(np.where(ok, mv, -np.inf)))

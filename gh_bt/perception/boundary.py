@@ -108,6 +108,9 @@ def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 8) -> floa
     counts = np.bincount(idx)
     first = int(np.argmax(counts >= max(3.0, FRONT_SHARE * counts.max())))
     est = lo + (first + 0.5) * bin_m
+    # what lies far behind the front never enters the window: drop it once
+    keep = a < est + 0.3 + 3.0 * float(sigma.max(initial=0.0))
+    a, sigma = a[keep], sigma[keep]
     inv = 1.0 / (sigma * sigma)
     for _ in range(iterations):
         r = (a - est) / sigma

@@ -170,9 +170,12 @@ class RailPerception:
                 start = fit_pair_rays(origin, *rays, z, sigma, side, guess, p, iterations=1,
                                       margin_m=0.03)  # fmt: skip
             fit = fit_pair_rays(origin, *rays, z, sigma, side, start, p, iterations=3)
-            moved = abs(fit.c - guess.c) + abs(fit.m - guess.m) * 2.0
+            # re-centre the windows only if the pipes moved by a good part of their margin
+            x_far = self.camera.mount.x + 3.0
+            dc, dm = fit.c - guess.c, fit.m - guess.m
+            moved = max(abs(dc + dm * qx_min), abs(dc + dm * x_far))
             guess = PairGuess(fit.c, fit.m, guess.score)
-            if moved < 0.02:
+            if moved < 0.5 * p.fine_margin_m:
                 break
         assert fit is not None
         names = ("left", "right")

@@ -80,13 +80,14 @@ def search_pair(
     r = params.pipe_radius_m
     lo_h = params.pipe_height_m - r - 0.01
     hi_h = params.pipe_height_m + r + 0.02 + 2.0 * sigma
-    band = (h > lo_h) & (h < hi_h)
-    if int(np.count_nonzero(band)) < 4:
-        return []
-    bx, by = qx[band], qy[band]
     n_slopes = 2 * int(math.ceil(math.degrees(params.max_yaw))) + 1
     slopes = np.tan(np.linspace(-params.max_yaw, params.max_yaw, n_slopes))
     half_span = params.max_lateral_m + params.gauge_m / 2.0 + 0.1
+    reach = half_span + float(slopes[-1]) * float(qx.max(initial=0.0))
+    band = (h > lo_h) & (h < hi_h) & (np.abs(qy) < reach)
+    if int(np.count_nonzero(band)) < 4:
+        return []
+    bx, by = qx[band], qy[band]
     n_bins = int(math.ceil(2.0 * half_span / _BIN_M))
     off = by[None, :] - slopes[:, None] * bx[None, :]
     b = ((off + half_span) * (1.0 / _BIN_M)).astype(np.int64)
