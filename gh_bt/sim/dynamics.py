@@ -60,22 +60,23 @@ class Drive:
 
         lim = self.limits
         v = self.velocity
-        rate = (target - v) / max(self.lag_s, dt)
+        tau = max(self.lag_s, dt)
         for i in range(3):
-            speeding_up = abs(target[i]) > abs(v[i]) and target[i] * v[i] >= 0.0
+            vi, ti = float(v[i]), float(target[i])
+            if ti == vi:
+                continue
+            rate = (ti - vi) / tau
             if i == 2:
                 cap = lim.yaw_accel_rad_s2
+            elif abs(ti) > abs(vi) and ti * vi >= 0.0:  # speeding up
+                cap = lim.accel_m_s2
             else:
-                cap = lim.accel_m_s2 if speeding_up else lim.decel_m_s2
-            rate[i] = min(max(rate[i], -cap), cap)
-        new = v + rate * dt
-        # never overshoot the target within one step; settle on it within the drives' deadband
-        for i in range(3):
-            if (target[i] - v[i]) * (target[i] - new[i]) < 0.0 or abs(target[i] - new[i]) < (
-                DEADBAND
-            ):
-                new[i] = target[i]
-        self.velocity = new
+                cap = lim.decel_m_s2
+            new = vi + min(max(rate, -cap), cap) * dt
+            # never overshoot the target; settle on it within the drives' deadband
+            if (ti - vi) * (ti - new) < 0.0 or abs(ti - new) < DEADBAND:
+                new = ti
+            v[i] = new
 
     def slip(self, model: SlipModel, dt: float, rng: np.random.Generator) -> np.ndarray:
         """The realised body velocity with slip (vx, vy, wz), drawing from ``rng``."""
