@@ -162,7 +162,7 @@ class TF03Parser:
         self.stats.bytes_in += len(data)
         out: list[LidarReading | Reply] = []
         while buf:
-            start = _find_header(buf)
+            start = 0 if buf[0] == DATA_HEADER else _find_header(buf)
             if start < 0:
                 self.stats.discarded_bytes += len(buf)
                 buf.clear()
