@@ -263,3 +263,44 @@ def test_camera_recording_gives_depth_frames(tmp_path):
         assert r.robot.read(depth=False).depth is None
     finally:
         r.close()
+
+
+def test_lidar_and_io_module_sharing_the_drive_bus(tmp_path):
+    import can
+
+    from gh_bt.drivers.fakes import FakeTF03Can
+
+    channel = f"hw-{uuid.uuid4().hex}"
+    drive_net = canopen.Network()
+    drive_net.NOTIFIER_CYCLE = 0.05
+    drive_net.connect(interface="virtual", channel=channel)
+    fakes = [FakeCiA402Drive(drive_net, i) for i in range(1, 6)]
+    sensor_bus = can.Bus(interface="virtual", channel=channel)
+    lidar = FakeTF03Can(sensor_bus, 1234, 800, rate_hz=100)
+    text = f"""\
+robot: thesis
+can: {{interface: virtual, channel: {channel}}}
+drives:
+  outer: {{fl: {{node: 1}}, fr: {{node: 2}}, rl: {{node: 3}}, rr: {{node: 4}}}}
+  inner: {{fl: {{node: 5}}}}
+lidar: {{interface: can}}
+proximity: {{backend: can_io, can_id: 0x18A, bit: 3, active_level: low, debounce_s: 0.01}}
+"""
+    robot = HardwareRobot.load(write_hw(tmp_path, text))
+    try:
+        assert eventually(lambda: robot.read().front_range_m == 12.34)
+        for _ in range(5):
+            sensor_bus.send(can.Message(arbitration_id=0x18A, is_extended_id=False, data=[0xF7]))
+            time.sleep(0.01)
+        assert eventually(lambda: robot.read().on_rail is True)  # bit 3 low: steel
+        sensor_bus.send(can.Message(arbitration_id=0x18A, is_extended_id=False, data=[0x08]))
+        assert eventually(lambda: robot.read().on_rail is False)
+        robot.command(BodyVelocity(0.2))
+        assert eventually(lambda: fakes[0].target != 0)
+    finally:
+        robot.close()
+        lidar.close()
+        sensor_bus.shutdown()
+        for f in fakes:
+            f.close()
+        drive_net.disconnect()
