@@ -64,12 +64,12 @@ class PerceptionParams:
     max_yaw: float = math.radians(12.0)
     max_range_m: float = 4.0
 
-    coarse_stride: tuple[int, int] = (8, 8)
-    far_stride: tuple[int, int] = (3, 3)
+    coarse_stride: tuple[int, int] = (10, 10)
+    far_stride: tuple[int, int] = (4, 4)
     far_floor_m: float = 1.8
     floor_subsample: int = 2
-    fine_row_density_m: float = 2.0
-    fine_samples_per_row: int = 11
+    fine_row_density_m: float = 1.2
+    fine_samples_per_row: int = 7
     fine_margin_m: float = 0.035
 
     depth_rms_coeff: float = 0.0038
