@@ -40,10 +40,19 @@ subtrees:
                   - move: {axis: x, distance_m: -1.0, speed_m_s: 0.2}
                   - align_y
           - set_wheels: {wheels: inner}
-          - traverse_rail
+          - recovery:
+              retries: 2
+              child: traverse_rail
+              recover:
+                wait: {seconds: 2.0}
           - escape_rail
           - set_wheels: {wheels: outer}
-          - approach_edge: {speed_m_s: 0.15, frame_rate_hz: 5}
+          - recovery:
+              retries: 2
+              child:
+                approach_edge: {speed_m_s: 0.15, frame_rate_hz: 5}
+              recover:
+                wait: {seconds: 1.0}
           - recovery:
               name: square up
               retries: 2

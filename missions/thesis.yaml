@@ -5,7 +5,8 @@
 # come back off, change to the mecanum wheels, stop at the aisle edge (X-correction), square up
 # (Yaw-correction), and move over to the next rail unless this was the last one.
 # What can be retried is retried, each as an explicit recovery (try, recover, try again):
-# re-detect a lost rail, back off and re-enter a missed rail, re-square. When a step cannot be
+# re-detect a lost rail, back off and re-enter a missed rail, wait out a LiDAR dropout on the
+# rail, look again for a lost aisle edge, re-square. When a step cannot be
 # recovered the mission fails and the robot stops; the summary says where and why.
 name: thesis
 description: The thesis's full path, PID + Kalman corrections, with recoveries.
@@ -64,6 +65,17 @@ subtrees:
               - move: {name: back off, axis: x, distance_m: -1.0, speed_m_s: 0.2}
               - align_y
 
+  stop_at_edge:
+    description: X-correction; when the boundary is lost, stand still a moment and look again.
+    tree:
+      recovery:
+        name: stop at the aisle edge
+        retries: 2
+        child:
+          approach_edge: {speed_m_s: 0.15, frame_rate_hz: 5}   # the PID slows near the target
+        recover:
+          wait: {name: settle before looking again, seconds: 1.0}
+
   square_up:
     description: Yaw-correction; if it fails, stand still a moment and square up again.
     tree:
@@ -83,10 +95,15 @@ subtrees:
           - subtree: line_up
           - subtree: climb_on
           - set_wheels: {name: rail wheels, wheels: inner}
-          - traverse_rail
+          - recovery:
+              name: run to the rail end
+              retries: 2
+              child: traverse_rail
+              recover:
+                wait: {name: wait for the LiDAR, seconds: 2.0}
           - escape_rail
           - set_wheels: {name: mecanum wheels, wheels: outer}
-          - approach_edge: {speed_m_s: 0.15, frame_rate_hz: 5}   # the PID slows near the target
+          - subtree: stop_at_edge
           - subtree: square_up
 
   change_rail:

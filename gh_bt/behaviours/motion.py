@@ -144,9 +144,14 @@ class TraverseRail(Action):
     """Drive along the rail, slowing so it stops at ``end_distance_m`` from the end.
 
     Speed: ``min(speed, stopping_speed(range - end_distance), ramp)``, at least ``creep_m_s``.
-    SUCCESS: front range <= ``end_distance_m``; emits ``rail_end``.
+    Plausibility, so that a wrong LiDAR reading cannot send it into the rail end: the range it
+    slows for is never more than the layout allows (rail length + 1 m, minus 97 % of the
+    dead-reckoned distance driven; a rail longer than the layout says is then finished at creep
+    speed), and after every 0.5 m driven the range must have shrunk by at least half of that,
+    else it fails (a stuck or wrong reading). SUCCESS: front range <= ``end_distance_m`` on two
+    ticks in a row (one stray short reading does not end the rail); emits ``rail_end``.
     FAILURE: not on the inner wheels; off the rail for ``off_rail_s`` (derailed); no LiDAR range
-    for ``lost_timeout_s``; ``timeout_s``.
+    for ``lost_timeout_s``; a range that does not follow the motion; ``timeout_s``.
     Terminate: zero velocity.
     """
 
@@ -176,11 +181,16 @@ class TraverseRail(Action):
         self.ramp = _Ramp(lim.accel_m_s2)
         self.off_since: float | None = None
         self.last_range_t = 0.0
+        self.at_end = 0
+        self.layout_range_m = ctx.layout.rail_length_m + 1.0
+        self.check: tuple[float, float] | None = None  # (travelled, range) at the last check
 
     def start(self) -> None:
         self.ramp.reset(self.started)
         self.off_since = None
         self.last_range_t = self.started
+        self.at_end = 0
+        self.check = None
 
     def step(self, now: float) -> Status:
         if self.get(WHEEL_SET) is not WheelSet.INNER:
@@ -200,7 +210,8 @@ class TraverseRail(Action):
             self.feedback_message = "waiting for a LiDAR range"
             return Status.RUNNING
         self.last_range_t = now
-        if rng <= self.end_distance_m:
+        self.at_end = self.at_end + 1 if rng <= self.end_distance_m else 0
+        if self.at_end >= 2:
             self.ctx.emit(
                 "rail_end",
                 node=self.name,
@@ -208,8 +219,20 @@ class TraverseRail(Action):
                 distance_m=round(self.ramp.travelled, 3),
             )
             return self.succeed(f"rail end at {rng:.2f} m")
+        travelled = self.ramp.travelled
+        if self.check is None:
+            self.check = (travelled, rng)
+        elif travelled - self.check[0] >= 0.5:
+            driven, shrunk = travelled - self.check[0], self.check[1] - rng
+            if shrunk < 0.5 * driven:
+                return self.fail(
+                    f"the LiDAR range does not follow the motion ({shrunk:+.2f} m over "
+                    f"{driven:.2f} m driven): stuck or wrong reading"
+                )
+            self.check = (travelled, rng)
         lag = self.ctx.description.drive_lag_s
-        v_end = max(self.creep, stopping_speed(rng - self.end_distance_m, self.decel, lag))
+        plausible = min(rng, self.layout_range_m - 0.97 * travelled)
+        v_end = max(self.creep, stopping_speed(plausible - self.end_distance_m, self.decel, lag))
         v = self.ramp.step(now, min(self.speed, v_end))
         self.drive(vx=v)
         self.feedback_message = f"range {rng:.2f} m, {v:.2f} m/s"

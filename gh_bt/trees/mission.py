@@ -195,5 +195,3 @@ class Mission:
             f"{lay.rail_pitch_m:g} m, next rail {lay.next_rail}, controller "
             f"{self.params.controller}, {self.tree.count()} nodes"
         )
-
-

@@ -117,8 +117,11 @@ def _failure_reason(node: py_trees.behaviour.Behaviour) -> str:
     return reason
 
 
-class Recovery(py_trees.composites.Composite):
+class Recovery(py_trees.composites.Selector):
     """Nav2's RecoveryNode: ``child`` with a ``recover`` action and a retry budget.
+
+    A selector with memory in spirit (and to py_trees' displays): the fallback runs only after
+    the child failed, but then the child is tried again.
 
     * Tick ``child``. SUCCESS -> SUCCESS; RUNNING -> RUNNING.
     * ``child`` FAILURE: if ``retries`` recoveries were used up -> FAILURE; else tick
@@ -135,7 +138,7 @@ class Recovery(py_trees.composites.Composite):
         retries: int,
         emit: Any = None,
     ):
-        super().__init__(name, [child, recover])
+        super().__init__(name, memory=True, children=[child, recover])
         self.retries = int(retries)
         self.used = 0
         self.emit = emit

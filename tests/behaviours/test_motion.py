@@ -144,3 +144,24 @@ def test_wait_holds_still_for_its_time():
     trace = Harness("wait: {seconds: 1.0}", robot=robot).tick(100, until="done")
     assert trace[-1] is Status.SUCCESS and len(trace) == 21
     assert all(c.is_zero for c in robot.commands)
+
+
+def test_traverse_rail_fails_and_stops_when_the_range_does_not_follow_the_motion():
+    robot = _on_rail_robot(x=1.0, length=10.0)
+    h = Harness("traverse_rail", robot=robot)
+    h.tick(20)
+    robot.front_range_stuck = 150.0  # a garbage reading: the wall seems far away, and stays
+    trace = h.tick(100, until="done")
+    assert trace[-1] is Status.FAILURE and "does not follow the motion" in h.root.feedback_message
+    assert robot.command_v.is_zero
+    assert robot.x < 4.0  # it gave up within about a metre
+
+
+def test_traverse_rail_ignores_one_stray_short_reading():
+    robot = _on_rail_robot(x=1.0, length=10.0)
+    h = Harness("traverse_rail", robot=robot)
+    h.tick(20)
+    robot.front_range_stuck = 0.3
+    assert h.tick(1) == [Status.RUNNING]
+    robot.front_range_stuck = None
+    assert h.tick(5) == [Status.RUNNING] * 5
