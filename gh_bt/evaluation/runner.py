@@ -49,7 +49,9 @@ class TrialModel:
     """Changes to the simulated robot for one trial; the default changes nothing.
 
     What-if experiments (:mod:`gh_bt.evaluation.calibration`) and fault injection subclass it:
-    ``world`` and ``description`` may return changed copies, ``wrap`` may put a layer between
+    ``world`` and ``description`` may return changed copies, ``sim_camera`` the camera the
+    simulator renders through (the true one; perception keeps the description's), ``wrap`` may
+    put a layer between
     the executive and the simulator (it must keep ``world``, ``truth``, ``description``,
     ``camera`` and ``clock``), and ``patch`` is a context manager held for the whole run.
     Subclasses must be picklable (they travel to the worker processes).
@@ -62,6 +64,9 @@ class TrialModel:
 
     def description(self, description: Any) -> Any:
         return description
+
+    def sim_camera(self, camera: Any) -> Any:
+        return camera
 
     def wrap(self, robot: Any) -> Any:
         return robot
@@ -91,7 +96,14 @@ def make_robot(
         lay = mission.layout
         world = World.from_layout(lay.rails, lay.rail_pitch_m, lay.rail_length_m, lay.next_rail)
     world = model.world(world)
-    robot = SimRobot(world, description, condition=condition, seed=seed, start=start(world))
+    robot = SimRobot(
+        world,
+        description,
+        condition=condition,
+        seed=seed,
+        start=start(world),
+        camera=model.sim_camera(description.camera),
+    )
     return model.wrap(robot)
 
 
