@@ -6,7 +6,7 @@ Compared in the same run against a baseline: a straightforward full-image float6
 of the same scene's main surfaces (floor, every pipe, end wall, plain canopy faces; no
 texture, no noise), i.e. what the scene costs without the renderer's blocking, culling and
 float32 work. Prints the machine, the load average (other jobs on a shared machine slow every
-figure down) and the ratio.
+figure down), wall-clock and on-CPU times, and the ratios.
 """
 
 from __future__ import annotations
@@ -96,13 +96,16 @@ class NaiveRenderer:
         return np.rint(np.where(valid, z, 0.0) * 1000.0).astype(np.uint16)
 
 
-def timed(fn, items: list[Pose2D]) -> list[float]:  # type: ignore[no-untyped-def]
-    out = []
+def timed(fn, items: list[Pose2D]) -> tuple[list[float], list[float]]:  # type: ignore[no-untyped-def]
+    """Wall-clock and on-CPU (this thread) seconds per call."""
+
+    wall, cpu = [], []
     for p in items:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         fn(p)
-        out.append(time.perf_counter() - t0)
-    return out
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
+    return wall, cpu
 
 
 def summary(times: list[float]) -> tuple[float, float]:
@@ -140,12 +143,18 @@ def main() -> int:
         ("render_clean (geometry only)", clean),
         ("baseline: naive full-image float64", base),
     ]
-    for name, times in rows:
-        med, p90 = summary(times)
-        print(f"{name:42s} median {med:7.2f} ms   p90 {p90:7.2f} ms   ({len(times)} frames)")
-    ratio = summary(base)[0] / summary(full)[0]
-    print(f"speed-up of render over the baseline (median): {ratio:.2f}x")
-    print(f"target: median <= 20 ms per frame: {'met' if summary(full)[0] <= 20.0 else 'NOT met'}")
+    for name, (wall, cpu) in rows:
+        med, p90 = summary(wall)
+        cmed, cp90 = summary(cpu)
+        print(
+            f"{name:40s} wall median {med:7.2f} ms  p90 {p90:7.2f} ms | "
+            f"cpu median {cmed:7.2f} ms  p90 {cp90:7.2f} ms  ({len(wall)} frames)"
+        )
+    ratio = summary(base[0])[0] / summary(full[0])[0]
+    cratio = summary(base[1])[0] / summary(full[1])[0]
+    print(f"speed-up of render over the baseline (median): wall {ratio:.2f}x, cpu {cratio:.2f}x")
+    verdict = "met" if summary(full[0])[0] <= 20.0 else "NOT met"
+    print(f"target: wall median <= 20 ms per frame: {verdict}")
     return 0
 
 

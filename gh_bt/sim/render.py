@@ -597,8 +597,7 @@ class DepthRenderer:
             # stereo occlusion: pixel u is hidden from the right imager when some u' > u has
             # disparity d(u') - d(u) >= u' - u, i.e. d(u') - u' >= d(u) - u (a nearer object
             # just to its right); a running maximum from the right finds it for every pixel
-            key = fxb / z
-            np.copyto(key, np.float32(0.0), where=~valid)
+            key = fxb / z  # 0 where nothing is hit; objects too near still occlude
             key -= self._cols
             right_max = np.maximum.accumulate(key[:, ::-1], axis=1)[:, ::-1]
             key += np.float32(0.5)
