@@ -25,7 +25,6 @@ import sys
 import time
 from typing import Any
 
-from gh_bt.drivers.serialport import open_can, parse_can_spec
 from gh_bt.errors import DriverError
 
 
@@ -59,6 +58,7 @@ def _common(p: argparse.ArgumentParser, count: int | None) -> None:
 
 def probe_lidar(args: argparse.Namespace) -> int:
     from gh_bt.drivers import tf03
+    from gh_bt.drivers.serialport import open_can, parse_can_spec
 
     min_strength, over_range = tf03.MIN_STRENGTH, tf03.DEFAULT_OVER_RANGE_CM
     port, baud, can_spec, bus = args.port, args.baud, args.can, None
@@ -152,6 +152,7 @@ def _lidar_diagnosis(where: str, got: int, want: int, timeout: float, stats: Any
 
 def probe_proximity(args: argparse.Namespace) -> int:
     from gh_bt.drivers import proximity as px
+    from gh_bt.drivers.serialport import open_can, parse_can_spec
 
     bus = None
     active_high = args.active_level == "high"
@@ -222,6 +223,7 @@ def probe_motors(args: argparse.Namespace) -> int:
 
     from gh_bt.drivers.cia402 import STATUSWORDS, velocity_drive_od
     from gh_bt.drivers.hardware import connect_network
+    from gh_bt.drivers.serialport import parse_can_spec
 
     nodes: list[tuple[int, str]] = []
     eds = None

@@ -25,10 +25,9 @@ import threading
 import time
 import tty
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
-import can
-
-from gh_bt.drivers.tf03 import (
+from gh_bt.drivers.tf03_protocol import (
     CAN_SENSOR_RX_ID,
     CAN_SENSOR_TX_ID,
     DEFAULT_OVER_RANGE_CM,
@@ -37,6 +36,9 @@ from gh_bt.drivers.tf03 import (
     build,
     data_frame,
 )
+
+if TYPE_CHECKING:  # python-can is imported only by the CAN fake (keeps the CLI start fast)
+    import can
 
 #: Replies the fake gives: "echo" repeats the command, "status" is 5A 05 ID 00 CS.
 _ECHO = {0x03, 0x05, 0x06, 0x07, 0x08}
@@ -217,6 +219,8 @@ class FakeTF03Can(_TF03Model):
         tx_id: int = CAN_SENSOR_TX_ID,
         rx_id: int = CAN_SENSOR_RX_ID,
     ) -> None:
+        import can
+
         super().__init__(distance_cm, strength, rate_hz, over_range_cm)
         self.interface_can = True
         self.bus = bus
@@ -228,6 +232,8 @@ class FakeTF03Can(_TF03Model):
         self._thread.start()
 
     def _send(self, data: bytes) -> None:
+        import can
+
         with contextlib.suppress(can.CanError):
             self.bus.send(can.Message(arbitration_id=self.tx_id, is_extended_id=False, data=data))
 
