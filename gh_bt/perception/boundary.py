@@ -102,7 +102,7 @@ def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 8) -> floa
     """
 
     # start at the first well-populated bin of a histogram from the front
-    bin_m = max(float(np.median(sigma)), 0.004)
+    bin_m = max(float(sigma.mean()), 0.004)
     lo = float(a.min())
     idx = ((a - lo) / bin_m).astype(np.intp)
     counts = np.bincount(idx)

@@ -52,6 +52,18 @@ class RailPerception:
         self._half_k = float(self.params.fine_samples_per_row // 2)
         self._k = np.arange(-self._half_k, self._half_k + 1.0)
         self._rows = np.arange(k.height)
+        self._rot = camera.mount.rotation
+        self._trans = camera.mount.translation
+
+    def _project(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Robot-frame points (N, 3) to columns, rows and optical depth (pinhole, cached pose)."""
+
+        k = self.camera.intrinsics
+        o = (pts - self._trans) @ self._rot
+        z = o[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / z
+        return k.fx * o[:, 0] * inv + k.ppx, k.fy * o[:, 1] * inv + k.ppy, z
 
     # -- public --------------------------------------------------------------------------
     def measure(self, frame: DepthFrame, want: Correction | None = None) -> RailMeasurement:
@@ -216,7 +228,7 @@ class RailPerception:
         q[:n, 1] = guess.c + guess.m * t + p.gauge_m * s / 2.0
         q[n:, 1] = guess.c + guess.m * t - p.gauge_m * s / 2.0
         q[:, 2] = p.pipe_height_m
-        u_all, v_all, z_all = cam.project(floor.to_robot(q))
+        u_all, v_all, z_all = self._project(floor.to_robot(q))
         flat_parts, side_parts = [], []
         for sgn, sl in ((1.0, slice(0, n)), (-1.0, slice(n, 2 * n))):
             u, v, zc = u_all[sl], v_all[sl], z_all[sl]
@@ -261,7 +273,7 @@ class RailPerception:
         p = self.params
         vals = []
         for st in fit.pipes:
-            support = min(1.0, st.inliers / (4.0 * p.min_pipe_inliers))
+            support = min(1.0, st.inliers / (2.5 * p.min_pipe_inliers))
             extent = min(1.0, st.extent_m / (3.0 * p.min_pipe_extent_m))
             quality = 1.0 / (1.0 + max(0.0, st.rms_sigma - 1.0))
             vals.append(support * extent * quality * (1.0 - st.raised_fraction))
@@ -288,7 +300,7 @@ class RailPerception:
                 fields["cx_error_px"] = self._half_width - cx
         if want in (None, Correction.YAW):
             fields["yaw_rad"] = float(math.atan2(d[1], d[0]))
-            do = cam.mount.rotation.T @ d
+            do = self._rot.T @ d
             if do[2] > 1e-6:
                 vx = float(k.fx * do[0] / do[2] + k.ppx)
                 fields["vx_px"] = vx
@@ -300,7 +312,7 @@ class RailPerception:
 
         cam = self.camera
         k = cam.intrinsics
-        rot = cam.mount.rotation
+        rot = self._rot
         ao = rot.T @ (a - cam.mount.translation)
         do = rot.T @ d
         yn = (self.tables.ref_row - k.ppy) / k.fy
