@@ -169,12 +169,12 @@ class LiveView:
         self._next_sim = 0.0
         self._lines = 0
 
-    def __call__(self, ex: Any) -> None:
+    def __call__(self, ex: Any, force: bool = False) -> None:
         import py_trees
 
         if self.tty:
             wall = time.perf_counter()
-            if wall < self._next_wall:
+            if wall < self._next_wall and not force:
                 return
             self._next_wall = wall + self.every_s
             text = py_trees.display.unicode_tree(ex.root, show_status=True)
@@ -229,6 +229,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         ex = Executive(mission, robot, log=args.log, on_tick=live, record_path=bool(args.plot))
         summary = ex.run(args.time_limit)
+        if live is not None and live.tty:
+            live(ex, force=True)  # the final state of the tree
     finally:
         with contextlib.suppress(Exception):  # closing must not hide the run's result
             robot.close()

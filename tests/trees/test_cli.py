@@ -96,3 +96,30 @@ def test_run_refuses_bad_arguments_with_exit_2(capsys, args):
     assert main(["run", str(path), "--json", *args]) == 2
     captured = capsys.readouterr()
     assert captured.out == "" and captured.err.count("\n") == 1
+
+
+def test_live_view_redraws_the_tree_on_a_terminal_and_prints_progress_otherwise():
+    import io
+
+    from gh_bt.executive import Executive
+    from gh_bt.run_cli import LiveView
+    from gh_bt.testing import FakePerception, FakeRobot
+    from gh_bt.trees import loads_mission
+
+    mission = loads_mission(
+        "layout: {rails: 1, rail_pitch_m: 1.6, rail_length_m: 10}\n"
+        "params: {controller: bangbang}\n"
+        "tree: {sequence: [align_y, {wait: {seconds: 40}}]}\n"
+    )
+    for tty in (True, False):
+        robot = FakeRobot(mission.layout, lateral_offset_m=0.05)
+        out = io.StringIO()
+        view = LiveView(out, tty, every_s=0.0)
+        ex = Executive(mission, robot, perception=FakePerception(robot), on_tick=view)
+        assert ex.run().ok
+        text = out.getvalue()
+        if tty:
+            assert "\x1b[F" in text and "align_y" in text and "wait" in text
+        else:
+            lines = text.splitlines()
+            assert 1 <= len(lines) <= 3 and all(line.startswith("t=") for line in lines)
