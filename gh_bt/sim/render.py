@@ -217,12 +217,15 @@ class DepthRenderer:
             (),
         )
         pipes = []
+        w_pipe = self.world
         for pipe_id, yp in enumerate(self.world.all_pipe_centres_y()):
             win = self._pipe_window(pose, yp)
             if win is not None:
-                idx = self._pipe_pixels(view, yp, *win)
-                if idx.size:
-                    pipes.append((pipe_id, yp, idx))
+                idx = self._pipe_pixels(view, yp, *win, hull=w_pipe.pipe_radius_m + 0.004)
+                leaf_idx = None
+                if w_pipe.rail_leaf_density > 0.0:
+                    leaf_idx = self._pipe_pixels(view, yp, *win, hull=_PIPE_HULL_M)
+                pipes.append((pipe_id, yp, idx, leaf_idx))
         h, w = self.camera.height, self.camera.width
         z = np.empty((h, w), dtype=np.float32)
         zf = z.reshape(-1)
@@ -230,8 +233,11 @@ class DepthRenderer:
             blocks = [(r0, min(r0 + self._block, h)) for r0 in range(0, h, self._block)]
             for r0, r1 in blocks:
                 self._depth_rows(view, r0, r1, z[r0:r1])
-            for pipe_id, yp, idx in pipes:  # few pixels each: one pass over the frame
-                self._pipe(view, zf, idx, yp, pipe_id)
+            for pipe_id, yp, idx, leaf_idx in pipes:  # few pixels each: one pass over the frame
+                if idx.size:
+                    self._pipe(view, zf, idx, yp)
+                if leaf_idx is not None and leaf_idx.size:
+                    self._rail_leaves(view, zf, leaf_idx, yp, pipe_id)
             if sink is not None:
                 for r0, r1 in blocks:
                     sink(r0, r1, z[r0:r1])
@@ -407,14 +413,13 @@ class DepthRenderer:
             best[sel[keep]] = pen[keep]
         zf[base] = best
 
-    def _pipe(self, v: _View, zf: np.ndarray, idx: np.ndarray, yp: float, pipe_id: int) -> None:
-        """One pipe (a finite cylinder with end caps) and the leaves lying on it.
+    def _pipe(self, v: _View, zf: np.ndarray, idx: np.ndarray, yp: float) -> None:
+        """One pipe: a finite cylinder with end caps.
 
         ``idx`` are the candidate pixels (flat indices, see :meth:`_pipe_pixels`): between the
-        two silhouette lines of a cylinder of radius 0.07 m around the axis (which also holds
-        the leaves lying on it). On those pixels the ray is intersected exactly with the
-        cylinder of the pipe's radius and the slab 0 <= x <= rail_length (so the end caps are
-        hit when a pipe is seen end-on).
+        two silhouette lines of a cylinder 4 mm wider than the pipe. On those pixels the ray is
+        intersected exactly with the pipe's cylinder and the slab 0 <= x <= rail_length (so
+        the end caps are hit when a pipe is seen end-on).
         """
 
         w = self.world
@@ -439,18 +444,27 @@ class DepthRenderer:
         hit = ok & (t_in <= t_out) & (t_in > 0)
         hi = idx[hit]
         zf[hi] = np.minimum(zf[hi], t_in[hit])
-        if w.rail_leaf_density > 0.0:
-            self._rail_leaves(v, zf, idx, yp, pipe_id)
 
     def _pipe_pixels(
-        self, v: _View, yp: float, r0: int, r1: int, c0: int, c1: int, xa: float, xb: float
+        self,
+        v: _View,
+        yp: float,
+        r0: int,
+        r1: int,
+        c0: int,
+        c1: int,
+        xa: float,
+        xb: float,
+        hull: float,
     ) -> np.ndarray:
-        """Flat indices of the pixels that may see the pipe at y = yp (see :meth:`_pipes`)."""
+        """Flat indices (sorted) of the pixels that may see anything within ``hull`` (m) of the
+        pipe axis at y = yp: row by row, between the two silhouette lines of that cylinder,
+        inside the window (r0, r1, c0, c1) of its visible part x = xa..xb (world, m)."""
 
         cam = self.camera
         w = self.world
         width = cam.width
-        rr = _PIPE_HULL_M
+        rr = hull
         dyw, dzw = yp - v.oy, w.pipe_height_m - v.oz
         dist = math.hypot(dyw, dzw)
         lines = []
@@ -490,7 +504,9 @@ class DepthRenderer:
     def _rail_leaves(
         self, v: _View, zf: np.ndarray, idx: np.ndarray, yp: float, pipe_id: int
     ) -> None:
-        """Leaves lying on a pipe: flat patches just above its top, wider than the pipe."""
+        """Leaves lying on a pipe: flat patches just above its top, wider than the pipe.
+
+        ``idx``: candidate pixels within 0.07 m of the pipe axis (see :meth:`_pipe_pixels`)."""
 
         w = self.world
         t = self._t_rail_leaf.reshape(-1)[idx]
