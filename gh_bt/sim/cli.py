@@ -62,6 +62,8 @@ def _write_png(path: Path, image: np.ndarray, what: str) -> None:
 
 def render_command(args: argparse.Namespace) -> int:
     pose = parse_pose(args.pose)
+    if args.seed < 0:
+        raise InputError(f"--seed: expected a whole number >= 0, got {args.seed}")
     world = World.load(args.world) if args.world else World()
     description = RobotDescription.load(args.robot)
     camera = description.camera

@@ -171,6 +171,8 @@ class SimRobot:
         camera_fps: float = 30.0,
     ) -> None:
         condition_named(condition)
+        if int(seed) < 0:
+            raise ValueError(f"seed must be >= 0, got {seed}")
         if not 0.0 < dt <= 0.05:
             raise ValueError("dt must be within (0, 0.05] s")
         self.world = world

@@ -66,6 +66,7 @@ def test_world_file_changes_the_truth(tmp_path: Path, capsys: pytest.CaptureFixt
         (["--pose=a,b,c"], "X,Y,YAW_DEG"),
         (["--pose=0,0,0", "--world", "/no/such/world.yaml"], "file not found"),
         (["--pose=0,0,0", "--rail", "9"], "--rail"),
+        (["--pose=0,0,0", "--seed", "-1"], "--seed"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(
