@@ -65,7 +65,7 @@ class PerceptionParams:
     max_range_m: float = 4.0
 
     coarse_stride: tuple[int, int] = (10, 10)
-    far_stride: tuple[int, int] = (4, 4)
+    far_stride: tuple[int, int] = (4, 3)
     far_floor_m: float = 1.8
     floor_subsample: int = 2
     fine_row_density_m: float = 1.2

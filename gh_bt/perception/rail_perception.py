@@ -121,7 +121,9 @@ class RailPerception:
         out = replace(empty, roi_depth_m=roi)
         pair: PairFit | None = None
         pair_ok = False
-        guesses = search_pair(qx, qy, h, sigma, p)
+        # heights are as noisy as the depth times the ray's vertical component
+        sigma_up = sigma * np.abs(tb.crz[valid[near]])
+        guesses = search_pair(qx, qy, h, sigma_up, p)
         if not guesses:
             if need_rail:
                 reasons.append("no rail pair in view")

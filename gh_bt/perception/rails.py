@@ -71,7 +71,8 @@ def search_pair(
 ) -> list[PairGuess]:
     """Coarse search for rail pairs among raised floor-frame points, best first.
 
-    Points at pipe height are binned by ``qy - m * qx`` for a fan of slopes ``m``; a pair shows
+    ``sigma`` is each point's height noise (m). Points at pipe height are binned by
+    ``qy - m * qx`` for a fan of slopes ``m``; a pair shows
     as two peaks ``gauge`` apart, scored by the smaller of the two peaks' support. Returns up to
     ``max_candidates`` distinct peaks of that score within ``max_lateral_m`` (each is verified by
     the fine fit; a false one is rejected there), or an empty list.
