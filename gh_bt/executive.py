@@ -55,7 +55,7 @@ from gh_bt.governor import Governor, GovernorLimits
 from gh_bt.messages import ZERO_VELOCITY, BodyVelocity, Correction, DepthFrame, RailMeasurement
 from gh_bt.robot import Robot
 from gh_bt.trees.mission import Mission
-from gh_bt.trees.nodes import ForEachRail
+from gh_bt.trees.nodes import ForEachRail, failure_reason
 
 log = logging.getLogger(__name__)
 
@@ -469,7 +469,7 @@ class Executive:
                     status_text, reason = "success", "all done"
                     break
                 if status == Status.FAILURE:
-                    status_text, reason = "failure", _failure_reason(self.root)
+                    status_text, reason = "failure", failure_reason(self.root)
                     break
                 if self._stop_reason is not None:
                     status_text, reason = "stopped", self._stop_reason
@@ -535,16 +535,6 @@ class Executive:
             truth=_truth_summary(self.robot),
             path=self.path,
         )
-
-
-def _failure_reason(root: py_trees.behaviour.Behaviour) -> str:
-    """The deepest failed node's message: where and why the mission could not go on."""
-
-    reason = root.feedback_message or "the tree failed"
-    for node in root.iterate():
-        if node.status == Status.FAILURE and node.feedback_message and not node.children:
-            reason = f"{node.name}: {node.feedback_message}"
-    return reason
 
 
 def _gains_for(mission: Mission) -> Any:

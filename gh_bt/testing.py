@@ -19,7 +19,7 @@ simulator or perception::
   wall; its depth frames are tiny stand-ins (2x2 zeros) that :class:`FakePerception` answers
   from the pose instead of from pixels.
   Faults are switches on it: ``depth_ok``, ``rail_visible``, ``on_rail_stuck``,
-  ``front_range_stuck``, ``sensor_age_s`` (all sensors this old), ``depth_latency_s`` (frames
+  ``front_range_ok``, ``front_range_stuck``, ``sensor_age_s`` (all sensors this old), ``depth_latency_s`` (frames
   stamped this long before they are read).
 * :class:`FakePerception` turns the pose into a :class:`~gh_bt.messages.RailMeasurement` with the
   camera's small-signal gains (optionally with noise).
@@ -132,6 +132,7 @@ class FakeRobot:
         self.frames = 0
         # fault switches
         self.depth_ok = True
+        self.front_range_ok = True
         self.rail_visible = True
         self.on_rail_stuck: bool | None = None
         self.front_range_stuck: float | None = None
@@ -186,6 +187,8 @@ class FakeRobot:
             )
         on_rail = self.true_on_rail() if self.on_rail_stuck is None else self.on_rail_stuck
         rng = self.true_front_range() if self.front_range_stuck is None else self.front_range_stuck
+        if not self.front_range_ok:
+            rng = None  # no valid return (timeout, weak signal)
         return SensorSnapshot(now, frame, on_rail, stamp, rng, stamp, self.wheel_set)
 
     def command(self, velocity: BodyVelocity) -> None:

@@ -90,7 +90,7 @@ class ForEachRail(py_trees.decorators.Decorator):
     def update(self) -> Status:
         status = self.decorated.status
         if status == Status.FAILURE:
-            self.emit("rail_failed", rail=self.index, reason=_failure_reason(self.decorated))
+            self.emit("rail_failed", rail=self.index, reason=failure_reason(self.decorated))
             return Status.FAILURE
         if status == Status.SUCCESS:
             self.emit("rail_done", rail=self.index)
@@ -107,14 +107,18 @@ class ForEachRail(py_trees.decorators.Decorator):
             self.emit("rail_failed", rail=self.index, reason="halted")
 
 
-def _failure_reason(node: py_trees.behaviour.Behaviour) -> str:
-    """The feedback message of the deepest failed node under ``node`` (for summaries)."""
+def failure_reason(node: py_trees.behaviour.Behaviour) -> str:
+    """Where and why ``node`` failed: every failed leaf under it with its message, in tree
+    order (e.g. the action and then its failed recovery), else the node's own message."""
 
-    reason = node.feedback_message
-    for child in node.iterate():
-        if child.status == Status.FAILURE and child.feedback_message:
-            reason = f"{child.name}: {child.feedback_message}"
-    return reason
+    leaves = [
+        f"{n.name}: {n.feedback_message}"
+        for n in node.iterate()
+        if n.status == Status.FAILURE and not n.children and n.feedback_message
+    ]
+    if leaves:
+        return "; ".join(leaves)
+    return node.feedback_message or f"{node.name} failed"
 
 
 class Recovery(py_trees.composites.Selector):
