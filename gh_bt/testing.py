@@ -300,7 +300,8 @@ class Harness:
         node: YAML of one node (``"align_y"``, ``"align_y: {tolerance_px: 3}"``, a sequence...)
             or a factory ``ctx -> behaviour`` for behaviour classes of your own.
         robot: the robot (default: a new :class:`FakeRobot` on ``layout``).
-        layout, params: the mission's layout and parameters.
+        layout, params: the mission's layout and parameters (default: ``MissionParams()``, the
+            PID with the packaged thesis gains).
         perception: default :class:`FakePerception` of the robot.
         subtrees: YAML text of a ``subtrees:`` block body, if the node uses any.
         dt: time between ticks (s); default the mission's tick period.
@@ -322,7 +323,7 @@ class Harness:
 
         layout = layout or (robot.layout if isinstance(robot, FakeRobot) else Layout())
         self.robot = robot if robot is not None else FakeRobot(layout)
-        params = params or MissionParams(controller="bangbang")
+        params = params or MissionParams()
         self.mission = _mission_for(
             node if isinstance(node, str) else "wait", layout, params, subtrees
         )
