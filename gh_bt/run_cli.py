@@ -206,6 +206,24 @@ class LiveView:
         )
 
 
+@contextlib.contextmanager
+def _estop_on_sigterm(ex: Any) -> Any:
+    """SIGTERM (a supervisor stopping the program) is an e-stop: zero at once, then a summary.
+    Ctrl-C (SIGINT) ends the run the same way through KeyboardInterrupt."""
+
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, lambda *_: ex.estop("terminated (SIGTERM)"))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from gh_bt.executive import Executive
     from gh_bt.trees import load_mission
@@ -228,7 +246,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         live = LiveView(sys.stdout if tty else sys.stderr, tty)
     try:
         ex = Executive(mission, robot, log=args.log, on_tick=live, record_path=bool(args.plot))
-        summary = ex.run(args.time_limit)
+        with _estop_on_sigterm(ex):
+            summary = ex.run(args.time_limit)
         if live is not None and live.tty:
             live(ex, force=True)  # the final state of the tree
     finally:

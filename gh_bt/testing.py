@@ -58,7 +58,7 @@ from gh_bt.messages import (
 from gh_bt.trees.loader import loads_mission
 from gh_bt.trees.mission import Layout, Mission, MissionParams
 
-__all__ = ["FakePerception", "FakeRobot", "Harness", "ManualClock", "tick"]
+__all__ = ["FakePerception", "FakeRobot", "Harness", "ManualClock", "context", "tick"]
 
 GAUGE_M = 0.55
 
@@ -290,15 +290,37 @@ class FakePerception:
         )  # fmt: skip
 
 
-NodeSource = str | Callable[[MissionContext], py_trees.behaviour.Behaviour]
+NodeSource = (
+    str | py_trees.behaviour.Behaviour | Callable[[MissionContext], py_trees.behaviour.Behaviour]
+)
+
+
+def context(
+    robot: Any, layout: Layout | None = None, params: MissionParams | None = None
+) -> MissionContext:
+    """A mission context on ``robot``'s clock, for building behaviours by hand::
+
+    robot = FakeRobot()
+    ctx = context(robot)
+    trace = tick(MyBehaviour("mine", ctx), 50, robot=robot)
+    """
+
+    params = params or MissionParams()
+    return MissionContext(
+        clock=robot.clock,
+        description=robot.description,
+        layout=layout or getattr(robot, "layout", None) or Layout(),
+        params=params,
+        gains=_gains(params),
+    )
 
 
 class Harness:
     """Runs one node (or a whole tree) through the executive's tick on a :class:`FakeRobot`.
 
     Args:
-        node: YAML of one node (``"align_y"``, ``"align_y: {tolerance_px: 3}"``, a sequence...)
-            or a factory ``ctx -> behaviour`` for behaviour classes of your own.
+        node: YAML of one node (``"align_y"``, ``"align_y: {tolerance_px: 3}"``, a sequence...),
+            a behaviour or tree you built with :func:`context`, or a factory ``ctx -> behaviour``.
         robot: the robot (default: a new :class:`FakeRobot` on ``layout``).
         layout, params: the mission's layout and parameters (default: ``MissionParams()``, the
             PID with the packaged thesis gains).
@@ -327,16 +349,14 @@ class Harness:
         self.mission = _mission_for(
             node if isinstance(node, str) else "wait", layout, params, subtrees
         )
-        ctx = MissionContext(
-            clock=self.robot.clock,
-            description=self.robot.description,
-            layout=layout,
-            params=params,
-            gains=_gains(params),
-        )
+        ctx = context(self.robot, layout, params)
+        if isinstance(node, py_trees.behaviour.Behaviour):
+            tree = node
+            ctx = getattr(node, "ctx", None) or ctx  # built with context(robot)
+        else:
+            py_trees.blackboard.Blackboard.clear()
+            tree = None if isinstance(node, str) else node(ctx)
         self.ctx = ctx
-        py_trees.blackboard.Blackboard.clear()
-        tree = None if isinstance(node, str) else node(ctx)
         self.perception = perception if perception is not None else FakePerception(self.robot)
         self.executive = Executive(
             self.mission, self.robot, perception=self.perception, tree=tree, ctx=ctx, log=log

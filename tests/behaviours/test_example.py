@@ -2,7 +2,7 @@
 
 from py_trees.common import Status
 
-from gh_bt.testing import FakeRobot, tick
+from gh_bt.testing import FakeRobot, context, tick
 
 
 def test_align_y_centres_the_robot():
@@ -31,3 +31,19 @@ def test_a_behaviour_of_your_own():
     trace = tick(lambda ctx: Creep("creep", ctx, timeout_s=10.0), 100, robot=robot, until="done")
     assert trace[-1] is Status.SUCCESS and 30 < len(trace) < 60
     assert robot.true_on_rail() and robot.command_v.is_zero
+
+
+def test_a_tree_built_by_hand():
+    import py_trees
+
+    from gh_bt.behaviours.conditions import OnRail
+    from gh_bt.behaviours.motion import EnterRail
+
+    robot = FakeRobot(x=-1.0)
+    ctx = context(robot)
+    enter = EnterRail("enter", ctx, speed_m_s=0.1, debounce_s=0.1, max_distance_m=2.0, timeout_s=30)
+    root = py_trees.composites.Sequence(
+        "enter and check", memory=True, children=[enter, OnRail("on", ctx)]
+    )
+    trace = tick(root, 200, robot=robot, until="done")
+    assert trace[-1] is Status.SUCCESS and robot.true_on_rail()

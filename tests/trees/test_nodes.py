@@ -106,3 +106,42 @@ def test_for_each_rail_runs_once_per_rail_and_fails_fast():
         "not reached",
         "not reached",
     ]
+
+
+def test_parallel_policies():
+    one = Harness(
+        "parallel:\n  policy: one\n  children: [{wait: {seconds: 0.5}}, {wait: {seconds: 2}}]"
+    )
+    trace = one.tick(100, until="done")
+    assert trace[-1] is Status.SUCCESS and len(trace) == 11
+    assert one.root.children[1].status is Status.INVALID  # the slower child was halted
+    every = Harness("parallel:\n  children: [{wait: {seconds: 0.5}}, {wait: {seconds: 1}}]")
+    trace = every.tick(100, until="done")
+    assert trace[-1] is Status.SUCCESS and len(trace) == 21
+
+
+def test_sigterm_during_a_run_is_an_estop(tmp_path):
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    mission = Path(__file__).resolve().parents[2] / "missions" / "thesis.yaml"
+    log = tmp_path / "run.jsonl"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gh_bt", "run", str(mission), "--json", "--log", str(log)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 60
+    while not (log.exists() and log.stat().st_size > 0) and time.monotonic() < deadline:
+        time.sleep(0.05)  # the run has started once its log gets its first block
+    os.kill(proc.pid, signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    summary = json.loads(out)
+    assert summary["status"] == "stopped" and "SIGTERM" in summary["reason"]
