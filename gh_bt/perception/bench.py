@@ -12,6 +12,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from gh_bt.messages import DepthFrame, RailMeasurement
 from gh_bt.perception.baseline import HoughBaseline
 from gh_bt.perception.evaluation import Sample, Score, make_samples, score
@@ -50,13 +52,21 @@ def interleaved_times(
     return times
 
 
+def best_of(times_s: list[float], repeats: int) -> list[float]:
+    """Per-frame minimum over its ``repeats`` consecutive runs (the run least disturbed by
+    other processes, as ``timeit`` reports)."""
+
+    return [min(times_s[i : i + repeats]) for i in range(0, len(times_s), repeats)]
+
+
 def bench_perception(
     n_frames: int = 48, repeats: int = 5, seed: int = 3, n_no_rail: int = 8
 ) -> dict[str, Any]:
     """Time and score both methods on the same simulator frames (848x480).
 
     Returns a dict with ``ours`` and ``baseline`` summaries (see :meth:`Score.summary`; the
-    ``median_ms`` there is from the interleaved timing loop), ``ratio`` (baseline median time
+    ``median_ms`` there is the median of all interleaved timed runs, ``median_best_ms`` the
+    median over frames of each frame's fastest run), ``ratio``/``ratio_best`` (baseline time
     over ours) and the frame count.
     """
 
@@ -68,7 +78,9 @@ def bench_perception(
     for name, sc in scores.items():
         sc.times_s = times[name]
         out[name] = sc.summary()
+        out[name]["median_best_ms"] = float(np.median(best_of(times[name], repeats)) * 1e3)
     out["ratio"] = out["baseline"]["median_ms"] / out["ours"]["median_ms"]
+    out["ratio_best"] = out["baseline"]["median_best_ms"] / out["ours"]["median_best_ms"]
     return out
 
 
@@ -76,7 +88,8 @@ def format_report(result: dict[str, Any]) -> str:
     """The benchmark result as a small side-by-side table."""
 
     rows = [
-        ("median step time (ms)", "median_ms", "{:.3f}"),
+        ("median step time, all runs (ms)", "median_ms", "{:.3f}"),
+        ("median step time, best of runs (ms)", "median_best_ms", "{:.3f}"),
         ("rail found rate (in view)", "found_rate", "{:.3f}"),
         ("RMSE lateral offset (mm)", "rmse_lateral_mm", "{:.2f}"),
         ("RMSE yaw (deg)", "rmse_yaw_deg", "{:.3f}"),
@@ -95,7 +108,10 @@ def format_report(result: dict[str, Any]) -> str:
         fa = fmt.format(a) if not (isinstance(a, float) and math.isnan(a)) else "n/a"
         fb = fmt.format(b) if not (isinstance(b, float) and math.isnan(b)) else "n/a"
         lines.append(f"{label:<38} {fa:>15} {fb:>15}")
-    lines.append(f"speed ratio (baseline / ours): {result['ratio']:.2f}")
+    lines.append(
+        f"speed ratio (baseline / ours): {result['ratio']:.2f} all runs, "
+        f"{result['ratio_best']:.2f} best of runs"
+    )
     lines.append(
         f"frames with both rails in view: {ours['frames_in_view']}, "
         f"no-rail frames: {ours['no_rail_frames']}"
