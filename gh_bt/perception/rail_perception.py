@@ -179,11 +179,8 @@ class RailPerception:
                 return None, "rail pair out of view"
             z, sigma, side, rays = pts
             # one wide step from the coarse guess, then the fine fit on the pixels near it
-            start: PairGuess | PairFit = guess
-            if attempt == 0:
-                start = fit_pair_rays(origin, *rays, z, sigma, side, guess, p, iterations=1,
-                                      margin_m=0.03)  # fmt: skip
-            fit = fit_pair_rays(origin, *rays, z, sigma, side, start, p, iterations=3)
+            wide = 0.03 if attempt == 0 else None
+            fit = fit_pair_rays(origin, *rays, z, sigma, side, guess, p, wide_margin_m=wide)
             # re-centre the windows only if the pipes moved by a good part of their margin
             x_far = self.camera.mount.x + 3.0
             dc, dm = fit.c - guess.c, fit.m - guess.m

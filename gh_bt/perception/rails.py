@@ -132,8 +132,9 @@ def fit_pair_rays(
     start: PairGuess | PairFit,
     params: PerceptionParams,
     *,
-    iterations: int = 4,
+    iterations: int = 3,
     margin_m: float = 0.012,
+    wide_margin_m: float | None = None,
 ) -> PairFit:
     """Refine the pair by comparing measured depth with the depth the model predicts per pixel.
 
@@ -142,72 +143,25 @@ def fit_pair_rays(
     is compared with the measured ``z`` (m). Unlike the point-to-surface distance this never
     mistakes a floor pixel beside a pipe for a pipe pixel, which matters far away where the depth
     noise is as large as the pipe. Gauss-Newton with Tukey weights on ``(z - predicted) / sigma``.
+
+    Only pixels whose ray passes within ``margin_m`` of the pipes take part. From a coarse
+    ``PairGuess`` with ``wide_margin_m`` set, one step with that margin and a wide noise scale
+    comes first.
     """
 
-    r = params.pipe_radius_m
-    ox, oy, oz = (float(v) for v in origin)
     c, m = start.c, start.m
-    wide = not isinstance(start, PairFit)  # a coarse guess: first step with a wide scale
+    wide = not isinstance(start, PairFit)
     dh = 0.0 if wide else start.dh
     all_pts = (dx, dy, dz, z, sigma, side)
-    # Keep the pixels whose ray passes within a margin of the starting cylinders; the others
-    # cannot hit the pipe during the few-millimetre moves the refinement makes.
-    s = math.sqrt(1.0 + m * m)
-    u0 = (oy - c - m * ox) / s - (params.gauge_m / 2.0) * side
-    du = (dy - m * dx) / s
-    w0 = oz - (params.pipe_height_m + dh)
-    a = du * du + dz * dz
-    b = u0 * du + w0 * dz
-    reach = (r + margin_m) ** 2
-    near = b * b > a * (u0 * u0 + (w0 * w0 - reach))
-    dx, dy, dz, z, sigma, side = dx[near], dy[near], dz[near], z[near], sigma[near], side[near]
-    half_g_side = (params.gauge_m / 2.0) * side
-    prior_dh = 1.0 / (0.02**2)
-    inv_var = 1.0 / (sigma * sigma)
-    it = 0
-    ok = np.zeros(z.shape, bool)
-    e = np.zeros_like(z)
-    w = np.zeros_like(z)
-    lam = np.zeros_like(z)
-    for it in range(1, iterations + 1):
-        s = math.sqrt(1.0 + m * m)
-        u0 = (oy - c - m * ox) / s - half_g_side
-        du = (dy - m * dx) / s
-        w0 = oz - (params.pipe_height_m + dh)
-        a = du * du + dz * dz
-        b = u0 * du + w0 * dz
-        cc = u0 * u0 + (w0 * w0 - r * r)
-        disc = b * b - a * cc
-        ok = disc > (0.15 * r) ** 2 * a
-        sq = np.sqrt(np.where(ok, disc, 1.0))
-        lam = (-b - sq) / a
-        ok &= lam > 0
-        e = z - lam
-        scale = np.maximum(sigma, 0.02) if it == 1 and wide else sigma
-        uu = e / (_TUKEY * scale)
-        w = np.maximum(1.0 - uu * uu, 0.0)
-        w = np.where(ok, w * w * inv_var, 0.0)
-        if not np.any(w > 0):
-            break
-        U = u0 + lam * du
-        W = w0 + lam * dz
-        px = ox + lam * dx
-        inv_sq = 1.0 / sq
-        g = np.empty((z.size, 3))
-        g[:, 0] = U * inv_sq * (-1.0 / s)
-        g[:, 1] = U * inv_sq * (-px / s - (U + half_g_side) * (m / (s * s)))
-        g[:, 2] = -W * inv_sq
-        mat, rhs = normal_equations(g, w, e)
-        mat[2, 2] += prior_dh
-        rhs[2] -= prior_dh * dh
-        step = solve3(mat, rhs)
-        if step is None:
-            break
-        c += step[0]
-        m += step[1]
-        dh = min(max(dh + step[2], -_DH_MAX), _DH_MAX)
-        if it >= 2 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
-            break
+    pts = all_pts
+    if wide and wide_margin_m is not None:
+        pts = _near_pipes(origin, pts, c, m, dh, params.pipe_radius_m + wide_margin_m, params)
+        c, m, dh, _, _ = _gauss_newton(origin, pts, c, m, dh, params, 1, True)
+        wide = False
+    pts = _near_pipes(origin, pts, c, m, dh, params.pipe_radius_m + margin_m, params)
+    c, m, dh, it, (ok, e, w, lam) = _gauss_newton(origin, pts, c, m, dh, params, iterations, wide)
+    dx, dy, dz, z, sigma, side = pts
+    ox = float(origin[0])
     raised = _raised_fractions(origin, all_pts, c, m, dh, params)
     inlier = ok & (w > 0) & (np.abs(e) < 2.5 * sigma)
     stats = []
@@ -230,6 +184,119 @@ def fit_pair_rays(
             extent, rms = 0.0, float("inf")
         stats.append(PipeStats(n, extent, rms, raised[k], agree))
     return PairFit(c, m, dh, (stats[0], stats[1]), it)
+
+
+def _near_pipes(
+    origin: np.ndarray,
+    pts: tuple[np.ndarray, ...],
+    c: float,
+    m: float,
+    dh: float,
+    reach_m: float,
+    params: PerceptionParams,
+) -> tuple[np.ndarray, ...]:
+    """The pixels whose ray passes within ``reach_m`` of its pipe's axis."""
+
+    dx, dy, dz, z, sigma, side = pts
+    ox, oy, oz = (float(v) for v in origin)
+    s = math.sqrt(1.0 + m * m)
+    u0 = (oy - c - m * ox) / s - (params.gauge_m / 2.0) * side
+    du = (dy - m * dx) / s
+    w0 = oz - (params.pipe_height_m + dh)
+    a = du * du + dz * dz
+    b = u0 * du + w0 * dz
+    near = np.flatnonzero(b * b > a * (u0 * u0 + (w0 * w0 - reach_m * reach_m)))
+    return dx[near], dy[near], dz[near], z[near], sigma[near], side[near]
+
+
+def _gauss_newton(
+    origin: np.ndarray,
+    pts: tuple[np.ndarray, ...],
+    c: float,
+    m: float,
+    dh: float,
+    params: PerceptionParams,
+    iterations: int,
+    wide: bool,
+) -> tuple[float, float, float, int, tuple[np.ndarray, ...]]:
+    """Gauss-Newton iterations of the ray-cylinder fit; returns (c, m, dh, iterations, state)."""
+
+    dx, dy, dz, z, sigma, side = pts
+    r = params.pipe_radius_m
+    ox, oy, oz = (float(v) for v in origin)
+    half_g_side = (params.gauge_m / 2.0) * side
+    prior_dh = 1.0 / (0.02**2)
+    inv_var = 1.0 / (sigma * sigma)
+    inv_tukey = 1.0 / (_TUKEY * sigma)
+    inv_tukey_wide = 1.0 / (_TUKEY * np.maximum(sigma, 0.02))
+    dz2 = dz * dz
+    graze = (0.15 * r) ** 2
+    it = 0
+    ok = np.zeros(z.shape, bool)
+    e = np.zeros_like(z)
+    w = np.zeros_like(z)
+    lam = np.zeros_like(z)
+    g = np.empty((z.size, 3))
+    for it in range(1, iterations + 1):
+        s = math.sqrt(1.0 + m * m)
+        inv_s = 1.0 / s
+        u0 = (oy - c - m * ox) * inv_s - half_g_side
+        du = dy - m * dx
+        du *= inv_s
+        w0 = oz - (params.pipe_height_m + dh)
+        a = du * du
+        a += dz2
+        b = u0 * du
+        b += w0 * dz
+        disc = u0 * u0
+        disc += w0 * w0 - r * r
+        disc *= a
+        np.subtract(b * b, disc, out=disc)
+        ok = disc > graze * a
+        np.maximum(disc, 1e-12, out=disc)
+        sq = np.sqrt(disc, out=disc)
+        lam = b + sq
+        lam /= a
+        np.negative(lam, out=lam)
+        ok &= lam > 0
+        e = z - lam
+        uu = e * (inv_tukey_wide if it == 1 and wide else inv_tukey)
+        w = uu * uu
+        np.subtract(1.0, w, out=w)
+        np.maximum(w, 0.0, out=w)
+        w *= w
+        w *= inv_var
+        w *= ok
+        inv_sq = 1.0 / sq
+        uu = lam * du
+        uu += u0  # U: horizontal offset of the hit point from the pipe axis
+        us = uu * inv_sq
+        px = lam * dx
+        px += ox
+        np.multiply(us, -inv_s, out=g[:, 0])
+        uu += half_g_side
+        uu *= us
+        uu *= m * inv_s * inv_s
+        np.multiply(g[:, 0], px, out=g[:, 1])
+        g[:, 1] -= uu
+        wz = lam * dz
+        wz += w0
+        np.multiply(wz, inv_sq, out=g[:, 2])
+        np.negative(g[:, 2], out=g[:, 2])
+        mat, rhs = normal_equations(g, w, e)
+        if mat[0, 0] <= 0.0:
+            break
+        mat[2, 2] += prior_dh
+        rhs[2] -= prior_dh * dh
+        step = solve3(mat, rhs)
+        if step is None:
+            break
+        c += step[0]
+        m += step[1]
+        dh = min(max(dh + step[2], -_DH_MAX), _DH_MAX)
+        if it >= 2 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
+            break
+    return c, m, dh, it, (ok, e, w, lam)
 
 
 def _raised_fractions(
