@@ -133,6 +133,8 @@ class DepthRenderer:
         self._ry = np.ascontiguousarray(rays[..., 1], dtype=np.float32)
         self._rz = np.ascontiguousarray(rays[..., 2], dtype=np.float32)
         self._m = (float(m.x), float(m.y), float(m.z))
+        self._mount_r = m.rotation
+        self._mount_t = m.translation
         rz = self._rz
         down = rz < 0
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -174,11 +176,22 @@ class DepthRenderer:
         self._leaves = tex.leaves.reshape(-1)
         self._floor_tex = tex.floor.reshape(-1)
         self._rail_tex = tex.rail
+        self._clip_leaf_rows = world.canopy_height_m >= (LEAF_SHAPE[0] - 1) * LEAF_RES_M
+        self._clip_face_rows = world.canopy_height_m >= (FACE_SHAPE[0] - 1) * FACE_RES_M
         shape = (self._block, w)
         names = ("dx", "dy", "inv", "t1", "t2", "a", "b", "c", "d")
         self._buf = {k: np.empty(shape, np.float32) for k in names}
         self._mask = np.empty(shape, dtype=bool)
         self._mask2 = np.empty(shape, dtype=bool)
+
+    def _project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``CameraModel.project`` with the mount rotation computed once."""
+
+        p = (np.asarray(points, dtype=np.float64) - self._mount_t) @ self._mount_r
+        z = p[..., 2]
+        k = self.camera.intrinsics
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return k.fx * p[..., 0] / z + k.ppx, k.fy * p[..., 1] / z + k.ppy, z
 
     def _keep_table(self, dropout: float) -> np.ndarray:
         """Pixels kept by random dropout, one boolean per entry of the noise table.
@@ -365,7 +378,6 @@ class DepthRenderer:
         dd = dd.reshape(-1)[base]
         ad = ad.reshape(-1)[base]
         best = t_hi.reshape(-1)[base]
-        inv_dyr = np.float32(1.0) / dyr_c
         dxy_c = dx_c + dy_c
         ox, oy, oz = np.float32(v.ox), np.float32(v.oy), np.float32(v.oz)
 
@@ -375,7 +387,7 @@ class DepthRenderer:
             front = ad >= np.float32(off)
             t_e = np.copysign(np.float32(off), dyr_c)
             t_e -= dd
-            t_e *= inv_dyr
+            t_e /= dyr_c
             t_e += t_lo_c
             np.copyto(t_e, t_lo_c, where=front)
             sel = np.flatnonzero(t_e < best)
@@ -388,7 +400,9 @@ class DepthRenderer:
             ih *= np.float32(1.0 / LEAF_RES_M)
             iz = oz + te_outer * dz_c
             iz *= np.float32(1.0 / LEAF_RES_M)
-            flat = np.clip(iz.astype(np.int32), 0, LEAF_SHAPE[0] - 1)
+            flat = iz.astype(np.int32)  # 0 <= z <= canopy height inside the canopy region
+            if self._clip_leaf_rows:
+                np.clip(flat, 0, LEAF_SHAPE[0] - 1, out=flat)
             flat *= np.int32(LEAF_SHAPE[1])
             flat += ih.astype(np.int32) & np.int32(LEAF_SHAPE[1] - 1)
             hit = np.flatnonzero(np.take(self._leaves, flat))
@@ -400,7 +414,9 @@ class DepthRenderer:
             ih *= np.float32(1.0 / FACE_RES_M)
             iz = oz + te * dz_c[sel]
             iz *= np.float32(1.0 / FACE_RES_M)
-            flat = np.clip(iz.astype(np.int32), 0, FACE_SHAPE[0] - 1)
+            flat = iz.astype(np.int32)
+            if self._clip_face_rows:
+                np.clip(flat, 0, FACE_SHAPE[0] - 1, out=flat)
             flat *= np.int32(FACE_SHAPE[1])
             flat += ih.astype(np.int32) & np.int32(FACE_SHAPE[1] - 1)
             pen = np.take(self._face, flat).astype(np.float32)
@@ -480,7 +496,7 @@ class DepthRenderer:
                 for xw in (xa, xb):
                     ddx, ddy = xw - v.pose.x, ty - v.pose.y
                     pts.append([c * ddx + s * ddy, -s * ddx + c * ddy, tz])
-                u, vv, zc = cam.project(np.array(pts))
+                u, vv, zc = self._project(np.array(pts))
                 if np.any(zc <= 0) or abs(vv[1] - vv[0]) < 1e-6:
                     lines = []
                     break
@@ -541,7 +557,7 @@ class DepthRenderer:
         ex = np.array([0.0, w.rail_length_m]) - pose.x
         ey = yp - pose.y
         robot = np.column_stack([cy * ex + sy * ey, -sy * ex + cy * ey, [zp, zp]])
-        _, _, zs = cam.project(robot)
+        _, _, zs = self._project(robot)
         za, zb = float(zs[0]), float(zs[1])
         z_near, z_far = 0.2, 10.5
         lo, hi = 0.0, 1.0
@@ -558,7 +574,7 @@ class DepthRenderer:
         rr = _PIPE_HULL_M
         offsets = np.array([[0.0, oy, oz] for oy in (-rr, rr) for oz in (-rr, rr)])
         corners = (seg[:, None, :] + offsets[None, :, :]).reshape(-1, 3)
-        u, v, zc = cam.project(corners)
+        u, v, zc = self._project(corners)
         if np.any(zc <= 0):
             return 0, cam.height, 0, cam.width, lo * w.rail_length_m, hi * w.rail_length_m
         c0 = max(int(math.floor(u.min())) - 2, 0)
