@@ -52,6 +52,7 @@ class RailPerception:
         self._half_k = float(self.params.fine_samples_per_row // 2)
         self._k = np.arange(-self._half_k, self._half_k + 1.0)
         self._rows = np.arange(k.height)
+        self._t_unit = np.linspace(0.0, 1.0, 24)
         self._rot = camera.mount.rotation
         self._trans = camera.mount.translation
 
@@ -101,20 +102,24 @@ class RailPerception:
         frac = np.count_nonzero(sub[: tb.n_grid]) / tb.n_grid
         if frac < p.min_valid_fraction:
             return replace(empty, reason=f"too few valid depth pixels ({100 * frac:.1f} %)")
-        z = sub[valid].astype(np.float32) * np.float32(cam.depth_scale)
-        x = tb.t[0] + z * tb.crx[valid]
-        y = tb.t[1] + z * tb.cry[valid]
-        zz = tb.t[2] + z * tb.crz[valid]
-        near = x < tb.t[0] + p.max_range_m
-        x, y, zz, z = x[near], y[near], zz[near], z[near]
+        z = sub[valid].astype(np.float64)
+        z *= cam.depth_scale
+        rays = tb.sample_rays3[:, valid]
+        near = np.flatnonzero(z * rays[0] < p.max_range_m)
+        idx, z, rays = valid[near], z[near], rays[:, near]
+        pts = rays * z
+        pts += tb.t[:, None]  # robot frame (3, N)
         sigma = p.sigma(z)
-        in_grid = np.flatnonzero(valid[near] < tb.n_grid)[:: p.floor_subsample]
-        sigma_h = np.maximum(sigma[in_grid] * np.abs(tb.crz[valid[near][in_grid]]), 0.001)
-        floor = fit_floor(x[in_grid], y[in_grid], zz[in_grid], sigma_h)
+        up = np.abs(rays[2])
+        in_grid = np.flatnonzero(idx < tb.n_grid)[:: p.floor_subsample]
+        gp = pts[:, in_grid]
+        sigma_h = np.maximum(sigma[in_grid] * up[in_grid], 0.001)
+        floor = fit_floor(gp[0], gp[1], gp[2], sigma_h)
         roi = roi_depth(depth, tb.roi_flat, cam.depth_scale) if need_x else None
         if floor is None:
             return replace(empty, roi_depth_m=roi, reason="floor not found in view")
-        qx, qy, h = floor.to_floor(x, y, zz)
+        pts -= floor.origin[:, None]
+        qx, qy, h = floor.rotation.T @ pts
         sigma = sigma * floor.noise_scale
 
         reasons: list[str] = []
@@ -122,8 +127,7 @@ class RailPerception:
         pair: PairFit | None = None
         pair_ok = False
         # heights are as noisy as the depth times the ray's vertical component
-        sigma_up = sigma * np.abs(tb.crz[valid[near]])
-        guesses = search_pair(qx, qy, h, sigma_up, p)
+        guesses = search_pair(qx, qy, h, sigma * up, p)
         if not guesses:
             if need_rail:
                 reasons.append("no rail pair in view")
@@ -219,7 +223,8 @@ class RailPerception:
         p = self.params
         cam = self.camera
         k = cam.intrinsics
-        t = np.geomspace(max(qx_min - 0.2, 0.05), cam.mount.x + p.max_range_m, 24)
+        t0 = max(qx_min - 0.2, 0.05)
+        t = t0 * ((cam.mount.x + p.max_range_m) / t0) ** self._t_unit
         s = math.sqrt(1.0 + guess.m * guess.m)
         n = t.size
         q = np.empty((2 * n, 3))
@@ -264,8 +269,7 @@ class RailPerception:
         good = d > 0
         flat, side = flat[good], side[good]
         z = d[good].astype(np.float64) * cam.depth_scale
-        tb = self.tables
-        rays = floor.dir_to_floor(tb.rx.ravel()[flat], tb.ry.ravel()[flat], tb.rz.ravel()[flat])
+        rays = floor.rotation.T @ self.tables.rays3[:, flat]  # floor-frame directions (3, n)
         return z, p.sigma(z) * noise_scale, side, rays
 
     def _confidence(self, fit: PairFit) -> float:

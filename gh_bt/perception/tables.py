@@ -28,6 +28,8 @@ class CameraTables:
             floor is far away (``far_floor_m`` .. ``max_range_m``), where distant pipes are only
             a few pixels wide.
         crx, cry, crz: rays of the sample set (float32).
+        rays3: all rays as one (3, H*W) float32 table (one gather for many pixels).
+        sample_rays3: the sample set's rays, (3, N) float64.
         ref_row: the reference row round(ppy) (px).
         roi_flat: flat pixel indices of the ROI-depth window.
     """
@@ -43,6 +45,8 @@ class CameraTables:
     crz: np.ndarray
     ref_row: int
     roi_flat: np.ndarray
+    rays3: np.ndarray
+    sample_rays3: np.ndarray
 
     @staticmethod
     def build(camera: CameraModel, params: PerceptionParams) -> CameraTables:
@@ -72,6 +76,8 @@ class CameraTables:
         return CameraTables(
             rx, ry, rz, camera.mount.translation.astype(np.float64), sample_flat,
             int(grid.sum()), crx, cry, crz, ref_row, roi_flat,
+            np.stack([rx.ravel(), ry.ravel(), rz.ravel()]),
+            np.stack([crx, cry, crz]).astype(np.float64),
         )  # fmt: skip
 
 

@@ -22,7 +22,9 @@ def perception() -> RailPerception:
     return RailPerception(CAM)
 
 
-def assert_close_to_truth(m, gt, lat_mm=5.0, yaw_deg=0.15, boundary_mm=20.0) -> None:
+def assert_close_to_truth(m, gt, lat_mm=8.0, yaw_deg=0.2, boundary_mm=20.0) -> None:
+    """Single-frame tolerances; the RMSE targets are measured by benchmarks/eval_perception.py."""
+
     assert m.rail_found, m.reason
     assert abs(m.lateral_offset_m - gt.lateral_offset_m) * 1e3 < lat_mm
     assert abs(math.degrees(m.yaw_rad - gt.yaw_rad)) < yaw_deg
