@@ -369,15 +369,15 @@ class DepthRenderer:
         if base.size == 0:
             return
         zf = z.reshape(-1)
-        te_outer = t_e.reshape(-1)[base]
-        t_lo_c = t_lo.reshape(-1)[base]
-        dx_c = dx.reshape(-1)[base]
-        dy_c = dy.reshape(-1)[base]
-        dz_c = self._rz[rows].reshape(-1)[base]
-        dyr_c = dyr.reshape(-1)[base]
-        dd = dd.reshape(-1)[base]
-        ad = ad.reshape(-1)[base]
-        best = t_hi.reshape(-1)[base]
+        te_outer = np.take(t_e.reshape(-1), base)
+        t_lo_c = np.take(t_lo.reshape(-1), base)
+        dx_c = np.take(dx.reshape(-1), base)
+        dy_c = np.take(dy.reshape(-1), base)
+        dz_c = np.take(self._rz[rows].reshape(-1), base)
+        dyr_c = np.take(dyr.reshape(-1), base)
+        dd = np.take(dd.reshape(-1), base)
+        ad = np.take(ad.reshape(-1), base)
+        best = np.take(t_hi.reshape(-1), base)
         dxy_c = dx_c + dy_c
         ox, oy, oz = np.float32(v.ox), np.float32(v.oy), np.float32(v.oz)
 
@@ -391,7 +391,7 @@ class DepthRenderer:
             t_e += t_lo_c
             np.copyto(t_e, t_lo_c, where=front)
             sel = np.flatnonzero(t_e < best)
-            return sel, t_e[sel], front[sel]
+            return sel, np.take(t_e, sel), np.take(front, sel)
 
         # hanging leaves first (they are in front of the face): one layer ``leaf_reach_m``
         # in front of it, where the leaf texture has a leaf
@@ -410,9 +410,9 @@ class DepthRenderer:
         # the face, pushed back by the face texture (plant jitter, holes, missing plants)
         sel, te, front = entry(w.canopy_offset_m)
         if sel.size:
-            ih = (ox + oy) + te * dxy_c[sel]
+            ih = (ox + oy) + te * np.take(dxy_c, sel)
             ih *= np.float32(1.0 / FACE_RES_M)
-            iz = oz + te * dz_c[sel]
+            iz = oz + te * np.take(dz_c, sel)
             iz *= np.float32(1.0 / FACE_RES_M)
             flat = iz.astype(np.int32)
             if self._clip_face_rows:
@@ -421,7 +421,7 @@ class DepthRenderer:
             flat += ih.astype(np.int32) & np.int32(FACE_SHAPE[1] - 1)
             pen = np.take(self._face, flat).astype(np.float32)
             pen *= np.float32(FACE_STEP_M)
-            speed = np.where(front, np.abs(dx_c[sel]), np.abs(dyr_c[sel]))
+            speed = np.where(front, np.abs(np.take(dx_c, sel)), np.abs(np.take(dyr_c, sel)))
             np.maximum(speed, np.float32(1e-4), out=speed)
             pen /= speed
             pen += te
