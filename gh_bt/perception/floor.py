@@ -62,16 +62,6 @@ class FloorPlane:
         qz = r[0, 2] * x + r[1, 2] * y + r[2, 2] * dz
         return qx, qy, qz
 
-    def dir_to_floor(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Robot-frame directions (arrays) to floor-frame directions (no translation)."""
-
-        r = self.rotation
-        return (
-            r[0, 0] * x + r[2, 0] * z,
-            r[0, 1] * x + r[1, 1] * y + r[2, 1] * z,
-            r[0, 2] * x + r[1, 2] * y + r[2, 2] * z,
-        )
-
     def to_robot(self, q: np.ndarray) -> np.ndarray:
         """Floor-frame points (..., 3) to the robot frame (m)."""
 

@@ -27,7 +27,6 @@ class CameraTables:
             (``n_grid`` pixels, used for the floor fit), then a denser grid where the nominal
             floor is far away (``far_floor_m`` .. ``max_range_m``), where distant pipes are only
             a few pixels wide.
-        crx, cry, crz: rays of the sample set (float32).
         rays3: all rays as one (3, H*W) float32 table (one gather for many pixels).
         sample_rays3: the sample set's rays, (3, N) float64.
         ref_row: the reference row round(ppy) (px).
@@ -40,9 +39,6 @@ class CameraTables:
     t: np.ndarray
     sample_flat: np.ndarray
     n_grid: int
-    crx: np.ndarray
-    cry: np.ndarray
-    crz: np.ndarray
     ref_row: int
     roi_flat: np.ndarray
     rays3: np.ndarray
@@ -75,7 +71,7 @@ class CameraTables:
         roi_flat = roi_pixels(camera, params, ref_row, rz, ry)
         return CameraTables(
             rx, ry, rz, camera.mount.translation.astype(np.float64), sample_flat,
-            int(grid.sum()), crx, cry, crz, ref_row, roi_flat,
+            int(grid.sum()), ref_row, roi_flat,
             np.stack([rx.ravel(), ry.ravel(), rz.ravel()]),
             np.stack([crx, cry, crz]).astype(np.float64),
         )  # fmt: skip
