@@ -441,8 +441,8 @@ class DepthRenderer:
         w = self.world
         r = np.float32(w.pipe_radius_m)
         dzc = np.float32(v.oz - w.pipe_height_m)
-        rx, ry = self._rx.reshape(-1)[idx], self._ry.reshape(-1)[idx]
-        dz = self._rz.reshape(-1)[idx]
+        rx, ry = np.take(self._rx.reshape(-1), idx), np.take(self._ry.reshape(-1), idx)
+        dz = np.take(self._rz.reshape(-1), idx)
         dx = v.c * rx - v.s * ry
         dy = v.s * rx + v.c * ry
         dyc = np.float32(v.oy - yp)
@@ -525,15 +525,22 @@ class DepthRenderer:
         ``idx``: candidate pixels within 0.07 m of the pipe axis (see :meth:`_pipe_pixels`)."""
 
         w = self.world
-        t = self._t_rail_leaf.reshape(-1)[idx]
-        lx = self._rl_x.reshape(-1)[idx]
-        ly = self._rl_y.reshape(-1)[idx]
-        off = np.abs(np.float32(v.pose.y - yp) + v.s * lx + v.c * ly)
-        g = (np.float32(v.pose.x) + v.c * lx - v.s * ly) * np.float32(1.0 / RAIL_RES_M)
+        lx = np.take(self._rl_x.reshape(-1), idx)
+        ly = np.take(self._rl_y.reshape(-1), idx)
+        g = np.float32(v.pose.x) + v.c * lx
+        g -= v.s * ly
+        g *= np.float32(1.0 / RAIL_RES_M)
         cell = g.astype(np.int32)
-        inside = (g >= 0) & (g * np.float32(RAIL_RES_M) < w.rail_length_m)
-        half_width = np.take(self._rail_tex[pipe_id], cell & np.int32(RAIL_LEN - 1))
-        leaf = inside & (off < half_width) & np.isfinite(t)
+        cell &= np.int32(RAIL_LEN - 1)
+        half_width = np.take(self._rail_tex[pipe_id], cell)
+        some = np.flatnonzero(half_width > 0)  # a leaf lies on this stretch of pipe
+        if some.size == 0:
+            return
+        g, half_width, lx, ly, idx = g[some], half_width[some], lx[some], ly[some], idx[some]
+        off = np.abs(np.float32(v.pose.y - yp) + v.s * lx + v.c * ly)
+        t = np.take(self._t_rail_leaf.reshape(-1), idx)
+        leaf = (off < half_width) & np.isfinite(t)
+        leaf &= (g >= 0) & (g * np.float32(RAIL_RES_M) < w.rail_length_m)
         hi = idx[leaf]
         zf[hi] = np.minimum(zf[hi], t[leaf])
 
