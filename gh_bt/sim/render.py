@@ -622,8 +622,8 @@ class DepthRenderer:
         blobs = None
         if cond.blob_dropout > 0.0:
             small = rng.random((max(h // 16, 2), max(w // 16, 2)), dtype=np.float32)
-            blobs = cv2.resize(small, (w, h), interpolation=cv2.INTER_CUBIC)
-            blobs = blobs > np.float32(np.quantile(small, cond.blob_dropout))
+            keep = (small > np.quantile(small, cond.blob_dropout)).astype(np.uint8) * 255
+            blobs = cv2.resize(keep, (w, h), interpolation=cv2.INTER_LINEAR) > 127
         drop = self._keep_table(cond.dropout) if cond.dropout > 0.0 else None
         k = np.float32(1000.0 * cond.subpixel / (fx * BASELINE_M))
         fxb = np.float32(fx * BASELINE_M)
