@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gh_bt.camera import CameraModel, Intrinsics, Mount
 from gh_bt.sim import DepthRenderer, Pose2D, World
@@ -158,3 +160,22 @@ def test_canopy_clutter_differs_with_the_world_seed() -> None:
     a = DepthRenderer(World.from_layout(2, 1.6, 20.0, "left", seed=1), cam).render_clean(pose)
     b = DepthRenderer(World.from_layout(2, 1.6, 20.0, "left", seed=2), cam).render_clean(pose)
     assert (a != b).mean() > 0.05
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    height=st.floats(0.40, 0.55),
+    pitch_deg=st.floats(20.0, 40.0),
+    x=st.floats(-8.0, -3.0),
+    y=st.floats(-2.0, 4.0),
+    yaw_deg=st.floats(150.0, 210.0),
+)
+def test_any_level_view_of_the_open_aisle_reconstructs_the_floor(
+    height: float, pitch_deg: float, x: float, y: float, yaw_deg: float
+) -> None:
+    cam = camera(height, pitch_deg, width=212, rows=120)
+    depth = DepthRenderer(WORLD, cam).render_clean(Pose2D.from_degrees(x, y, yaw_deg))
+    valid = depth > 0
+    assert valid.any()
+    pts = cam.points_robot(depth)[valid]
+    assert np.abs(pts[:, 2]).max() < 0.004  # every pixel is floor, to the millimetre rounding

@@ -7,6 +7,8 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gh_bt.description import RobotDescription
 from gh_bt.messages import BodyVelocity, SensorSnapshot, WheelSet
@@ -203,3 +205,32 @@ def test_same_seed_same_run_bit_for_bit() -> None:
     a, b, c = script(robot(seed=5)), script(robot(seed=5)), script(robot(seed=6))
     assert a == b
     assert a[0] != c[0] and a[2] != c[2]
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    commands=st.lists(
+        st.tuples(st.floats(-1.5, 1.5), st.floats(-0.5, 0.5), st.floats(-0.6, 0.6)),
+        min_size=1,
+        max_size=12,
+    ),
+    y=st.floats(-0.05, 0.05),
+)
+def test_random_commands_keep_the_state_consistent(
+    commands: list[tuple[float, float, float]], y: float
+) -> None:
+    r = robot(y=y)
+    for vx, vy, wz in commands:
+        try:
+            hold(r, BodyVelocity(vx, vy, wz), 0.5)
+        except CommandRefused:
+            assert r.truth.on_rail or r.wheel_set is WheelSet.INNER
+            hold(r, BodyVelocity(vx), 0.5)
+        p = r.truth.pose
+        assert all(math.isfinite(c) for c in (p.x, p.y, p.yaw))
+        if r.truth.on_rail:
+            assert p.y == WORLD.rail_centre_y(r.truth.rail_index) and p.yaw == 0.0
+        front = p.x + DESC.length_m / 2
+        assert front <= WORLD.wall_x_m + 1e-9
+    kinds = [e.kind for e in r.truth.events]
+    assert kinds.count("derailment") <= 1
