@@ -4,7 +4,7 @@
 
     gh-bt run MISSION.yaml [--world W.yaml] [--condition day|night] [--seed N] [--log F.jsonl]
               [--plot F.png] [--json] [--controller pid|bangbang] [--robot sim|hardware]
-              [--hardware HW.yaml] [--time-limit S]
+              [--hardware HW.yaml] [--camera-bag FILE] [--time-limit S]
     gh-bt validate MISSION.yaml ...
     gh-bt show MISSION.yaml [--format ascii|unicode|dot]
     gh-bt behaviours [--json | --markdown]
@@ -44,6 +44,11 @@ def register(subparsers: Any) -> None:
     run.add_argument("--controller", choices=("pid", "bangbang"), help="override params.controller")
     run.add_argument("--robot", choices=("sim", "hardware"), default="sim", help="what to drive")
     run.add_argument("--hardware", help="hardware YAML (with --robot hardware)")
+    run.add_argument(
+        "--camera-bag",
+        metavar="FILE",
+        help="with --robot hardware: play this RealSense recording instead of the live camera",
+    )
     run.add_argument("--time-limit", type=float, help="stop after this many seconds (robot clock)")
     run.add_argument("--no-live", action="store_true", help="no live tree view on a terminal")
     run.set_defaults(func=cmd_run)
@@ -145,17 +150,16 @@ def make_sim_robot(mission: Any, world_path: str | None, condition: str, seed: i
     return SimRobot(world, description, condition=condition, seed=seed)
 
 
-def make_hardware_robot(mission: Any, hardware: str | None) -> Any:
+def make_hardware_robot(hardware: str | None, camera_bag: str | None = None) -> Any:
+    """The real robot from a hardware file; ``camera_bag`` replaces the live camera."""
+
     if not hardware:
         raise ConfigError("--robot hardware needs --hardware HW.yaml", Location("<command line>"))
-    try:
-        from gh_bt.drivers.hardware import HardwareRobot
-    except ImportError:
-        raise ConfigError(
-            "hardware support is not available in this install (gh_bt.drivers.hardware)",
-            Location(hardware),
-        ) from None
-    return HardwareRobot.load(hardware)
+    if camera_bag is not None and not Path(camera_bag).is_file():
+        raise ConfigError("camera recording not found", Location(camera_bag))
+    from gh_bt.drivers.hardware import HardwareRobot
+
+    return HardwareRobot.load(hardware, camera_recording=camera_bag)
 
 
 class LiveView:
@@ -237,7 +241,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.world is not None and not Path(args.world).exists():
         raise ConfigError("world file not found", Location(args.world))
     if args.robot == "hardware":
-        robot = make_hardware_robot(mission, args.hardware)
+        robot = make_hardware_robot(args.hardware, args.camera_bag)
     else:
         robot = make_sim_robot(mission, args.world, args.condition, args.seed)
     live = None
