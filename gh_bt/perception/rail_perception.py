@@ -104,15 +104,15 @@ class RailPerception:
             return replace(empty, reason=f"too few valid depth pixels ({100 * frac:.1f} %)")
         z = sub[valid].astype(np.float64)
         z *= cam.depth_scale
-        rays = tb.sample_rays3[:, valid]
+        rays = np.take(tb.sample_rays3, valid, axis=1)  # (np.take: 2-D fancy indexing is slow)
         near = np.flatnonzero(z * rays[0] < p.max_range_m)
-        idx, z, rays = valid[near], z[near], rays[:, near]
+        idx, z, rays = valid[near], z[near], np.take(rays, near, axis=1)
         pts = rays * z
         pts += tb.t[:, None]  # robot frame (3, N)
         sigma = p.sigma(z)
         up = np.abs(rays[2])
         in_grid = np.flatnonzero(idx < tb.n_grid)[:: p.floor_subsample]
-        gp = pts[:, in_grid]
+        gp = np.take(pts, in_grid, axis=1)
         sigma_h = np.maximum(sigma[in_grid] * up[in_grid], 0.001)
         floor = fit_floor(gp[0], gp[1], gp[2], sigma_h)
         roi = roi_depth(depth, tb.roi_flat, cam.depth_scale) if need_x else None
@@ -174,25 +174,16 @@ class RailPerception:
         noise_scale: float,
     ) -> tuple[PairFit | None, str]:
         p = self.params
-        fit: PairFit | None = None
         o = self.tables.t
         origin = np.array(floor.to_floor(o[0], o[1], o[2]), dtype=np.float64)
-        for attempt in range(2):
-            pts = self._pipe_windows(depth, floor, guess, qx_min, noise_scale)
-            if pts is None:
-                return None, "rail pair out of view"
-            z, sigma, side, rays = pts
-            # one wide step from the coarse guess, then the fine fit on the pixels near it
-            wide = 0.03 if attempt == 0 else None
-            fit = fit_pair_rays(origin, *rays, z, sigma, side, guess, p, wide_margin_m=wide)
-            # re-centre the windows only if the pipes moved by a good part of their margin
-            x_far = self.camera.mount.x + 3.0
-            dc, dm = fit.c - guess.c, fit.m - guess.m
-            moved = max(abs(dc + dm * qx_min), abs(dc + dm * x_far))
-            guess = PairGuess(fit.c, fit.m, guess.score)
-            if moved < 0.5 * p.fine_margin_m:
-                break
-        assert fit is not None
+        pts = self._pipe_windows(depth, floor, guess, qx_min, noise_scale)
+        if pts is None:
+            return None, "rail pair out of view"
+        z, sigma, side, rays = pts
+        # One wide step from the coarse guess, then the fine fit on the pixels near it. The
+        # windows' margin covers what the coarse guess can be off by: re-centring them and
+        # fitting again changed no result in the evaluation.
+        fit = fit_pair_rays(origin, *rays, z, sigma, side, guess, p, wide_margin_m=0.03)
         names = ("left", "right")
         for name, st in zip(names, fit.pipes, strict=True):
             if st.inliers < p.min_pipe_inliers:
@@ -269,7 +260,7 @@ class RailPerception:
         good = d > 0
         flat, side = flat[good], side[good]
         z = d[good].astype(np.float64) * cam.depth_scale
-        rays = floor.rotation.T @ self.tables.rays3[:, flat]  # floor-frame directions (3, n)
+        rays = floor.rotation.T @ np.take(self.tables.rays3, flat, axis=1)  # floor frame (3, n)
         return z, p.sigma(z) * noise_scale, side, rays
 
     def _confidence(self, fit: PairFit) -> float:
