@@ -17,6 +17,15 @@ def normal_equations(g: np.ndarray, w: np.ndarray, e: np.ndarray) -> tuple[np.nd
     return gw.T @ g, gw.T @ e
 
 
+def normal_equations_rows(
+    g: np.ndarray, w: np.ndarray, e: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The same for a Jacobian stored as rows ``g`` (k, N) (contiguous, faster to build)."""
+
+    gw = g * w
+    return gw @ g.T, gw @ e
+
+
 def solve3(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float] | None:
     """Solve the 3x3 system ``a x = b`` by Cramer's rule; None when it is singular."""
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gh_bt.perception.lsq import normal_equations, solve3
+from gh_bt.perception.lsq import normal_equations_rows, solve3
 from gh_bt.perception.params import PerceptionParams
 
 _BIN_M = 0.01
@@ -236,7 +236,7 @@ def _gauss_newton(
     e = np.zeros_like(z)
     w = np.zeros_like(z)
     lam = np.zeros_like(z)
-    g = np.empty((z.size, 3))
+    g = np.empty((3, z.size))  # Jacobian rows (contiguous): d lambda / d(c, m, dh)
     for it in range(1, iterations + 1):
         s = math.sqrt(1.0 + m * m)
         inv_s = 1.0 / s
@@ -273,17 +273,17 @@ def _gauss_newton(
         us = uu * inv_sq
         px = lam * dx
         px += ox
-        np.multiply(us, -inv_s, out=g[:, 0])
+        np.multiply(us, -inv_s, out=g[0])
         uu += half_g_side
         uu *= us
         uu *= m * inv_s * inv_s
-        np.multiply(g[:, 0], px, out=g[:, 1])
-        g[:, 1] -= uu
+        np.multiply(g[0], px, out=g[1])
+        g[1] -= uu
         wz = lam * dz
         wz += w0
-        np.multiply(wz, inv_sq, out=g[:, 2])
-        np.negative(g[:, 2], out=g[:, 2])
-        mat, rhs = normal_equations(g, w, e)
+        np.multiply(wz, inv_sq, out=g[2])
+        np.negative(g[2], out=g[2])
+        mat, rhs = normal_equations_rows(g, w, e)
         if mat[0, 0] <= 0.0:
             break
         mat[2, 2] += prior_dh

@@ -27,7 +27,7 @@ class CameraTables:
             (``n_grid`` pixels, used for the floor fit), then a denser grid where the nominal
             floor is far away (``far_floor_m`` .. ``max_range_m``), where distant pipes are only
             a few pixels wide.
-        rays3: all rays as one (3, H*W) float32 table (one gather for many pixels).
+        rays3: all rays as one (3, H*W) float64 table (one gather for many pixels).
         sample_rays3: the sample set's rays, (3, N) float64.
         ref_row: the reference row round(ppy) (px).
         roi_flat: flat pixel indices of the ROI-depth window.
@@ -72,7 +72,7 @@ class CameraTables:
         return CameraTables(
             rx, ry, rz, camera.mount.translation.astype(np.float64), sample_flat,
             int(grid.sum()), ref_row, roi_flat,
-            np.stack([rx.ravel(), ry.ravel(), rz.ravel()]),
+            np.stack([rx.ravel(), ry.ravel(), rz.ravel()]).astype(np.float64),
             np.stack([crx, cry, crz]).astype(np.float64),
         )  # fmt: skip
 
