@@ -15,6 +15,7 @@ pull the fit.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -79,46 +80,73 @@ def search_pair(
     """
 
     r = params.pipe_radius_m
+    g = _search_grid(params)
     lo_h = params.pipe_height_m - r - 0.01
     hi_h = params.pipe_height_m + r + 0.02 + 2.0 * sigma
-    n_slopes = 2 * int(math.ceil(math.degrees(params.max_yaw))) + 1
-    slopes = np.tan(np.linspace(-params.max_yaw, params.max_yaw, n_slopes))
-    half_span = params.max_lateral_m + params.gauge_m / 2.0 + 0.1
-    reach = half_span + float(slopes[-1]) * float(qx.max(initial=0.0))
-    band = (h > lo_h) & (h < hi_h) & (np.abs(qy) < reach)
-    if int(np.count_nonzero(band)) < 4:
+    reach = g.half_span + g.max_slope * float(qx.max(initial=0.0))
+    band = np.flatnonzero((h > lo_h) & (h < hi_h) & (np.abs(qy) < reach))
+    if band.size < 4:
         return []
     bx, by = qx[band], qy[band]
-    n_bins = int(math.ceil(2.0 * half_span / _BIN_M))
-    off = by[None, :] - slopes[:, None] * bx[None, :]
-    b = ((off + half_span) * (1.0 / _BIN_M)).astype(np.int64)
-    ok = (b >= 0) & (b < n_bins) & (off > -half_span)
-    b += (np.arange(n_slopes) * n_bins)[:, None]
-    hist = np.bincount(b[ok], minlength=n_slopes * n_bins).reshape(n_slopes, n_bins)
-    cs = np.zeros((n_slopes, n_bins + 1), np.int64)
+    off = by[None, :] - g.slopes[:, None] * bx[None, :]
+    off += g.half_span
+    off *= 1.0 / _BIN_M
+    b = off.astype(np.int64)
+    ok = (off >= 0.0) & (b < g.n_bins)
+    b += g.row_base
+    hist = np.bincount(b[ok], minlength=g.slopes.size * g.n_bins).reshape(g.slopes.size, -1)
+    cs = np.zeros((g.slopes.size, g.n_bins + 1), np.int64)
     np.cumsum(hist, axis=1, out=cs[:, 1:])
     win = cs[:, _WINDOW_BINS:] - cs[:, :-_WINDOW_BINS]  # win[k, j] = sum hist[k, j:j+W]
-    n_win = win.shape[1]
-    gap = np.rint(params.gauge_m * np.sqrt(1.0 + slopes * slopes) / _BIN_M).astype(np.int64)
-    j = np.arange(n_win)[None, :]
-    jl = j + gap[:, None]
-    left = np.take_along_axis(win, np.minimum(jl, n_win - 1), axis=1)
-    score = np.where(jl < n_win, np.minimum(win, left), 0)
-    centre = -half_span + (j + _WINDOW_BINS / 2.0 + gap[:, None] / 2.0) * _BIN_M
-    score[np.abs(centre) > params.max_lateral_m] = 0
+    left = np.take_along_axis(win, g.partner, axis=1)
+    score = np.minimum(win, left)
+    score *= g.allowed
     out: list[PairGuess] = []
     best = int(score.max())
     for _ in range(max_candidates):
-        kk, jj = np.unravel_index(int(np.argmax(score)), score.shape)
+        flat = int(np.argmax(score))
+        kk, jj = divmod(flat, score.shape[1])
         sc = int(score[kk, jj])
         if sc < max(3, best // 4):
             break
-        c = float(centre[kk, jj])
-        out.append(PairGuess(c, float(slopes[kk]), sc))
-        near_c = np.abs(centre - c) < 0.10
-        near_k = np.abs(np.arange(n_slopes) - kk) <= 3
-        score[near_c & near_k[:, None]] = 0
+        c = float(g.centre[kk, jj])
+        out.append(PairGuess(c, float(g.slopes[kk]), sc))
+        k0, k1 = max(kk - 3, 0), kk + 4
+        rows = score[k0:k1]
+        rows[np.abs(g.centre[k0:k1] - c) < 0.10] = 0
     return out
+
+
+@dataclass(frozen=True)
+class _SearchGrid:
+    """The slope fan and offset bins of :func:`search_pair`, fixed for given parameters."""
+
+    slopes: np.ndarray
+    max_slope: float
+    half_span: float
+    n_bins: int
+    row_base: np.ndarray  # (K, 1) offset of each slope's histogram row
+    partner: np.ndarray  # (K, n_win) window index a gauge to the left (clipped)
+    allowed: np.ndarray  # (K, n_win) 1 where the partner exists and the centre is in range
+    centre: np.ndarray  # (K, n_win) pair centre offset (m)
+
+
+@functools.lru_cache(maxsize=16)
+def _search_grid(params: PerceptionParams) -> _SearchGrid:
+    n_slopes = 2 * int(math.ceil(math.degrees(params.max_yaw))) + 1
+    slopes = np.tan(np.linspace(-params.max_yaw, params.max_yaw, n_slopes))
+    half_span = params.max_lateral_m + params.gauge_m / 2.0 + 0.1
+    n_bins = int(math.ceil(2.0 * half_span / _BIN_M))
+    n_win = n_bins + 1 - _WINDOW_BINS
+    gap = np.rint(params.gauge_m * np.sqrt(1.0 + slopes * slopes) / _BIN_M).astype(np.int64)
+    j = np.arange(n_win)[None, :]
+    jl = j + gap[:, None]
+    centre = -half_span + (j + _WINDOW_BINS / 2.0 + gap[:, None] / 2.0) * _BIN_M
+    allowed = ((jl < n_win) & (np.abs(centre) <= params.max_lateral_m)).astype(np.int64)
+    return _SearchGrid(
+        slopes, float(slopes[-1]), half_span, n_bins,
+        (np.arange(n_slopes) * n_bins)[:, None], np.minimum(jl, n_win - 1), allowed, centre,
+    )  # fmt: skip
 
 
 def fit_pair_rays(
