@@ -7,8 +7,9 @@
 Measured, each as the median of many repetitions (wall time, ``time.perf_counter``):
 
 * **perception per frame**: :class:`~gh_bt.perception.RailPerception` ``measure`` on simulator
-  frames (several poses, day and night) for each correction (Y, Yaw, X); baseline: the
-  Canny + Hough detector :class:`~gh_bt.perception.baseline.HoughBaseline` on the same frames.
+  frames; baseline: the Canny + Hough detector :class:`~gh_bt.perception.baseline.HoughBaseline`
+  on the same frames (through the perception's own benchmark,
+  :func:`gh_bt.perception.bench.bench_perception`, which also scores both against truth).
 * **tree tick**: one :meth:`~gh_bt.executive.Executive.step` of the full mission on the fake
   robot and fake perception (no simulator, no image processing) over a whole mission; baseline:
   one tick of a bare py_trees tree of the same size (a sequence of that many trivial leaves,
@@ -111,9 +112,35 @@ def _entry(name: str, ours_s: float, base_name: str | None, base_s: float | None
 
 
 # -- the benchmarks --------------------------------------------------------------------------
-def bench_perception(repeat: int) -> list[dict[str, Any]]:
-    """RailPerception vs the Hough baseline per correction, on rendered day and night frames."""
+def bench_perception(repeat: int, frames: int = 24) -> list[dict[str, Any]]:
+    """Perception per frame vs the Hough baseline.
 
+    Calls the perception engineer's benchmark (:func:`gh_bt.perception.bench.bench_perception`:
+    both methods interleaved on the same rendered frames, full measurement) when it is there;
+    otherwise times both per correction on frames rendered here.
+    """
+
+    try:
+        from gh_bt.perception.bench import bench_perception as theirs
+    except ImportError:
+        return _own_perception(repeat)
+    res = theirs(frames, max(2, repeat // 3))
+    ours, base = res["ours"], res["baseline"]
+    e = _entry(
+        "perception per frame (all corrections)",
+        ours["median_ms"] / 1e3,
+        "Hough baseline",
+        base["median_ms"] / 1e3,
+    )
+    e["frames"] = res["frames"]
+    for key in ("rmse_lateral_mm", "rmse_yaw_deg", "rmse_boundary_mm", "found_rate"):
+        if key in ours:
+            e[key] = ours[key]
+            e[f"baseline_{key}"] = base.get(key)
+    return [e]
+
+
+def _own_perception(repeat: int) -> list[dict[str, Any]]:
     from gh_bt.description import RobotDescription
     from gh_bt.messages import Correction, DepthFrame
     from gh_bt.perception import RailPerception

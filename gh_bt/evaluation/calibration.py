@@ -16,8 +16,13 @@ simulated robot, leaving the simulator's code alone:
 
 ::
 
-    python -m gh_bt.evaluation.calibration [--trials N] [--mission M] [--conditions night]
+    python -m gh_bt.evaluation.calibration [--trials N] [--mission M] [--rails R]
+        [--rail-length L] [--conditions night,day] [--controller bangbang]
         [--variants NAME,...] [--jobs J] [--json]
+
+The default mission is ``missions/thesis.yaml`` cut down to one rail of 10 m (``--rails``,
+``--rail-length``; 0 keeps the mission's layout): the same corrections, parameters and initial
+square-up, a quarter of the cost.
 
 prints, per variant, the bang-bang X and yaw RMSEs (and biases) beside the thesis's band, and
 the ratio to the thesis's pooled figure. The experiments and what they showed are written up in
@@ -33,8 +38,10 @@ import functools
 import json
 import math
 import sys
+import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -191,6 +198,28 @@ class CameraChange:
         self._robot.close()
 
 
+def with_layout(mission: str, rails: int, rail_length_m: float, directory: str) -> str:
+    """A copy of ``mission`` with ``layout.rails`` / ``layout.rail_length_m`` replaced (0 keeps
+    the value), written into ``directory``; returns its path."""
+
+    import yaml
+
+    from gh_bt.trees import load_mission
+
+    load_mission(mission)  # refuse a bad file with its own message
+    with open(mission, encoding="utf-8") as fh:
+        doc = yaml.safe_load(fh)
+    layout = dict(doc.get("layout") or {})
+    if rails:
+        layout["rails"] = int(rails)
+    if rail_length_m:
+        layout["rail_length_m"] = float(rail_length_m)
+    doc["layout"] = layout
+    out = Path(directory) / Path(mission).name
+    out.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return str(out)
+
+
 #: The experiments of docs/evaluation.md, one factor at a time.
 VARIANTS: tuple[ModelChange, ...] = (
     ModelChange("as built"),
@@ -201,8 +230,17 @@ VARIANTS: tuple[ModelChange, ...] = (
     ModelChange("depth noise x3", depth_noise=3.0),
     ModelChange("canopy front jitter 0.10 m", canopy_jitter_m=0.10),
     ModelChange("slip x3", slip=3.0),
+    ModelChange("latency +0.1 s", latency_s=0.1),
+    ModelChange("latency +0.3 s", latency_s=0.3),
+    ModelChange("camera mount yaw +0.5 deg", mount_yaw_deg=0.5),
     ModelChange("camera mount yaw +1 deg", mount_yaw_deg=1.0),
+    ModelChange("camera mount yaw +1.5 deg", mount_yaw_deg=1.5),
     ModelChange("camera mount pitch +1 deg", mount_pitch_deg=1.0),
+    ModelChange(
+        "proposed: latency 0.2 s + mount yaw 1 deg",
+        latency_s=0.2,
+        mount_yaw_deg=1.0,
+    ),
 )
 
 
@@ -262,7 +300,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m gh_bt.evaluation.calibration", description=__doc__.splitlines()[0]
     )
     ap.add_argument("--trials", type=int, default=10)
-    ap.add_argument("--mission", default="missions/single_rail.yaml")
+    ap.add_argument("--mission", default="missions/thesis.yaml")
+    ap.add_argument("--rails", type=int, default=1, help="rails of the layout (0: keep)")
+    ap.add_argument("--rail-length", type=float, default=10.0, help="rail length m (0: keep)")
     ap.add_argument("--conditions", default="night,day")
     ap.add_argument("--controller", default="bangbang", choices=("bangbang", "pid"))
     ap.add_argument("--variants", default="", help="comma list of variant names (default all)")
@@ -277,9 +317,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error(f"unknown variant {unknown[0]!r}; known: {', '.join(by_name)}")
     variants = [by_name[w] for w in wanted] if wanted else list(VARIANTS)
     conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
+    tmp = tempfile.TemporaryDirectory(prefix="gh-bt-calibration-")
+    mission = with_layout(args.mission, args.rails, args.rail_length, tmp.name)
     rows = run_variants(
         variants,
-        args.mission,
+        mission,
         args.trials,
         conditions,
         args.seed,
@@ -305,7 +347,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         )
     else:
+        print(
+            f"mission {args.mission} with {args.rails or 'its'} rail(s) of {args.rail_length or 'its'} m"
+        )
         print(format_variants(rows))
+    tmp.cleanup()
     return 0
 
 
