@@ -1,0 +1,105 @@
+"""The what-if model changes of the calibration do what they say, without the simulator."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from gh_bt.camera import CameraModel
+from gh_bt.description import RobotDescription
+from gh_bt.evaluation.calibration import CameraChange, ModelChange, with_layout
+from gh_bt.messages import DepthFrame, SensorSnapshot, WheelSet
+from gh_bt.sim.world import World
+from gh_bt.trees import load_mission
+
+
+class _Camera:
+    """A robot stand-in that captures one new depth frame per read, 0.1 s apart."""
+
+    def __init__(self, value_mm: int = 2000):
+        self.t = 0.0
+        self.seq = 0
+        self.condition = "night"
+        self.seed = 5
+        self.description = RobotDescription.load("thesis")
+        self.camera = CameraModel()
+        self.value = value_mm
+
+    def read(self, depth: bool = False) -> SensorSnapshot:
+        self.t += 0.1
+        frame = None
+        if depth:
+            self.seq += 1
+            img = np.full((self.camera.height, self.camera.width), self.value, np.uint16)
+            img[:10] = 0
+            frame = DepthFrame(img, self.camera, round(self.t, 6), self.seq)
+        return SensorSnapshot(self.t, frame, None, self.t, None, self.t, WheelSet.OUTER)
+
+
+def test_latency_hands_on_the_newest_frame_at_least_that_old():
+    robot = CameraChange(_Camera(), latency_s=0.25, depth_noise=1.0)
+    stamps = []
+    for _ in range(6):
+        snap = robot.read(depth=True)
+        stamps.append(None if snap.depth is None else snap.depth.stamp)
+    # reads at 0.1 .. 0.6 s; each hands on the newest capture at or before now - 0.25 s
+    assert stamps[:3] == [None, None, None]
+    assert stamps[3:] == pytest.approx([0.1, 0.2, 0.3])
+
+
+def test_extra_depth_noise_scales_the_d435_model_and_keeps_invalid_pixels():
+    robot = CameraChange(_Camera(2000), latency_s=0.0, depth_noise=3.0)
+    frame = robot.read(depth=True).depth
+    assert frame is not None
+    valid = frame.depth[10:].astype(float)
+    assert (frame.depth[:10] == 0).all()
+    # the simulator's night sigma at 2 m is z^2 * 0.08 / (fx * 0.05); added: sqrt(3^2 - 1) of it
+    sigma0 = 1000 * 2.0**2 * 0.08 / (426.0 * 0.05)
+    assert valid.std() == pytest.approx(math.sqrt(8.0) * sigma0, rel=0.05)
+    again = CameraChange(_Camera(2000), 0.0, 3.0).read(depth=True).depth
+    assert np.array_equal(again.depth, frame.depth)  # seeded per frame: repeatable
+
+
+def test_mount_error_renders_through_the_true_mount_while_perception_keeps_the_nominal():
+    change = ModelChange("m", mount_yaw_deg=1.0, mount_pitch_deg=-0.5)
+    nominal = CameraModel()
+    true = change.sim_camera(nominal)
+    assert true.mount.yaw == pytest.approx(math.radians(1.0))
+    assert true.mount.pitch == pytest.approx(nominal.mount.pitch - math.radians(0.5))
+    sim = _Camera()
+    sim.camera = true
+    robot = change.wrap(sim)
+    assert robot.camera == robot.description.camera  # what perception is given
+    frame = robot.read(depth=True).depth
+    assert frame is not None and frame.camera == robot.description.camera
+
+
+def test_drive_world_and_slip_changes():
+    d = RobotDescription.load("thesis")
+    changed = ModelChange("x", drive_lag_s=0.4, decel_m_s2=0.3).description(d)
+    assert changed.drive_lag_s == 0.4 and changed.limits.decel_m_s2 == 0.3
+    assert changed.limits.accel_m_s2 == d.limits.accel_m_s2
+    w = ModelChange("x", canopy_jitter_m=0.1).world(World())
+    assert w.canopy_face_jitter_m == 0.1
+    import gh_bt.sim.robot as simrobot
+
+    before = simrobot.FLOOR_SLIP
+    with ModelChange("x", slip=3.0).patch():
+        assert simrobot.FLOOR_SLIP.longitudinal == pytest.approx(3 * before.longitudinal)
+    assert before == simrobot.FLOOR_SLIP
+    # no change: the robot is not wrapped at all
+    plain = SimpleNamespace(description=d)
+    assert ModelChange("as built").wrap(plain) is plain
+
+
+def test_with_layout_cuts_a_mission_down(tmp_path):
+    path = with_layout("missions/thesis.yaml", 1, 10.0, str(tmp_path))
+    m = load_mission(path)
+    full = load_mission("missions/thesis.yaml")
+    assert (m.layout.rails, m.layout.rail_length_m) == (1, 10.0)
+    assert m.params == full.params
+    assert dataclasses.replace(m.layout, rails=4, rail_length_m=20.0) == full.layout
