@@ -40,7 +40,7 @@ import numpy as np
 from gh_bt.errors import ConfigError, Location
 
 DEFAULT_MISSION = "missions/thesis.yaml"
-RTF_MISSION = "missions/single_rail.yaml"
+QUICK_RTF_MISSION = "missions/single_rail.yaml"
 
 
 def register(subparsers: Any) -> None:
@@ -56,8 +56,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--rtf-mission",
-        default=RTF_MISSION,
-        help=f"mission for the real-time factor ({RTF_MISSION})",
+        help=f"mission for the real-time factor (default --mission; {QUICK_RTF_MISSION} with --quick)",
     )
     p.set_defaults(func=cmd_bench)
 
@@ -78,7 +77,12 @@ def machine() -> dict[str, Any]:
         usable = len(os.sched_getaffinity(0))
     except AttributeError:
         usable = os.cpu_count() or 1
+    try:
+        load = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        load = None
     return {
+        "load_average": load,
         "platform": platform.platform(),
         "cpu": cpu or "unknown",
         "cores": os.cpu_count(),
@@ -317,19 +321,22 @@ def bench_realtime(mission_path: str) -> dict[str, Any]:
 
 def run_all(args: argparse.Namespace) -> dict[str, Any]:
     repeat = 3 if args.quick else 15
+    info = machine()  # the load average before the benchmarks add their own
     results: list[dict[str, Any]] = []
     results += bench_perception(repeat)
     results += bench_tree_tick(args.mission, 400 if args.quick else 20000)
     results.append(bench_sim_step(args.mission, 5 if args.quick else 30))
-    results.append(bench_realtime(args.rtf_mission))
-    return {"machine": machine(), "results": results}
+    rtf = args.rtf_mission or (QUICK_RTF_MISSION if args.quick else args.mission)
+    results.append(bench_realtime(rtf))
+    return {"machine": info, "results": results}
 
 
 def format_report(doc: dict[str, Any]) -> str:
     m = doc["machine"]
     lines = [
         f"machine: {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), {m['platform']}, "
-        f"Python {m['python']}, numpy {m['numpy']}",
+        f"Python {m['python']}, numpy {m['numpy']}, load average {m['load_average']} "
+        "(other jobs slow every figure down)",
         f"  {'benchmark':<44} {'median':>11}  {'baseline':<36} {'median':>11}  {'ratio':>7}",
     ]
     for r in doc["results"]:
