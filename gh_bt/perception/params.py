@@ -50,6 +50,8 @@ class PerceptionParams:
             there is no pipe; nearer pixels, a leaf on the pipe, do not count against it).
         accept_confidence: a candidate pair this confident ends the search; below it the other
             candidates are fitted too and the most confident one is taken.
+        min_confidence: a pair less confident than this is not reported (too little of it is
+            in view to trust it).
         min_boundary_points: canopy-face points needed to report the ground boundary.
         roi_half_height_px: half height of the ROI-depth window around the reference row (px).
     """
@@ -61,7 +63,7 @@ class PerceptionParams:
     canopy_outer_m: float = 1.10
 
     max_lateral_m: float = 0.60
-    max_yaw: float = math.radians(12.0)
+    max_yaw: float = math.radians(8.0)
     max_range_m: float = 4.0
 
     coarse_stride: tuple[int, int] = (10, 10)
@@ -79,6 +81,7 @@ class PerceptionParams:
     min_pipe_extent_m: float = 0.30
     min_pipe_agreement: float = 0.7
     accept_confidence: float = 0.5
+    min_confidence: float = 0.3
     min_boundary_points: int = 25
     roi_half_height_px: int = 24
 

@@ -148,6 +148,9 @@ class RailPerception:
                     pair, best_conf, pair_ok = fit, conf, True
                 if conf >= p.accept_confidence:
                     break
+            if pair_ok and best_conf < p.min_confidence:
+                pair_ok = False
+                first_why = f"rail pair too uncertain (confidence {best_conf:.2f})"
             if not pair_ok and need_rail:
                 reasons.append(first_why)
         if pair_ok and need_rail:
