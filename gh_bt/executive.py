@@ -33,6 +33,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
 import py_trees
 from py_trees.common import Access, Status
 
@@ -118,6 +119,8 @@ class RunSummary:
     interventions: dict[str, int]
     corrections: int
     truth: dict[str, Any] = field(default_factory=dict)
+    unsafe_commands: int = 0
+    rejected_frames: dict[str, int] = field(default_factory=dict)
     cpu_time_s: float = 0.0
     path: list[tuple[float, float, float]] = field(default_factory=list, repr=False)
 
@@ -149,6 +152,8 @@ class RunSummary:
             "controller": self.controller,
             "corrections": self.corrections,
             "interventions": dict(self.interventions),
+            "unsafe_commands": self.unsafe_commands,
+            "rejected_frames": dict(self.rejected_frames),
             "rails": rails,
             "truth": self.truth,
         }
@@ -232,7 +237,18 @@ class Executive:
 
             perception = RailPerception(robot.camera)
         self.perception = perception
-        self.governor = Governor(robot.description, governor_limits)
+        # pixel checks guard the image pipeline; a perception that does not read the pixels
+        # (gh_bt.testing's stand-in frames) says so with reads_pixels = False
+        self._check_frames = bool(
+            getattr(
+                perception,
+                "reads_pixels",
+                type(perception).__module__.startswith("gh_bt.perception"),
+            )
+        )
+        self.governor = Governor(
+            robot.description, governor_limits, rail_length_m=mission.layout.rail_length_m
+        )
         self.ctx = ctx or MissionContext(
             clock=self.clock,
             description=robot.description,
@@ -271,6 +287,13 @@ class Executive:
         self.corrections = 0
         self._seq = 0
         self._last_frame: tuple[int, float] | None = None
+        self._last_pixels: np.ndarray | None = None
+        #: non-zero commands sent while a sensor the running actions need was stale (an audit
+        #: of the governor from the data stamps; must stay 0)
+        self.unsafe_commands = 0
+        #: depth frames not used: identical pixels to the previous one (frozen camera), wrong
+        #: size or type
+        self.rejected_frames: dict[str, int] = {}
         self._depth_stamp: float | None = None
         self._last_depth_t = -math.inf
         self.last_command = ZERO_VELOCITY
@@ -310,8 +333,8 @@ class Executive:
         bb.set(ON_RAIL, snap.on_rail)
         bb.set(FRONT_RANGE, snap.front_range_m)
         bb.set(WHEEL_SET, snap.wheel_set)
-        if request is not None and snap.depth is not None:
-            frame = snap.depth
+        frame = self._usable_frame(snap.depth, now) if request is not None else None
+        if frame is not None:
             key = (frame.seq, frame.stamp)
             bb.set(DEPTH_IMAGE, frame)
             if key != self._last_frame:
@@ -355,19 +378,59 @@ class Executive:
                     }
                 )
         command = bb.get(VELOCITY_COMMAND)
+        needs = self.ctx.needs()
         decision = self.governor.filter(
             command,
             snap,
-            needs=self.ctx.needs(),
+            needs=needs,
             depth_stamp=self._depth_stamp,
             tree_failed=status == Status.FAILURE,
             now=now,
         )
-        self.robot.command(decision.command)
-        self.last_command = decision.command
-        self.last_reasons = decision.reasons
-        self._after_tick(now, command, decision.command, decision.reasons)
+        sent, reasons = decision.command, decision.reasons
+        stale = stale_inputs(snap, needs, self._depth_stamp, now, self.governor.limits)
+        if stale and not sent.is_zero:
+            self.unsafe_commands += 1
+            log.error("unsafe command %s sent on stale %s", sent, ", ".join(stale))
+        try:
+            self.robot.command(sent)
+        except GhBtError as exc:  # the robot disagrees with the mission about its state
+            self.estop(f"the robot refused a command: {exc}")
+            sent, reasons = ZERO_VELOCITY, (*reasons, f"robot refused the command: {exc}")
+            self.governor.counts["robot refused the command"] += 1
+        self.last_command = sent
+        self.last_reasons = reasons
+        self._after_tick(now, command, sent, reasons)
         return status
+
+    def _usable_frame(self, frame: DepthFrame | None, now: float) -> DepthFrame | None:
+        """The frame if perception may use it: the camera's size, uint16, and not a repeat of
+        the previous frame's pixels under a new stamp (a frozen camera: real depth frames are
+        never bit-identical, sensor noise sees to that). Rejections are counted and logged."""
+
+        if frame is None or not self._check_frames:
+            return frame
+        cam = self.robot.camera
+        depth = frame.depth
+        why = None
+        if not isinstance(depth, np.ndarray) or depth.dtype != np.uint16:
+            why = "not a uint16 depth image"
+        elif depth.shape != (cam.height, cam.width):
+            why = f"size {depth.shape[::-1]} is not the camera's ({cam.width}, {cam.height})"
+        elif (frame.seq, frame.stamp) != self._last_frame:
+            last = self._last_pixels
+            if last is not None and last is not depth and np.array_equal(last, depth):
+                why = "frozen: same pixels as the previous frame"
+            elif last is depth and self._last_frame is not None:
+                why = "frozen: the previous frame again under a new stamp"
+            self._last_pixels = depth
+        if why is None:
+            return frame
+        kind = why.split(":")[0]
+        self.rejected_frames[kind] = self.rejected_frames.get(kind, 0) + 1
+        if self.log:
+            self.log.write({"t": round(now, 4), "type": "frame_rejected", "reason": why})
+        return None
 
     def _after_tick(
         self, now: float, requested: Any, sent: BodyVelocity, reasons: tuple[str, ...]
@@ -533,8 +596,33 @@ class Executive:
             interventions=dict(self.governor.counts),
             corrections=self.corrections,
             truth=_truth_summary(self.robot),
+            unsafe_commands=self.unsafe_commands,
+            rejected_frames=dict(self.rejected_frames),
             path=self.path,
         )
+
+
+def stale_inputs(
+    snap: Any, needs: frozenset[str], depth_stamp: float | None, now: float, limits: GovernorLimits
+) -> list[str]:
+    """The sensors in ``needs`` whose data is older than its limit at ``now`` (or missing):
+    the executive's audit of every command sent, independent of the governor's own checks."""
+
+    out = []
+    if "on_rail" in needs and (
+        snap.on_rail is None or now - snap.on_rail_stamp > limits.on_rail_max_age_s + 1e-9
+    ):
+        out.append("on_rail")
+    if (
+        "front_range" in needs
+        and now - snap.front_range_stamp > limits.front_range_max_age_s + 1e-9
+    ):
+        out.append("front_range")
+    if "depth" in needs and (
+        depth_stamp is None or now - depth_stamp > limits.depth_max_age_s + 1e-9
+    ):
+        out.append("depth")
+    return out
 
 
 def _gains_for(mission: Mission) -> Any:

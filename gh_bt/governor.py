@@ -10,9 +10,14 @@ command that may go to the wheels, with the reasons of any intervention. In orde
    ``depth``) older than its limit, or unknown: zero, within the tick it is noticed.
 5. **speed limits** of the robot description (floor or rail speed, yaw rate): clamp.
 6. **rail end**: on the inner wheels, forward speed is capped to the speed from which the robot
-   stops ``stop_margin_m`` before the rail-end wall the LiDAR sees (drive lag, then the
+   stops ``stop_margin_m`` before the rail end (command latency and drive lag, then the
    description's deceleration limit); with no valid fresh range, forward motion on the rail is
    zero. This holds whatever the mission asks, so no mission can drive into a rail end.
+   The distance is the smaller of the LiDAR's front range and the *layout bound*: the rail
+   length the layout gives (``rail_length_m``, when known), minus the distance driven since the
+   proximity sensor found the pipe start (dead reckoning of the commands sent), minus how far
+   the front stands ahead of the sensor, plus ``rail_end_allowance_m``. So a LiDAR that reads
+   too long (a stuck, biased or garbage reading) cannot let the robot run into the end wall.
 
 Every intervention is returned in :class:`Decision` and counted in :attr:`Governor.counts`; the
 executive logs each one with its reason.
@@ -40,6 +45,11 @@ class GovernorLimits:
     front_range_max_age_s: float = 0.2
     depth_max_age_s: float = 0.5
     stop_margin_m: float = 0.25
+    #: command to wheels: one tick plus the bus (s), added to the drive lag in the braking distance
+    latency_s: float = 0.1
+    #: how far past the pipe end (layout length) the robot front may come (m): the end wall or
+    #: post stands at least this far beyond the pipe ends
+    rail_end_allowance_m: float = 0.30
 
 
 @dataclass(frozen=True)
@@ -65,11 +75,57 @@ def stopping_speed(distance_m: float, decel_m_s2: float, lag_s: float) -> float:
 class Governor:
     """See the module docstring. One governor per executive run."""
 
-    def __init__(self, description: RobotDescription, limits: GovernorLimits | None = None):
+    def __init__(
+        self,
+        description: RobotDescription,
+        limits: GovernorLimits | None = None,
+        *,
+        rail_length_m: float | None = None,
+    ):
         self.description = description
         self.limits = limits or GovernorLimits()
+        self.rail_length_m = rail_length_m
         self.estopped: str | None = None
         self.counts: Counter[str] = Counter()
+        #: dead-reckoned distance (m) since the proximity sensor found the pipe start; None
+        #: before a rail entry was seen or after the robot left the rail
+        self.on_rail_distance_m: float | None = None
+        self._last: tuple[float, float] | None = None  # (time, vx sent) of the previous tick
+        self._prev_on_rail: bool | None = None
+
+    def rail_end_bound_m(self) -> float | None:
+        """Distance (m) the robot front may still travel before the rail end by the layout, or
+        None when unknown (no layout length or no rail entry seen)."""
+
+        if self.rail_length_m is None or self.on_rail_distance_m is None:
+            return None
+        d = self.description
+        front_ahead = d.length_m / 2.0 - d.proximity.mount.x
+        return (
+            self.rail_length_m
+            - self.on_rail_distance_m
+            - front_ahead
+            + self.limits.rail_end_allowance_m
+        )
+
+    def _track(self, snapshot: SensorSnapshot, t: float) -> None:
+        """Dead-reckon the distance along the rail from the commands sent (see module doc)."""
+
+        if self._last is not None and self.on_rail_distance_m is not None:
+            t0, vx = self._last
+            self.on_rail_distance_m += vx * max(0.0, t - t0)
+        on = snapshot.on_rail
+        if on is True and self._prev_on_rail is False and snapshot.wheel_set is WheelSet.OUTER:
+            self.on_rail_distance_m = 0.0  # the sensor just found the pipe start
+        elif on is False and snapshot.wheel_set is WheelSet.OUTER:
+            self.on_rail_distance_m = None  # off the rail on the floor wheels
+        if on is not None:
+            self._prev_on_rail = on
+
+    def record_sent(self, command: BodyVelocity, t: float) -> None:
+        """Remember what went to the wheels at ``t`` (for the dead reckoning)."""
+
+        self._last = (t, command.vx)
 
     def estop(self, reason: str = "e-stop") -> None:
         """Latch an emergency stop: every command is zero until :meth:`release`."""
@@ -105,6 +161,20 @@ class Governor:
         """
 
         t = snapshot.stamp if now is None else now
+        self._track(snapshot, t)
+        decision = self._decide(command, snapshot, needs, depth_stamp, tree_failed, t)
+        self.record_sent(decision.command, t)
+        return decision
+
+    def _decide(
+        self,
+        command: BodyVelocity | None,
+        snapshot: SensorSnapshot,
+        needs: frozenset[str],
+        depth_stamp: float | None,
+        tree_failed: bool,
+        t: float,
+    ) -> Decision:
         if self.estopped is not None:
             return self._zero(f"e-stop: {self.estopped}")
         if tree_failed:
@@ -156,12 +226,17 @@ class Governor:
                 vx = 0.0
                 reasons.append("no fresh front range on the rail: forward motion zeroed")
             else:
-                cap = stopping_speed(
-                    rng - lim.stop_margin_m, d.decel_m_s2, self.description.drive_lag_s
-                )
+                bound = self.rail_end_bound_m()
+                dist, what = rng, "range"
+                if bound is not None and bound < rng:
+                    dist, what = bound, "layout bound"
+                lag = self.description.drive_lag_s + lim.latency_s
+                cap = stopping_speed(dist - lim.stop_margin_m, d.decel_m_s2, lag)
                 if vx > cap:
                     vx = cap
-                    reasons.append(f"rail end: forward capped to {cap:.2f} m/s at {rng:.2f} m")
+                    reasons.append(
+                        f"rail end: forward capped to {cap:.2f} m/s at {dist:.2f} m ({what})"
+                    )
         for r in reasons:
             self.counts[r.split(":")[0]] += 1
         return Decision(BodyVelocity(vx, vy, wz), tuple(reasons))

@@ -34,7 +34,8 @@ def _snap(t=10.0, wheel=WheelSet.INNER, rng=5.0, age=0.0, on_rail=True):
 def test_governor_caps_forward_speed_so_the_robot_stops_before_the_rail_end():
     gov = Governor(DESC)
     d = gov.filter(BodyVelocity(1.2), _snap(rng=1.0), needs=frozenset({"front_range"}))
-    cap = stopping_speed(1.0 - 0.25, DESC.limits.decel_m_s2, DESC.drive_lag_s)
+    # braking distance: command latency (GovernorLimits.latency_s) + drive lag, then decel
+    cap = stopping_speed(1.0 - 0.25, DESC.limits.decel_m_s2, DESC.drive_lag_s + 0.1)
     assert d.command.vx == pytest.approx(cap) and cap < 1.2
     assert d.reasons and d.reasons[0].startswith("rail end")
     # far from the end nothing changes; backwards is never capped by the front range

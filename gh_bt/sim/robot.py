@@ -45,6 +45,7 @@ from gh_bt.errors import GhBtError
 from gh_bt.messages import BodyVelocity, DepthFrame, SensorSnapshot, WheelSet
 from gh_bt.sim.clock import SimClock
 from gh_bt.sim.dynamics import Drive, SlipModel
+from gh_bt.sim.faults import FaultInjector, FaultPlan
 from gh_bt.sim.pose import Pose2D
 from gh_bt.sim.render import DepthRenderer, condition_named
 from gh_bt.sim.sensors import LidarModel, LidarReading, ProximityModel, steel_distance
@@ -142,6 +143,9 @@ class SimTruth:
         }
         for e in self._robot._events:
             counts[names[e.kind]] += 1
+        faults = self._robot.faults
+        if faults is not None:
+            counts["faults_injected"] = faults.total
         return counts
 
 
@@ -157,6 +161,8 @@ class SimRobot:
         dt: physics step (s).
         start: initial pose (default: 1.5 m before rail 0, square to it).
         camera_fps: depth frame rate (Hz).
+        faults: faults to inject (:mod:`gh_bt.sim.faults`); default the world's ``faults``.
+            Geometry faults change :attr:`world` (the greenhouse as it really is).
     """
 
     def __init__(
@@ -169,14 +175,19 @@ class SimRobot:
         dt: float = 0.005,
         start: Pose2D | None = None,
         camera_fps: float = 30.0,
+        faults: FaultPlan | None = None,
     ) -> None:
         condition_named(condition)
         if int(seed) < 0:
             raise ValueError(f"seed must be >= 0, got {seed}")
         if not 0.0 < dt <= 0.05:
             raise ValueError("dt must be within (0, 0.05] s")
+        plan = faults if faults is not None else (world.faults or FaultPlan())
+        world = plan.apply_to_world(world)
         self.world = world
         self.description = description
+        #: the fault injector (None without faults); ``faults.injected`` counts what it did
+        self.faults = FaultInjector(plan, seed, description) if plan else None
         self.camera = camera or description.camera
         self.condition = condition
         self.seed = int(seed)
@@ -220,7 +231,7 @@ class SimRobot:
         now = self.clock.now()
         frame = self._depth_frame(now) if depth else None
         lidar = self._lidar_reading
-        return SensorSnapshot(
+        snap = SensorSnapshot(
             stamp=now,
             depth=frame,
             on_rail=self._prox_state,
@@ -229,6 +240,9 @@ class SimRobot:
             front_range_stamp=lidar.stamp if lidar else -math.inf,
             wheel_set=self._wheel_set,
         )
+        if self.faults is not None:
+            snap = self.faults.snapshot(snap, self._mode)
+        return snap
 
     def command(self, velocity: BodyVelocity) -> None:
         """Set the body velocity for the active wheel set until the next command.
@@ -256,6 +270,9 @@ class SimRobot:
         if speed > vmax:
             v[:2] *= vmax / speed
         v[2] = min(max(v[2], -lim.yaw_rate_rad_s), lim.yaw_rate_rad_s)
+        if self.faults is not None:  # the wire to the drives may lose or delay it
+            self.faults.submit(self.clock.now(), BodyVelocity(*(float(a) for a in v)), self._mode)
+            return
         self._target = v
         self._last_command_t = self.clock.now()
 
@@ -273,6 +290,8 @@ class SimRobot:
 
     def stop(self) -> None:
         self._target = np.zeros(3)
+        if self.faults is not None:
+            self.faults.clear_commands()
 
     def close(self) -> None:
         self.stop()
@@ -299,6 +318,12 @@ class SimRobot:
             del self._hist_pose[:cut]
 
     def _step(self, t: float, h: float) -> None:
+        if self.faults is not None:
+            arrived = self.faults.due(t)
+            if arrived is not None:
+                a, cmd = arrived
+                self._target = np.array([cmd.vx, cmd.vy, cmd.wz])
+                self._last_command_t = a
         target = self._target
         if t - self._last_command_t > WATCHDOG_S:
             target = np.zeros(3)
@@ -315,9 +340,13 @@ class SimRobot:
         self._drive.step(target, h)
         if self._mode == "rail":
             vx = float(self._drive.slip(RAIL_SLIP, h, self._rng)[0])
+            if self.faults is not None:
+                vx = self.faults.wheel_slip(t, self._mode, (vx, 0.0, 0.0))[0]
             self._move_on_rail(t + h, vx * h)
         else:
             vx, vy, wz = (float(a) for a in self._drive.slip(FLOOR_SLIP, h, self._rng))
+            if self.faults is not None:
+                vx, vy, wz = self.faults.wheel_slip(t, self._mode, (vx, vy, wz))
             p = self._pose
             mid = p.yaw + 0.5 * wz * h
             c, s = math.cos(mid), math.sin(mid)
@@ -332,6 +361,8 @@ class SimRobot:
         if not (ax_old < 0.0 <= ax_new):
             return
         k = self.world.rail_index_near(new.y)
+        if not self.world.has_rail(k):
+            return  # no pipes there: the robot rolls on over the floor
         lateral = new.y - self.world.rail_centre_y(k)
         yaw = math.remainder(new.yaw, 2 * math.pi)
         ok = abs(lateral) <= ENTRY_TOLERANCE_M and abs(yaw) <= ENTRY_TOLERANCE_YAW_RAD

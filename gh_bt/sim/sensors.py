@@ -54,6 +54,8 @@ def steel_distance(world: World, x: float, y: float, face_z: float) -> float:
         return math.inf
     r = world.pipe_radius_m
     k = world.rail_index_near(y)
+    if k in world.missing_rails:
+        return math.inf
     best = math.inf
     for yp in world.pipe_centres_y(k):
         dy = y - yp

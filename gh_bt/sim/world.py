@@ -39,6 +39,8 @@ A world file (YAML, every field optional except ``layout``)::
       floor_density: 0.04    # share of the working-path floor with fallen leaves
       rail_density: 0.05     # share of pipe length with a leaf lying on it
     seed: 1                  # layout of plants and leaves
+    faults:                  # optional fault injection (gh_bt/sim/faults.py, docs/faults.md)
+      - {kind: lidar_garbage, start_s: 20, duration_s: 5, probability: 0.3}
 """
 
 from __future__ import annotations
@@ -79,6 +81,10 @@ class World:
     floor_leaf_density: float = 0.04
     rail_leaf_density: float = 0.05
     seed: int = 1
+    #: rail pairs that are in the layout but not in the greenhouse (fault injection)
+    missing_rails: tuple[int, ...] = ()
+    #: faults the simulator injects (a :class:`gh_bt.sim.faults.FaultPlan`), from ``faults:``
+    faults: Any = dataclasses.field(default=None, compare=False)
     source: str = dataclasses.field(default="<built-in>", compare=False)
 
     def __post_init__(self) -> None:
@@ -110,6 +116,8 @@ class World:
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 problems.append(f"{name} must be within 0..1")
+        if any(not 0 <= k < self.rails for k in self.missing_rails):
+            problems.append(f"missing_rails must be within 0..{self.rails - 1}")
         if problems:
             raise ConfigError("; ".join(problems), field="world")
 
@@ -148,7 +156,19 @@ class World:
         return yc - self.gauge_m / 2.0, yc + self.gauge_m / 2.0
 
     def all_pipe_centres_y(self) -> list[float]:
-        return [y for k in range(self.rails) for y in self.pipe_centres_y(k)]
+        """Every pipe that is really there (rails in ``missing_rails`` have none)."""
+
+        return [
+            y
+            for k in range(self.rails)
+            if k not in self.missing_rails
+            for y in self.pipe_centres_y(k)
+        ]
+
+    def has_rail(self, k: int) -> bool:
+        """Rail pair k exists (it is in the layout and not missing)."""
+
+        return 0 <= k < self.rails and k not in self.missing_rails
 
     def rail_index_near(self, y: float) -> int:
         """The rail pair whose centreline is nearest to lateral position y (m)."""
@@ -237,9 +257,16 @@ class World:
         )
         lv.finish()
         values["seed"] = sec.integer("seed", d.seed, min=0, max=2**31 - 1)
+        if sec.has("faults"):
+            from gh_bt.sim.faults import FaultPlan
+
+            values["faults"] = FaultPlan.from_list(sec.raw("faults"), sec)
         sec.finish()
         try:
-            return World(**values, source=sec.file)
+            world = World(**values, source=sec.file)
+            if world.faults:
+                world.faults.apply_to_world(world)  # refuse a fault the layout cannot have
+            return world
         except ConfigError as exc:
             raise ConfigError(exc.message, sec.location, field="world") from None
 
