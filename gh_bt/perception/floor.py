@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gh_bt.perception.lsq import normal_equations, solve3
+from gh_bt.perception.lsq import normal_equations_rows, solve3
 
 
 @dataclass(frozen=True)
@@ -92,16 +92,17 @@ def fit_floor(
     if np.count_nonzero(w) < min_points:
         return None
     inv_var = 1.0 / (sigma_h * sigma_h)
-    design = np.stack([x, y, np.ones_like(x)], axis=1)
+    design = np.stack([x, y, np.ones_like(x)])  # rows (3, N)
     scale = 1.0
     coeffs = (0.0, 0.0, 0.0)
     for it in range(iterations):
-        a, rhs = normal_equations(design, w * inv_var, z)
+        a, rhs = normal_equations_rows(design, w * inv_var, z)
         sol = solve3(a, rhs)
         if sol is None:
             return None
         coeffs = sol
-        rn = (z - design @ np.asarray(sol)) / sigma_h
+        rn = z - np.asarray(sol) @ design
+        rn /= sigma_h
         if it == 0:
             u = rn * (sigma_h / (4.685 * np.maximum(sigma_h, 0.01)))
         else:
