@@ -26,7 +26,7 @@ from gh_bt.perception.bench import bench_perception, format_report  # noqa: E402
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=48, help="rail frames (plus 8 without rails)")
-    ap.add_argument("--repeats", type=int, default=5, help="timed runs per frame and method")
+    ap.add_argument("--repeats", type=int, default=15, help="timed runs per frame and method")
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--cpu", type=int, default=0, help="CPU to pin to (-1: do not pin)")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
