@@ -184,7 +184,9 @@ def fit_pair_rays(
     pts = all_pts
     if wide and wide_margin_m is not None:
         pts = _near_pipes(origin, pts, c, m, dh, params.pipe_radius_m + wide_margin_m, params)
-        c, m, dh, _, _ = _gauss_newton(origin, pts, c, m, dh, params, 1, True)
+        # the wide step only positions the pipes for the fine fit: every second pixel will do
+        half = tuple(a[::2] for a in pts)
+        c, m, dh, _, _ = _gauss_newton(origin, half, c, m, dh, params, 1, True)
         wide = False
     pts = _near_pipes(origin, pts, c, m, dh, params.pipe_radius_m + margin_m, params)
     c, m, dh, it, (ok, e, w, lam) = _gauss_newton(origin, pts, c, m, dh, params, iterations, wide)
