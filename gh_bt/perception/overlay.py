@@ -39,8 +39,9 @@ def draw_measurement(
     img = depth_colour(depth_mm)
     h, w = depth_mm.shape
     if roi_flat is not None:
-        vv, uu = np.divmod(roi_flat[::7], w)
-        img[vv, uu] = (160, 160, 160)
+        vv, uu = np.divmod(roi_flat[::97], w)
+        for v, u in zip(vv.tolist(), uu.tolist(), strict=True):
+            cv2.circle(img, (u, v), 2, (200, 200, 200), -1)
     ref = round(camera.intrinsics.ppy)
     cv2.line(img, (0, ref), (w - 1, ref), (0, 255, 255), 1)
     if m.rail_found and m.lateral_offset_m is not None and m.yaw_rad is not None:
