@@ -10,6 +10,7 @@ jobs.
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import multiprocessing
 import os
@@ -24,6 +25,8 @@ from gh_bt.evaluation.trials import TrialSpec
 from gh_bt.sim.pose import Pose2D
 
 ProgressFn = Callable[[int, int, TrialResult], None]
+
+log = logging.getLogger(__name__)
 
 
 def default_jobs() -> int:
@@ -161,8 +164,27 @@ def run_trial(spec: TrialSpec, model: TrialModel | None = None) -> TrialResult:
 
 
 def _worker(item: tuple[int, TrialSpec, Callable[[TrialSpec], TrialResult]]) -> tuple[int, Any]:
+    """Run one trial; a fault outside the run itself (building the robot, say) becomes a trial
+    with status ``error`` and the reason, so that one bad trial does not end the evaluation."""
+
     i, spec, fn = item
-    return i, fn(spec)
+    try:
+        return i, fn(spec)
+    except Exception as exc:  # reported per trial, never hidden
+        log.debug(
+            "trial %s/%s #%d raised", spec.condition, spec.controller, spec.index, exc_info=True
+        )
+        res = TrialResult(
+            spec.condition,
+            spec.controller,
+            spec.index,
+            spec.seed,
+            spec.start_offset_m,
+            spec.start_yaw_deg,
+            status="error",
+            reason=f"{type(exc).__name__}: {exc}",
+        )
+        return i, res
 
 
 def run_trials(

@@ -20,3 +20,11 @@ def echo_trial(spec: TrialSpec) -> TrialResult:
     )
     t.rails = [RailSample(0, y_entry_mm=spec.start_offset_m * 100.0, x_error_mm=spec.seed % 97)]
     return t
+
+
+def broken_trial(spec: TrialSpec) -> TrialResult:
+    """A trial that cannot even start for odd indices."""
+
+    if spec.index % 2:
+        raise RuntimeError(f"no robot for trial {spec.index}")
+    return echo_trial(spec)

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from gh_bt.evaluation.runner import run_trials
 from gh_bt.evaluation.trials import MAX_OFFSET_M, MAX_YAW_DEG, plan, sim_seed, start_pose
-from tests.evaluation.spec_echo import echo_trial
+from tests.evaluation.spec_echo import broken_trial, echo_trial
 
 
 def test_seeds_differ_by_condition_controller_and_index_and_are_stable():
@@ -59,3 +59,10 @@ def test_results_come_back_in_plan_order_whatever_the_number_of_jobs():
         (s.condition, s.controller, s.index, s.seed) for s in specs
     ]
     assert [t.to_rows() for t in one] == [t.to_rows() for t in two]
+
+
+def test_a_trial_that_raises_is_reported_as_an_error_and_the_others_still_run():
+    specs = plan("m.yaml", 4, ["night"], ["pid"], seed=2)
+    out = run_trials(specs, 2, trial_fn=broken_trial)
+    assert [t.status for t in out] == ["success", "error", "success", "error"]
+    assert out[1].reason == "RuntimeError: no robot for trial 1"
