@@ -105,11 +105,13 @@ class Mount:
     yaw: float = 0.0
     roll: float = 0.0
 
-    @property
+    @cached_property
     def rotation(self) -> np.ndarray:
-        """Rotation from the optical frame to the robot frame (3x3)."""
+        """Rotation from the optical frame to the robot frame (3x3, read-only; computed once)."""
 
-        return rot_z(self.yaw) @ rot_y(self.pitch) @ rot_x(self.roll) @ R_ROBOT_FROM_OPTICAL
+        r = rot_z(self.yaw) @ rot_y(self.pitch) @ rot_x(self.roll) @ R_ROBOT_FROM_OPTICAL
+        r.setflags(write=False)
+        return r
 
     @property
     def translation(self) -> np.ndarray:

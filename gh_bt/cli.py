@@ -7,14 +7,21 @@ are caught here, once: one readable line on stderr, exit status 2, no traceback.
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import logging
-import sys
-from collections.abc import Sequence
+import os
 
-from gh_bt import __version__
-from gh_bt.errors import GhBtError
+# Perception and the filters work on arrays of some 10^4 elements, for which OpenBLAS's threads
+# cost ten times more than they give (measured: 1.5 ms vs 0.16 ms for the same products on 2
+# cores). Must be set before numpy loads; a value the user set is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import importlib  # noqa: E402
+import logging  # noqa: E402
+import sys  # noqa: E402
+from collections.abc import Sequence  # noqa: E402
+
+from gh_bt import __version__  # noqa: E402
+from gh_bt.errors import GhBtError  # noqa: E402
 
 #: Modules that add sub-commands, in the order ``gh-bt --help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
