@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from gh_bt.evaluation.metrics import GroupResult, group_trials, summarise
 from gh_bt.evaluation.runner import Progress, TrialModel, default_jobs, run_trial, run_trials
@@ -198,11 +199,16 @@ class CameraChange:
         self._robot.close()
 
 
-def with_layout(mission: str, rails: int, rail_length_m: float, directory: str) -> str:
+def with_layout(
+    mission: str,
+    rails: int,
+    rail_length_m: float,
+    directory: str,
+    params: dict[str, Any] | None = None,
+) -> str:
     """A copy of ``mission`` with ``layout.rails`` / ``layout.rail_length_m`` replaced (0 keeps
-    the value), written into ``directory``; returns its path."""
-
-    import yaml
+    the value) and ``params`` set, written into ``directory``; returns its path (the copy is
+    validated like any mission)."""
 
     from gh_bt.trees import load_mission
 
@@ -215,8 +221,11 @@ def with_layout(mission: str, rails: int, rail_length_m: float, directory: str) 
     if rail_length_m:
         layout["rail_length_m"] = float(rail_length_m)
     doc["layout"] = layout
+    if params:
+        doc["params"] = {**(doc.get("params") or {}), **params}
     out = Path(directory) / Path(mission).name
     out.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    load_mission(str(out))
     return str(out)
 
 
@@ -306,6 +315,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--conditions", default="night,day")
     ap.add_argument("--controller", default="bangbang", choices=("bangbang", "pid"))
     ap.add_argument("--variants", default="", help="comma list of variant names (default all)")
+    ap.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set a mission parameter (what-if on the mission, e.g. x_tolerance_m=0.005)",
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jobs", type=int, default=None)
     ap.add_argument("--json", action="store_true")
@@ -318,7 +334,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     variants = [by_name[w] for w in wanted] if wanted else list(VARIANTS)
     conditions = [c.strip() for c in args.conditions.split(",") if c.strip()]
     tmp = tempfile.TemporaryDirectory(prefix="gh-bt-calibration-")
-    mission = with_layout(args.mission, args.rails, args.rail_length, tmp.name)
+    params: dict[str, Any] = {}
+    for item in args.param:
+        key, sep, value = item.partition("=")
+        if not sep:
+            ap.error(f"--param needs KEY=VALUE, got {item!r}")
+        params[key.strip()] = yaml.safe_load(value)
+    mission = with_layout(args.mission, args.rails, args.rail_length, tmp.name, params)
     rows = run_variants(
         variants,
         mission,
