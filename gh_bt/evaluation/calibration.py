@@ -223,6 +223,16 @@ def with_layout(
     doc["layout"] = layout
     if params:
         doc["params"] = {**(doc.get("params") or {}), **params}
+    # files the mission names relative to itself stay the same files
+    here = Path(mission).resolve().parent
+    if isinstance(doc.get("world"), str) and not Path(doc["world"]).is_absolute():
+        doc["world"] = str(here / doc["world"])
+    for key in ("robot",):
+        if isinstance(doc.get(key), str) and (here / doc[key]).is_file():
+            doc[key] = str(here / doc[key])
+    p = doc.get("params") or {}
+    if isinstance(p.get("gains"), str) and (here / p["gains"]).is_file():
+        p["gains"] = str(here / p["gains"])
     out = Path(directory) / Path(mission).name
     out.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
     load_mission(str(out))

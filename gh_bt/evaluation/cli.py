@@ -3,12 +3,14 @@
 ::
 
     gh-bt eval [--trials N] [--conditions day,night] [--controllers pid,bangbang] [--seed S]
-               [--mission M] [--jobs J] [--out DIR] [--json]
+               [--mission M] [--rails R] [--rail-length L] [--jobs J] [--out DIR] [--json]
 
 Prints the thesis's tables with its figures beside this project's (RMSE and max per condition
 and controller) and the issue's checks; ``--json`` prints one JSON object instead. ``--out DIR``
 writes ``trials.csv`` (every rail of every trial), ``results.json``, ``eval_<measure>.png``
-(bar charts like the thesis's Fig. 3-6) and ``eval_paths.png``. A progress bar goes to stderr.
+(bar charts like the thesis's Fig. 3-6) and ``eval_paths.png``. ``--rails`` / ``--rail-length``
+run the mission on a smaller layout (the same tree and parameters). A progress bar goes to
+stderr.
 Exit status 0 when every trial ran (whatever the numbers), 2 on bad arguments.
 """
 
@@ -41,6 +43,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     p.add_argument(
         "--mission", default=DEFAULT_MISSION, help=f"mission file (default {DEFAULT_MISSION})"
+    )
+    p.add_argument(
+        "--rails", type=int, default=0, help="run on this many rails (default: the mission's)"
+    )
+    p.add_argument(
+        "--rail-length", type=float, default=0.0, help="rail length in m (default: the mission's)"
     )
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--out", help="directory for trials.csv, results.json and the PNG plots")
@@ -78,7 +86,23 @@ def cmd_eval(args: argparse.Namespace) -> int:
         raise ConfigError(f"--jobs must be at least 1, got {args.jobs}", _CLI)
     if not Path(args.mission).is_file():
         raise ConfigError("mission file not found", Location(args.mission), field="--mission")
-    mission = load_mission(args.mission)  # refuse a bad mission before any worker starts
+    if args.rails < 0 or args.rail_length < 0:
+        raise ConfigError("--rails and --rail-length must not be negative", _CLI)
+    mission_file = args.mission
+    tmp = None
+    if args.rails or args.rail_length:
+        import tempfile
+
+        from gh_bt.evaluation.calibration import with_layout
+
+        load_mission(args.mission)
+        tmp = tempfile.TemporaryDirectory(prefix="gh-bt-eval-")
+        try:
+            mission_file = with_layout(args.mission, args.rails, args.rail_length, tmp.name)
+        except BaseException:
+            tmp.cleanup()
+            raise
+    mission = load_mission(mission_file)  # refuse a bad mission before any worker starts
     out_dir = Path(args.out) if args.out else None
     if out_dir is not None:
         try:
@@ -89,7 +113,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             ) from None
     jobs = args.jobs or default_jobs()
     specs = plan(
-        args.mission,
+        mission_file,
         args.trials,
         conditions,
         controllers,
@@ -98,7 +122,11 @@ def cmd_eval(args: argparse.Namespace) -> int:
     )
     progress = Progress(sys.stderr, len(specs))
     t0 = time.perf_counter()
-    trials = run_trials(specs, jobs, progress=progress)
+    try:
+        trials = run_trials(specs, jobs, progress=progress)
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
     wall = time.perf_counter() - t0
     groups = [summarise(ts) for ts in group_trials(trials).values()]
     doc = to_json(
@@ -106,6 +134,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
         groups,
         mission=mission.name,
         mission_file=str(args.mission),
+        layout={
+            "rails": mission.layout.rails,
+            "rail_length_m": mission.layout.rail_length_m,
+        },
         seed=args.seed,
         conditions=conditions,
         controllers=controllers,
