@@ -25,6 +25,7 @@ tick only: an action that stops writing (because it ended or was halted) stops t
 from __future__ import annotations
 
 import math
+from abc import ABCMeta, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -131,7 +132,7 @@ def finite_or_none(value: Any) -> float | None:
     return f if math.isfinite(f) else None
 
 
-class MissionBehaviour(py_trees.behaviour.Behaviour):
+class MissionBehaviour(py_trees.behaviour.Behaviour, metaclass=ABCMeta):
     """Base of every registered behaviour: a blackboard client and the mission context."""
 
     needs: frozenset[str] = frozenset()
@@ -186,10 +187,9 @@ class Action(MissionBehaviour):
     def start(self) -> None:
         """Called when the action starts (after the start time is set)."""
 
+    @abstractmethod
     def step(self, now: float) -> Status:
         """One tick of work: drive with :meth:`drive` and return the status."""
-
-        raise NotImplementedError
 
     def stop_action(self, new_status: Status) -> None:
         """Called once when the action ends or is halted, after the robot was told to stop."""
@@ -256,8 +256,9 @@ class Condition(MissionBehaviour):
         super().__init__(name, ctx)
         self.read(ON_RAIL, FRONT_RANGE, RAIL_INDEX, CORRECTION_RESULT, WHEEL_SET)
 
+    @abstractmethod
     def check(self) -> tuple[bool, str]:
-        raise NotImplementedError
+        """(holds, message) for this tick."""
 
     def update(self) -> Status:
         ok, message = self.check()

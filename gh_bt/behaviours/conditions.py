@@ -8,6 +8,8 @@ the result comes in; their terminate contract: zero velocity, request withdrawn.
 
 from __future__ import annotations
 
+from abc import abstractmethod
+
 from py_trees.common import Status
 
 from gh_bt.behaviours.base import (
@@ -117,8 +119,9 @@ class _Measured(Action):
         result = self.get(CORRECTION_RESULT)
         self.last_seq = result.seq if isinstance(result, CorrectionResult) else -1
 
+    @abstractmethod
     def judge(self, result: CorrectionResult) -> tuple[bool, str]:
-        raise NotImplementedError
+        """(holds, message) from one fresh correction result."""
 
     def step(self, now: float) -> Status:
         self.drive()

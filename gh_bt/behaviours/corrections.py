@@ -12,6 +12,8 @@ Terminate contract (all three): on SUCCESS, FAILURE or halt the robot is told to
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
+from typing import Any
 
 from py_trees.common import Status
 
@@ -60,6 +62,8 @@ class CorrectionAction(Action):
 
     correction = Correction.Y
     needs = frozenset({"depth"})
+    #: unit of the error, for messages
+    unit = "px"
 
     def __init__(
         self,
@@ -96,8 +100,9 @@ class CorrectionAction(Action):
         self.last_measurement: RailMeasurement | None = None
         self.measurements = 0
 
+    @abstractmethod
     def error_of(self, m: RailMeasurement) -> float | None:
-        raise NotImplementedError
+        """This correction's error in one measurement (its unit), None when not measured."""
 
     def _lost_message(self, now: float) -> str:
         m = self.last_measurement
@@ -106,8 +111,9 @@ class CorrectionAction(Action):
             f"lost the {self.correction.value} measurement for {now - self.last_seen:.1f} s ({why})"
         )
 
+    @abstractmethod
     def output(self, u: float) -> None:
-        raise NotImplementedError
+        """Drive the law's output ``u`` on this correction's axis."""
 
     def start(self) -> None:
         self.request(self.correction)
@@ -166,14 +172,16 @@ class CorrectionAction(Action):
                     ),
                     duration_s=_r(self.elapsed()),
                 )
-                return self.succeed(f"aligned: error {self.law.value:.3g} for {self.hold_s:g} s")
+                return self.succeed(
+                    f"aligned: error {self.law.value:.3g} {self.unit} for {self.hold_s:g} s"
+                )
             self.output(0.0 if self.spec.controller == "bangbang" else u)
         else:
             self.settled_since = None
             self.output(u)
         value = self.law.value
         self.feedback_message = (
-            "waiting for a measurement" if value is None else f"error {value:.3g}"
+            "waiting for a measurement" if value is None else f"error {value:.3g} {self.unit}"
         )
         return Status.RUNNING
 
@@ -214,22 +222,15 @@ class AlignY(CorrectionAction):
 
     def __init__(
         self,
-        name,
-        ctx,
+        name: str,
+        ctx: MissionContext,
         *,
-        speed_m_s,
-        tolerance_px,
-        controller,
-        hold_s,
-        lost_timeout_s,
-        timeout_s,
-        frame_rate_hz,
-    ):  # type: ignore[no-untyped-def]
-        super().__init__(
-            name, ctx, controller=controller, speed=speed_m_s, tolerance=tolerance_px,
-            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s, frame_rate_hz=frame_rate_hz,
-            accel=ctx.description.limits.accel_m_s2,
-        )  # fmt: skip
+        speed_m_s: float,
+        tolerance_px: float,
+        **common: Any,
+    ):
+        accel = ctx.description.limits.accel_m_s2
+        super().__init__(name, ctx, speed=speed_m_s, tolerance=tolerance_px, accel=accel, **common)
 
     def error_of(self, m: RailMeasurement) -> float | None:
         return m.cx_error_px if m.rail_found else None
@@ -280,22 +281,18 @@ class AlignYaw(CorrectionAction):
 
     def __init__(
         self,
-        name,
-        ctx,
+        name: str,
+        ctx: MissionContext,
         *,
-        speed_deg_s,
-        tolerance_px,
-        controller,
-        hold_s,
-        lost_timeout_s,
-        timeout_s,
-        frame_rate_hz,
-    ):  # type: ignore[no-untyped-def]
+        speed_deg_s: float,
+        tolerance_px: float,
+        **common: Any,
+    ):
+        # speed_deg_s arrives in rad/s: the schema scales it (si_scale)
+        accel = ctx.description.limits.yaw_accel_rad_s2
         super().__init__(
-            name, ctx, controller=controller, speed=speed_deg_s, tolerance=tolerance_px,
-            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s, frame_rate_hz=frame_rate_hz,
-            accel=ctx.description.limits.yaw_accel_rad_s2,
-        )  # fmt: skip
+            name, ctx, speed=speed_deg_s, tolerance=tolerance_px, accel=accel, **common
+        )
 
     def error_of(self, m: RailMeasurement) -> float | None:
         return m.vx_error_px if m.rail_found else None
@@ -355,28 +352,23 @@ class ApproachEdge(CorrectionAction):
 
     correction = Correction.X
 
+    unit = "m"
+
     def __init__(
         self,
-        name,
-        ctx,
+        name: str,
+        ctx: MissionContext,
         *,
-        target_m,
-        speed_m_s,
-        tolerance_m,
-        controller,
-        hold_s,
-        lost_timeout_s,
-        timeout_s,
-        frame_rate_hz,
-    ):  # type: ignore[no-untyped-def]
+        target_m: float,
+        speed_m_s: float | None,
+        tolerance_m: float,
+        **common: Any,
+    ):
         if speed_m_s is None:
             speed_m_s = ctx.params.slow_factor * ctx.params.speed_x_m_s
         self.target_m = target_m
-        super().__init__(
-            name, ctx, controller=controller, speed=speed_m_s, tolerance=tolerance_m,
-            hold_s=hold_s, lost_timeout_s=lost_timeout_s, timeout_s=timeout_s, frame_rate_hz=frame_rate_hz,
-            accel=ctx.description.limits.accel_m_s2,
-        )  # fmt: skip
+        accel = ctx.description.limits.accel_m_s2
+        super().__init__(name, ctx, speed=speed_m_s, tolerance=tolerance_m, accel=accel, **common)
 
     def error_of(self, m: RailMeasurement) -> float | None:
         if m.boundary_distance_m is None:

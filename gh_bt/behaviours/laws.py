@@ -16,6 +16,7 @@ The behaviour adds the hold time: it succeeds once the law has said "settled" fo
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -65,27 +66,27 @@ def axis_gains(gains: Any, correction: Correction) -> tuple[PIDGains, float | No
     return axis.gains, axis.rate_limit
 
 
-class Law:
+class Law(ABC):
     """Error -> command, plus the settled test. ``update`` is called once per tick."""
 
     threshold: float
 
+    @abstractmethod
     def reset(self, now: float, output: float = 0.0) -> None:
-        raise NotImplementedError
+        """Forget the past: a correction starts (bumpless from ``output``)."""
 
+    @abstractmethod
     def update(self, error: float | None, stamp: float, now: float) -> float:
         """The command for this tick; ``error`` None means no new measurement."""
 
-        raise NotImplementedError
-
+    @abstractmethod
     def settled(self) -> bool:
-        raise NotImplementedError
+        """True while the error is inside the threshold (and, for the PID, barely moving)."""
 
     @property
+    @abstractmethod
     def value(self) -> float | None:
         """The error the law acts on now (filtered for PID, raw for bang-bang)."""
-
-        raise NotImplementedError
 
 
 class PidLaw(Law):
