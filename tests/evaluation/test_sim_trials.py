@@ -76,9 +76,12 @@ def test_two_trials_give_identical_numbers_with_one_and_two_jobs(mission):
     assert one[0].rails[0].y_start_mm != one[1].rails[0].y_start_mm
 
 
-def test_json_output_is_one_object_with_the_required_keys(mission, capsys):
+def test_json_output_is_one_object_with_the_required_keys(capsys):
+    """The thesis mission on one short rail (--rails, --rail-length), as a user runs it."""
+
     argv = ["eval", "--trials", "1", "--conditions", "night", "--controllers", "bangbang"]
-    assert main([*argv, "--mission", mission, "--jobs", "1", "--json"]) == 0
+    small = ["--rails", "1", "--rail-length", "3"]
+    assert main([*argv, *small, "--mission", "missions/thesis.yaml", "--jobs", "1", "--json"]) == 0
     out = capsys.readouterr().out
     doc = json.loads(out)
     assert out.count("\n") == 1
@@ -89,3 +92,4 @@ def test_json_output_is_one_object_with_the_required_keys(mission, capsys):
     assert result["entry_success_rate"] == 1.0
     assert result["derailments"] == 0 and result["rail_end_contacts"] == 0
     assert result["x_rmse_mm"] is not None and result["rail_change_time_s"] > 0
+    assert doc["layout"] == {"rails": 1, "rail_length_m": 3.0} and doc["mission"] == "thesis"
