@@ -330,8 +330,13 @@ class Executive:
         if want_depth:
             self._last_depth_t = now
         snap = self.robot.read(depth=want_depth)
-        bb.set(ON_RAIL, snap.on_rail)
-        bb.set(FRONT_RANGE, snap.front_range_m)
+        # stale data is no data: behaviours see None once a reading is older than the
+        # governor's limit (a LiDAR that stopped answering must not look like a stuck range)
+        lim = self.governor.limits
+        fresh_rail = now - snap.on_rail_stamp <= lim.on_rail_max_age_s + 1e-9
+        fresh_range = now - snap.front_range_stamp <= lim.front_range_max_age_s + 1e-9
+        bb.set(ON_RAIL, snap.on_rail if fresh_rail else None)
+        bb.set(FRONT_RANGE, snap.front_range_m if fresh_range else None)
         bb.set(WHEEL_SET, snap.wheel_set)
         frame = self._usable_frame(snap.depth, now) if request is not None else None
         if frame is not None:

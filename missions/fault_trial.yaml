@@ -25,18 +25,33 @@ params:
 
 subtrees:
   line_up:
-    description: Y-correction; when the rail is lost, back off a little and look again.
+    description: >-
+      Y-correction; when the rail is lost, back off a little and look again. Then check the
+      robot is still square (a slipping wheel turns it while it moves sideways): if not,
+      re-square and line up again.
     tree:
-      recovery:
-        name: line up with the rail
-        retries: 2
-        child: align_y
-        recover:
-          sequence:
-            name: re-detect the rail
-            children:
-              - move: {name: back off to look again, axis: x, distance_m: -0.3}
-              - rail_detected
+      sequence:
+        name: line up
+        children:
+          - recovery:
+              name: line up with the rail
+              retries: 2
+              child: align_y
+              recover:
+                sequence:
+                  name: re-detect the rail
+                  children:
+                    - move: {name: back off to look again, axis: x, distance_m: -0.3}
+                    - rail_detected
+          - selector:
+              name: still square?
+              children:
+                - aligned_within: {name: square enough to enter, correction: yaw, tolerance: 12}
+                - sequence:
+                    name: re-square and line up again
+                    children:
+                      - align_yaw
+                      - align_y
 
   climb_on:
     description: Rail entry; when no rail comes under the sensor, back off and re-enter.

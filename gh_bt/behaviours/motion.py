@@ -13,6 +13,8 @@ shorten; each such action waits ``settle_s`` at the end so the robot has caught 
 from __future__ import annotations
 
 import math
+import statistics
+from collections import deque
 
 from py_trees.common import Status
 
@@ -60,6 +62,10 @@ class _Ramp:
 
 
 SETTLE = seconds("settle_s", 0.6, "wait at rest at the end so the drive has caught up")
+#: command-to-wheel latency (s) allowed for when checking that the LiDAR follows the motion
+RESPONSE_LATENCY_S = 0.1
+#: two TF-03 readings differ by about 4 cm (1 sigma) in noise; the check allows 2.5 sigma
+RANGE_NOISE_ALLOWANCE_M = 0.10
 
 
 @register(
@@ -147,8 +153,10 @@ class TraverseRail(Action):
     Plausibility, so that a wrong LiDAR reading cannot send it into the rail end: the range it
     slows for is never more than the layout allows (rail length + 1 m, minus 97 % of the
     dead-reckoned distance driven; a rail longer than the layout says is then finished at creep
-    speed), and after every 0.5 m driven the range must have shrunk by at least half of that,
-    else it fails (a stuck or wrong reading). SUCCESS: front range <= ``end_distance_m`` on two
+    speed), and after every 0.5 m driven the range must have shrunk by at least half of that
+    (less what the drive lag keeps it behind, less 10 cm of noise), else it fails (a stuck or
+    wrong reading). Speed and that check use the median of the last five ranges, so a stray
+    garbage reading changes neither. SUCCESS: front range <= ``end_distance_m`` on two
     ticks in a row (one stray short reading does not end the rail); emits ``rail_end``.
     FAILURE: not on the inner wheels; off the rail for ``off_rail_s`` (derailed); no LiDAR range
     for ``lost_timeout_s``; a range that does not follow the motion; ``timeout_s``.
@@ -183,7 +191,9 @@ class TraverseRail(Action):
         self.last_range_t = 0.0
         self.at_end = 0
         self.layout_range_m = ctx.layout.rail_length_m + 1.0
-        self.check: tuple[float, float] | None = None  # (travelled, range) at the last check
+        self.recent: deque[float] = deque(maxlen=5)  # the last ranges, for the median
+        # (travelled, range, speed) at the last plausibility check
+        self.check: tuple[float, float, float] | None = None
 
     def start(self) -> None:
         self.ramp.reset(self.started)
@@ -191,6 +201,7 @@ class TraverseRail(Action):
         self.last_range_t = self.started
         self.at_end = 0
         self.check = None
+        self.recent.clear()
 
     def step(self, now: float) -> Status:
         if self.get(WHEEL_SET) is not WheelSet.INNER:
@@ -210,6 +221,7 @@ class TraverseRail(Action):
             self.feedback_message = "waiting for a LiDAR range"
             return Status.RUNNING
         self.last_range_t = now
+        self.recent.append(rng)
         self.at_end = self.at_end + 1 if rng <= self.end_distance_m else 0
         if self.at_end >= 2:
             self.ctx.emit(
@@ -219,19 +231,25 @@ class TraverseRail(Action):
                 distance_m=round(self.ramp.travelled, 3),
             )
             return self.succeed(f"rail end at {rng:.2f} m")
+        # a stray reading (garbage on the wire, a leaf in the beam) does not move the median of
+        # the last five (the governor still brakes on every short raw reading)
+        med = statistics.median(self.recent)
         travelled = self.ramp.travelled
+        lag = self.ctx.description.drive_lag_s
         if self.check is None:
-            self.check = (travelled, rng)
+            self.check = (travelled, med, self.ramp.v)
         elif travelled - self.check[0] >= 0.5:
-            driven, shrunk = travelled - self.check[0], self.check[1] - rng
-            if shrunk < 0.5 * driven:
+            driven, shrunk = travelled - self.check[0], self.check[1] - med
+            # the robot follows the commanded speed through the drive lag (and a tick or two of
+            # latency): speeding up it lags (v1 - v0) * lag behind the commanded distance
+            behind = (self.ramp.v - self.check[2]) * (lag + RESPONSE_LATENCY_S)
+            if shrunk < 0.5 * (driven - behind) - RANGE_NOISE_ALLOWANCE_M:
                 return self.fail(
                     f"the LiDAR range does not follow the motion ({shrunk:+.2f} m over "
                     f"{driven:.2f} m driven): stuck or wrong reading"
                 )
-            self.check = (travelled, rng)
-        lag = self.ctx.description.drive_lag_s
-        plausible = min(rng, self.layout_range_m - 0.97 * travelled)
+            self.check = (travelled, med, self.ramp.v)
+        plausible = min(med, self.layout_range_m - 0.97 * travelled)
         v_end = max(self.creep, stopping_speed(plausible - self.end_distance_m, self.decel, lag))
         v = self.ramp.step(now, min(self.speed, v_end))
         self.drive(vx=v)

@@ -298,6 +298,24 @@ class SimRobot:
         self._closed = True
 
     # -- simulation ------------------------------------------------------------------------
+    def place_on_rail(self, rail: int = 0, x: float = 0.0) -> None:
+        """Put the robot at rest on rail pair ``rail`` with its origin at world ``x`` (m), on
+        the inner wheels, as if it had entered (for tests and experiments that start on the
+        rail). Sensors are sampled at once."""
+
+        if not self.world.has_rail(rail):
+            raise ValueError(f"there is no rail {rail} in this world")
+        self._mode = "rail"
+        self._rail = int(rail)
+        self._wheel_set = WheelSet.INNER
+        self._drive.halt()
+        self._target = np.zeros(3)
+        self._pose = Pose2D(float(x), self.world.rail_centre_y(rail), 0.0)
+        self._hist_pose[-1] = self._pose
+        t = self.clock.now()
+        self._prox_next = self._lidar_next = t
+        self._sample_sensors(t)
+
     @property
     def wheel_set(self) -> WheelSet:
         return self._wheel_set

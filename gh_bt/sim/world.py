@@ -264,11 +264,19 @@ class World:
         sec.finish()
         try:
             world = World(**values, source=sec.file)
-            if world.faults:
-                world.faults.apply_to_world(world)  # refuse a fault the layout cannot have
-            return world
         except ConfigError as exc:
             raise ConfigError(exc.message, sec.location, field="world") from None
+        if world.faults:  # refuse a fault this layout cannot have, at the fault's line
+            from gh_bt.sim.faults import FaultPlan
+            from gh_bt.yamlio import location_of
+
+            for i, f in enumerate(world.faults.faults):
+                try:
+                    FaultPlan.of(f).apply_to_world(world)
+                except ConfigError as exc:
+                    where = location_of(sec.raw("faults"), i) or sec.location
+                    raise ConfigError(exc.message, where, field=f"faults[{i}]") from None
+        return world
 
     def to_dict(self) -> dict[str, Any]:
         """The world as a world-file mapping (round-trips through :meth:`from_section`)."""
