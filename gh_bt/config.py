@@ -117,6 +117,16 @@ class Section:
         self._used.add(key)
         if key not in self.data:
             if default is _REQUIRED:
+                # a misspelt key explains the missing one better than "missing"
+                spare = [str(k) for k in self.data if k not in self._used]
+                close = difflib.get_close_matches(key, spare, n=1, cutoff=0.75)
+                if close:
+                    raise self.error_class(
+                        f"unknown field '{close[0]}'",
+                        self.where(close[0], of_key=True),
+                        field=self.field_path(close[0]),
+                        hint=f"did you mean {key}?",
+                    )
                 raise self.error_class(
                     f"missing required field '{key}'",
                     self.location,
