@@ -7,7 +7,9 @@ makes the simulator too kind or too harsh. Each :class:`ModelChange` changes one
 simulated robot, leaving the simulator's code alone:
 
 * ``drive_lag_s`` / ``decel_m_s2``: the drive's response (stopping distance);
-* ``latency_s``: depth frames reach perception this much later (capture-to-command latency);
+* ``frame_age_s``: depth frames reach perception this much later (the governor sees their age);
+* ``command_latency_s``: velocity commands take effect this much later (the processing,
+  transport and motor-controller delay of a real drive train; invisible to the governor);
 * ``depth_noise``: depth noise times this factor (extra Gaussian noise with the D435 model);
 * ``canopy_jitter_m``: how ragged the crop canopy's front (the ground boundary) is;
 * ``slip``: floor wheel slip times this factor;
@@ -61,7 +63,8 @@ class ModelChange(TrialModel):
     name: str = "as built"
     drive_lag_s: float | None = None
     decel_m_s2: float | None = None
-    latency_s: float = 0.0
+    frame_age_s: float = 0.0
+    command_latency_s: float = 0.0
     depth_noise: float = 1.0
     canopy_jitter_m: float | None = None
     slip: float = 1.0
@@ -99,10 +102,12 @@ class ModelChange(TrialModel):
         return dataclasses.replace(camera, mount=true_mount)
 
     def wrap(self, robot: Any) -> Any:
-        if self.latency_s <= 0.0 and self.depth_noise == 1.0 and not self.mount_error:
-            return robot
-        nominal = robot.description.camera if self.mount_error else None
-        return CameraChange(robot, self.latency_s, self.depth_noise, nominal)
+        if self.frame_age_s > 0.0 or self.depth_noise != 1.0 or self.mount_error:
+            nominal = robot.description.camera if self.mount_error else None
+            robot = CameraChange(robot, self.frame_age_s, self.depth_noise, nominal)
+        if self.command_latency_s > 0.0:
+            robot = DelayedCommands(robot, self.command_latency_s)
+        return robot
 
     def patch(self) -> contextlib.AbstractContextManager[Any]:
         return _slip_scaled(self.slip)
@@ -239,25 +244,81 @@ def with_layout(
     return str(out)
 
 
+class _DelayClock:
+    """The wrapped robot's clock, applying queued commands when their time comes."""
+
+    def __init__(self, owner: DelayedCommands) -> None:
+        self._owner = owner
+
+    def now(self) -> float:
+        return self._owner._robot.clock.now()
+
+    def sleep_until(self, t: float) -> None:
+        o = self._owner
+        clock = o._robot.clock
+        while o._queue and o._queue[0][0] <= t:
+            due, velocity = o._queue.pop(0)
+            clock.sleep_until(due)
+            o._robot.command(velocity)
+        clock.sleep_until(t)
+
+    def advance(self, dt: float) -> None:
+        self.sleep_until(self.now() + dt)
+
+
+class DelayedCommands:
+    """A robot whose velocity commands take effect ``latency_s`` after they are sent.
+
+    ``stop()`` still acts at once and drops the queued commands (the drive's own stop), so the
+    delay never holds back a safety stop. Everything else is the wrapped robot's.
+    """
+
+    def __init__(self, robot: Any, latency_s: float) -> None:
+        self._robot = robot
+        self.latency_s = float(latency_s)
+        self._queue: list[tuple[float, Any]] = []
+        self.clock = _DelayClock(self)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._robot, name)
+
+    def read(self, depth: bool = False) -> Any:
+        return self._robot.read(depth=depth)
+
+    def command(self, velocity: Any) -> None:
+        self._queue.append((self._robot.clock.now() + self.latency_s, velocity))
+
+    def set_wheel_set(self, wheel_set: Any) -> None:
+        self._robot.set_wheel_set(wheel_set)
+
+    def stop(self) -> None:
+        self._queue.clear()
+        self._robot.stop()
+
+    def close(self) -> None:
+        self._queue.clear()
+        self._robot.close()
+
+
 #: The experiments of docs/evaluation.md, one factor at a time.
 VARIANTS: tuple[ModelChange, ...] = (
     ModelChange("as built"),
     ModelChange("drive lag 0.4 s", drive_lag_s=0.4),
     ModelChange("decel 0.3 m/s2", decel_m_s2=0.3),
-    ModelChange("latency +0.2 s", latency_s=0.2),
-    ModelChange("latency +0.4 s", latency_s=0.4),
+    ModelChange("frame age +0.2 s", frame_age_s=0.2),
+    ModelChange("command latency 0.1 s", command_latency_s=0.1),
+    ModelChange("command latency 0.2 s", command_latency_s=0.2),
+    ModelChange("command latency 0.3 s", command_latency_s=0.3),
     ModelChange("depth noise x3", depth_noise=3.0),
     ModelChange("canopy front jitter 0.10 m", canopy_jitter_m=0.10),
     ModelChange("slip x3", slip=3.0),
-    ModelChange("latency +0.1 s", latency_s=0.1),
-    ModelChange("latency +0.3 s", latency_s=0.3),
     ModelChange("camera mount yaw +0.5 deg", mount_yaw_deg=0.5),
     ModelChange("camera mount yaw +1 deg", mount_yaw_deg=1.0),
     ModelChange("camera mount yaw +1.5 deg", mount_yaw_deg=1.5),
     ModelChange("camera mount pitch +1 deg", mount_pitch_deg=1.0),
     ModelChange(
         "proposed: latency 0.2 s + mount yaw 1 deg",
-        latency_s=0.2,
+        command_latency_s=0.2,
         mount_yaw_deg=1.0,
     ),
 )

@@ -41,7 +41,7 @@ class _Camera:
 
 
 def test_latency_hands_on_the_newest_frame_at_least_that_old():
-    robot = CameraChange(_Camera(), latency_s=0.25, depth_noise=1.0)
+    robot = CameraChange(_Camera(), 0.25, depth_noise=1.0)
     stamps = []
     for _ in range(6):
         snap = robot.read(depth=True)
@@ -52,7 +52,7 @@ def test_latency_hands_on_the_newest_frame_at_least_that_old():
 
 
 def test_extra_depth_noise_scales_the_d435_model_and_keeps_invalid_pixels():
-    robot = CameraChange(_Camera(2000), latency_s=0.0, depth_noise=3.0)
+    robot = CameraChange(_Camera(2000), 0.0, depth_noise=3.0)
     frame = robot.read(depth=True).depth
     assert frame is not None
     valid = frame.depth[10:].astype(float)
@@ -103,3 +103,28 @@ def test_with_layout_cuts_a_mission_down(tmp_path):
     assert (m.layout.rails, m.layout.rail_length_m) == (1, 10.0)
     assert m.params == full.params
     assert dataclasses.replace(m.layout, rails=4, rail_length_m=20.0) == full.layout
+
+
+def test_commands_take_effect_after_the_latency_but_a_stop_acts_at_once():
+    from gh_bt.clock import ManualClock
+    from gh_bt.evaluation.calibration import DelayedCommands
+    from gh_bt.messages import BodyVelocity
+
+    applied: list[tuple[float, float]] = []
+    clock = ManualClock()
+    inner = SimpleNamespace(
+        clock=clock,
+        command=lambda v: applied.append((clock.now(), v.vx)),
+        stop=lambda: applied.append((clock.now(), 0.0)),
+    )
+    robot = DelayedCommands(inner, 0.2)
+    robot.command(BodyVelocity(vx=0.1))
+    robot.clock.sleep_until(0.05)
+    robot.command(BodyVelocity(vx=0.2))
+    robot.clock.sleep_until(0.3)
+    assert applied == [(pytest.approx(0.2), 0.1), (pytest.approx(0.25), 0.2)]
+    robot.command(BodyVelocity(vx=0.3))
+    robot.stop()
+    robot.clock.sleep_until(1.0)
+    assert applied[-1] == (pytest.approx(0.3), 0.0)  # the stop, and the 0.3 m/s never came
+    assert clock.now() == 1.0
