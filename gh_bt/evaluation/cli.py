@@ -53,6 +53,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--out", help="directory for trials.csv, results.json and the PNG plots")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument(  # fault injection (issue 8): gh_bt/evaluation/faults.py, docs/faults.md
+        "--faults",
+        help="inject one fault per trial: all or a comma list of kinds (docs/faults.md); "
+        "the mission defaults to missions/fault_trial.yaml",
+    )
     p.set_defaults(func=cmd_eval)
 
 
@@ -72,6 +77,10 @@ def parse_list(text: str, choices: tuple[str, ...], option: str) -> list[str]:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
+    if getattr(args, "faults", None):
+        from gh_bt.evaluation.faults import cmd_eval_faults
+
+        return cmd_eval_faults(args)
     from gh_bt.evaluation.metrics import group_trials, summarise
     from gh_bt.evaluation.report import format_checks, format_tables, to_json
     from gh_bt.evaluation.runner import Progress, default_jobs, run_trials

@@ -359,6 +359,8 @@ def cmd_eval_faults(args: Any) -> int:
         raise ConfigError(f"--trials must be at least 1, got {args.trials}", cli)
     if args.jobs is not None and args.jobs < 1:
         raise ConfigError(f"--jobs must be at least 1, got {args.jobs}", cli)
+    if getattr(args, "rails", 0) or getattr(args, "rail_length", 0.0):
+        raise ConfigError("--rails/--rail-length do not apply with --faults", cli)
     mission_file = FAULT_MISSION if args.mission == DEFAULT_MISSION else args.mission
     if not Path(mission_file).is_file():
         raise ConfigError("mission file not found", Location(mission_file), field="--mission")

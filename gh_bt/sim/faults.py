@@ -297,6 +297,9 @@ class FaultInjector:
         from gh_bt.control.kinematics import Mecanum
 
         self._mecanum = Mecanum.from_description(description)
+        for i, f in enumerate(plan.faults):  # the greenhouse is changed from the start
+            if f.kind in GEOMETRY_KINDS:
+                self._hit(i, f, 0.0)
 
     # -- bookkeeping --------------------------------------------------------------------------
     def _hit(self, i: int, f: Fault, t: float) -> None:
