@@ -38,7 +38,7 @@ SETTLE_AFTER_S = 3.0
 def draw_fault(kind: str, seed: int) -> Fault:
     """A fault of ``kind`` with parameters drawn from ``seed`` (deterministic).
 
-    Times fit ``missions/fault_trial.yaml``: lining up 0-3 s, entry to ~12 s, on the rail to
+    Times fit ``missions/fault_trial.yaml``: squaring up and lining up 0-3 s, entry to ~13 s, on the rail to
     ~24 s, escape to ~40 s, X- and Yaw-correction to ~57 s; sensor faults are aimed at the
     phases that use the sensor (``where`` and the start window).
     """
@@ -80,12 +80,12 @@ def draw_fault(kind: str, seed: int) -> Fault:
         )
     if kind == "lidar_timeout":
         return Fault(
-            kind, start_s=float(u(10.0, 22.0)), duration_s=float(u(0.3, 4.0)), where="rail"
+            kind, start_s=float(u(13.0, 21.0)), duration_s=float(u(0.3, 4.0)), where="rail"
         )
     if kind == "lidar_garbage":
         return Fault(
             kind,
-            start_s=float(u(10.0, 22.0)),
+            start_s=float(u(13.0, 21.0)),
             duration_s=float(u(1.0, 10.0)),
             probability=float(u(0.05, 0.5)),
             where="rail",
@@ -93,7 +93,7 @@ def draw_fault(kind: str, seed: int) -> Fault:
     if kind == "lidar_out_of_range":
         return Fault(
             kind,
-            start_s=float(u(10.0, 22.0)),
+            start_s=float(u(13.0, 21.0)),
             duration_s=float(u(0.5, 5.0)),
             probability=float(u(0.2, 1.0)),
             where="rail",
