@@ -344,6 +344,9 @@ def run_variants(
             specs, jobs, progress=prog, trial_fn=functools.partial(run_trial, model=v)
         )
         out.append((v, [summarise(ts) for ts in group_trials(results).values()]))
+        if progress_stream is not None:  # each variant's rows as soon as they are known
+            progress_stream.write(format_variants(out[-1:]) + "\n")
+            progress_stream.flush()
     return out
 
 
