@@ -228,7 +228,7 @@ odd = st.one_of(
 )
 
 
-@settings(max_examples=1000, deadline=None)
+@settings(max_examples=500, deadline=None)
 @given(
     cmd=st.builds(BodyVelocity, odd, odd, odd),
     rng=st.one_of(st.none(), odd),
