@@ -215,13 +215,35 @@ def run_trials(
     else:
         method = "fork" if sys.platform.startswith("linux") else None
         ctx = multiprocessing.get_context(method)
-        with ctx.Pool(min(jobs, total), maxtasksperchild=None) as pool:
+        with _terminate_on_sigterm(), ctx.Pool(min(jobs, total)) as pool:
             for i, res in pool.imap_unordered(_worker, items, chunksize=1):
                 out[i] = res
                 done += 1
                 if progress:
                     progress(done, total, res)
     return [r for r in out if r is not None]
+
+
+@contextlib.contextmanager
+def _terminate_on_sigterm() -> Any:
+    """Turn SIGTERM into SystemExit while the pool runs, so that leaving the pool's ``with``
+    block terminates the workers instead of orphaning them."""
+
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 class Progress:
