@@ -87,13 +87,13 @@ def run(args: argparse.Namespace) -> int:
     perception = RailPerception(camera)
     want = _CORRECTIONS[args.correction]
     out = sys.stdout
-    if not args.json:
-        out.write(
-            f"{'file':<28} {'rail':>4} {'CX':>7} {'CXerr':>7} {'VX':>7} {'VXerr':>7} "
-            f"{'lat_m':>8} {'yaw_deg':>8} {'bound_m':>7} {'roi_m':>6} {'ms':>6}  reason\n"
-        )
     for i, path in enumerate(args.frames):
         depth = read_depth_png(path, camera)
+        if i == 0 and not args.json:  # the header only once the first image has been read
+            out.write(
+                f"{'file':<28} {'rail':>4} {'CX':>7} {'CXerr':>7} {'VX':>7} {'VXerr':>7} "
+                f"{'lat_m':>8} {'yaw_deg':>8} {'bound_m':>7} {'roi_m':>6} {'ms':>6}  reason\n"
+            )
         frame = DepthFrame(depth, camera, stamp=0.0, seq=i)
         t0 = time.perf_counter()
         m = perception.measure(frame, want)
