@@ -35,9 +35,13 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "eval",
         help="evaluate the corrections against the thesis (randomized simulator trials)",
-        description=__doc__.split("::")[0].strip(),
+        description="Randomized trials of a mission in the simulator, measured from ground truth "
+        "like the thesis (Tables 3-1 to 3-3): PID + Kalman vs bang-bang, day and night. "
+        "See docs/evaluation.md.",
     )
-    p.add_argument("--trials", type=int, default=30, help="trials per condition and controller")
+    p.add_argument(
+        "--trials", type=int, default=30, help="trials per condition and controller (default 30)"
+    )
     p.add_argument("--conditions", default="day,night", help="comma list of day, night")
     p.add_argument("--controllers", default="pid,bangbang", help="comma list of pid, bangbang")
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
