@@ -354,11 +354,13 @@ def format_variants(rows: Sequence[tuple[ModelChange, list[GroupResult]]]) -> st
     xb, yb = thesis_band("x"), thesis_band("yaw_after")
     assert xb is not None and yb is not None
     lines = [
-        "bang-bang under what-if changes of the simulator (RMSE / mean; ratio to thesis pooled)",
+        f"{rows[0][1][0].controller if rows and rows[0][1] else ''} under what-if changes of the "
+        "simulator (RMSE / mean; ratio to thesis pooled)",
         f"  thesis: X {xb[0]:.1f}-{xb[1]:.1f} mm, yaw after {yb[0]:.2f}-{yb[1]:.2f} deg; "
         f"calibrated within x/{CALIBRATION_FACTOR:g}..x{CALIBRATION_FACTOR:g}",
         f"  {'variant':<28} {'cond':<6} {'X rmse':>7} {'X mean':>7} {'ratio':>6}  "
-        f"{'yaw rmse':>8} {'yaw mean':>8} {'ratio':>6}  {'yaw before':>10}  {'n':>3}  done",
+        f"{'yaw rmse':>8} {'yaw mean':>8} {'ratio':>6}  {'yaw before':>10}  {'Y rmse':>6}  "
+        f"{'change s':>8}  {'n':>3}  done",
     ]
     for v, groups in rows:
         for g in groups:
@@ -373,6 +375,7 @@ def format_variants(rows: Sequence[tuple[ModelChange, list[GroupResult]]]) -> st
             lines.append(
                 f"  {v.name:<28} {g.condition:<6} {f(x.rmse):>7} {f(x.mean):>7} {f(rx, 2):>6}  "
                 f"{f(ya.rmse, 2):>8} {f(ya.mean, 2):>8} {f(ry, 2):>6}  {f(yb4.rmse, 2):>10}  "
+                f"{f(g.stats['y'].rmse):>6}  {f(g.rail_change_time_s):>8}  "
                 f"{x.n:>3}  {g.completed}/{g.trials}"
             )
     return "\n".join(lines)
