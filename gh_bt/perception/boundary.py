@@ -50,6 +50,9 @@ def estimate_boundary(
     """
 
     s = math.sqrt(1.0 + m * m)
+    along_all = (qx + m * (qy - c)) * (1.0 / s)
+    lat_all = np.abs((qy - c - m * qx) * (1.0 / s))
+    band = (lat_all >= params.canopy_clearance_m) & (lat_all <= params.canopy_outer_m)
     high = np.flatnonzero((h > 0.15 + 2.0 * sigma) & (h < 1.5))
     qx, qy, sg = qx[high], qy[high], sigma[high]
     lat = (qy - c - m * qx) * (1.0 / s)
@@ -63,8 +66,27 @@ def estimate_boundary(
     # Without the rail the edge is not perpendicular to the axes used, and a pooled estimate
     # would find the nearer end of a slanted edge: take the front on each side separately and
     # the edge line through both.
+    # The edge is only measured if open floor is seen in front of it beside the path: when the
+    # aisle edge is nearer than the nearest floor in view, the canopy's nearest visible part is
+    # not its front face, and a distance from it would be invented.
+    # In front of a real edge the band is open floor and nothing else; when the edge is out of
+    # view, what lies "in front" of the nearest canopy seen is canopy seen from above (low parts,
+    # floor through gaps), not a clean floor strip.
+    front = front_surface(a, sg)
+    strip = band & (lat_all >= FLOOR_CHECK_LAT_M) & (along_all < front - FLOOR_BEFORE_EDGE_M)
+    on_floor = np.abs(h) < 0.03 + 2.0 * sigma
+    floor_seen = int(np.count_nonzero(strip & on_floor))
+    other = int(np.count_nonzero(strip & ~on_floor))
+    near = band & (lat_all >= FLOOR_CHECK_LAT_M)
+    depth_of_strip = front - float(along_all[near].min()) if near.any() else 0.0
+    if (
+        depth_of_strip < MIN_FLOOR_STRIP_M
+        or floor_seen < max(params.min_boundary_points // 4, 6)
+        or other > max(2, FLOOR_STRIP_CLUTTER * (floor_seen + other))
+    ):
+        return None, "aisle edge not in view (no open floor seen in front of the canopy)"
     if aligned:
-        return front_surface(a, sg) * s + m * c, ""
+        return front * s + m * c, ""
     fronts = []
     half = max(params.min_boundary_points // 2, 8)
     for left in (True, False):
@@ -84,6 +106,16 @@ def estimate_boundary(
     x = (e_r - k * (c / s + l_r) + m * c / s) * s / (1.0 + k * m)
     return x, ""
 
+
+#: Open floor must be seen at least this far (m) in front of the canopy face to report the edge.
+FLOOR_BEFORE_EDGE_M = 0.05
+#: ... over a strip at least this deep (m) between the nearest floor in view and the edge.
+MIN_FLOOR_STRIP_M = 0.08
+#: Largest share of that strip that may be something other than floor.
+FLOOR_STRIP_CLUTTER = 0.03
+#: ... looked for this far (m) or farther from the rail centreline, clear of the working path's
+#: own floor strip beside the pipes (which runs on past the edge).
+FLOOR_CHECK_LAT_M = 0.45
 
 #: Mean of a standard normal truncated to [-3, 1]: (phi(-3) - phi(1)) / (Phi(1) - Phi(-3)).
 _TRUNC_MEAN = -0.28277

@@ -219,3 +219,29 @@ def test_roi_depth_drops_when_the_canopy_comes_near(perception) -> None:
 
 def test_camera_model_default_is_the_thesis_camera() -> None:
     assert CameraModel.load("gh_bt/data/cameras/d435i.yaml").mount.z == pytest.approx(CAM.mount.z)
+
+
+def test_aisle_edge_nearer_than_the_floor_in_view_is_mostly_refused(perception) -> None:
+    # After a rail escape the aisle edge is 0.6-0.7 m from the robot origin, below the camera's
+    # view (its nearest floor is ~1.2 m ahead). Perception must say "not in view" rather than
+    # report the nearest canopy it sees. A missing plant right behind the edge leaves a clean
+    # floor strip that looks like an edge, so a few frames are still misread (see
+    # docs/perception.md); this bounds that share. Before the check, every frame was misread.
+    rng = np.random.default_rng(11)
+    invented = 0
+    for i in range(16):
+        pose = scenes.Pose2D(-rng.uniform(0.55, 1.1), rng.uniform(-0.08, 0.08), 0.01)
+        f, truth = scenes.frame(pose, "day" if i % 2 else "night", seed=i)
+        assert truth.boundary_distance_m < 1.15
+        m = perception.measure(f, Correction.X)
+        if m.boundary_distance_m is not None:
+            invented += 1
+        else:
+            assert "not in view" in m.reason
+    assert invented <= 3
+
+
+def test_aisle_edge_just_in_view_is_still_measured(perception) -> None:
+    f, truth = scenes.frame(scenes.Pose2D(-1.35, 0.0, 0.0), "night", seed=4)
+    m = perception.measure(f, Correction.X)
+    assert m.boundary_distance_m == pytest.approx(truth.boundary_distance_m, abs=0.01)
