@@ -55,6 +55,7 @@ from gh_bt.messages import (
     SensorSnapshot,
     WheelSet,
 )
+from gh_bt.perception.boundary import EDGE_NOT_IN_VIEW
 from gh_bt.trees.loader import loads_mission
 from gh_bt.trees.mission import Layout, Mission, MissionParams
 
@@ -254,12 +255,21 @@ class FakePerception:
         robot: the fake robot.
         noise_px: 1-sigma noise on CXerror and VXerror (px); ``noise_m`` on the boundary (m).
         seed: random seed for the noise.
+        nearest_edge_m: an aisle edge nearer than this (m from the robot origin) is below the
+            camera's view and reported as not in view, as the real perception does (None: the
+            edge is always seen).
     """
 
     def __init__(
-        self, robot: FakeRobot, noise_px: float = 0.0, noise_m: float = 0.0, seed: int = 0
+        self,
+        robot: FakeRobot,
+        noise_px: float = 0.0,
+        noise_m: float = 0.0,
+        seed: int = 0,
+        nearest_edge_m: float | None = None,
     ):
         self.robot = robot
+        self.nearest_edge_m = nearest_edge_m
         self.noise_px = noise_px
         self.noise_m = noise_m
         self.rng = np.random.default_rng(seed)
@@ -273,6 +283,10 @@ class FakePerception:
         lateral = r.lateral_offset_m
         found = r.rail_visible and abs(lateral) < 0.6 and abs(r.yaw) < math.radians(20)
         boundary = r.boundary_distance_m if r.rail_visible else None
+        edge_reason = ""
+        near = self.nearest_edge_m
+        if boundary is not None and near is not None and boundary < near:
+            boundary, edge_reason = None, f"{EDGE_NOT_IN_VIEW} (fake perception)"
         if not found:
             return RailMeasurement(
                 frame.stamp, False, 0.0, boundary_distance_m=boundary, reason="rail not visible"
@@ -287,6 +301,7 @@ class FakePerception:
             frame.stamp, True, 0.95,
             cx_px=w2 - cx_err, cx_error_px=cx_err, vx_px=w2 - vx_err, vx_error_px=vx_err,
             lateral_offset_m=lateral, yaw_rad=-r.yaw, boundary_distance_m=boundary,
+            reason=edge_reason,
         )  # fmt: skip
 
 

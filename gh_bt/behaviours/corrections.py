@@ -20,6 +20,7 @@ from py_trees.common import Status
 from gh_bt.behaviours.base import CORRECTION_RESULT, Action, CorrectionResult, MissionContext
 from gh_bt.behaviours.laws import LawSpec, make_law
 from gh_bt.messages import Correction, RailMeasurement
+from gh_bt.perception.boundary import EDGE_NOT_IN_VIEW
 from gh_bt.trees.schema import DEG, Param, register, seconds, speed
 
 CONTROLLER = Param(
@@ -99,6 +100,7 @@ class CorrectionAction(Action):
         self.settled_since: float | None = None
         self.last_measurement: RailMeasurement | None = None
         self.measurements = 0
+        self.searching = False
 
     @abstractmethod
     def error_of(self, m: RailMeasurement) -> float | None:
@@ -111,6 +113,12 @@ class CorrectionAction(Action):
             f"lost the {self.correction.value} measurement for {now - self.last_seen:.1f} s ({why})"
         )
 
+    def search_output(self, m: RailMeasurement) -> float | None:
+        """The output to drive while ``m`` says the target is out of view in a known direction
+        (the X-correction's aisle edge below the view), or None to stand still and wait."""
+
+        return None
+
     @abstractmethod
     def output(self, u: float) -> None:
         """Drive the law's output ``u`` on this correction's axis."""
@@ -121,6 +129,7 @@ class CorrectionAction(Action):
         self.last_seen = self.started
         self.settled_since = None
         self.measurements = 0
+        self.searching = False
         result = self.get(CORRECTION_RESULT)
         self.last_seq = result.seq if isinstance(result, CorrectionResult) else -1
 
@@ -140,13 +149,29 @@ class CorrectionAction(Action):
             if error is not None and math.isfinite(error):
                 self.last_seen = now
                 self.measurements += 1
+                self.searching = False
             else:
-                # a frame without the rail: stand still until it is seen again (or lost_timeout)
                 self.law.reset(now)
                 self.settled_since = None
+                search = self.search_output(result.measurement)
+                self.searching = search is not None
+                if search is not None:  # out of view in a known direction: go and look
+                    self.last_seen = now
+                    self.output(search)
+                    self.feedback_message = f"searching: {result.measurement.reason}"
+                    return Status.RUNNING
+                # a frame without the target: stand still until it is seen again (or lost_timeout)
                 self.feedback_message = f"not found: {result.measurement.reason or 'no detection'}"
                 if now - self.last_seen > self.lost_timeout_s:
                     return self.fail(self._lost_message(now))
+                return Status.RUNNING
+        if self.searching and self.last_measurement is not None:
+            # between frames: keep searching (a command lives one tick), until lost_timeout
+            if now - self.last_seen > self.lost_timeout_s:
+                return self.fail(self._lost_message(now))
+            search = self.search_output(self.last_measurement)
+            if search is not None:
+                self.output(search)
                 return Status.RUNNING
         if now - self.last_seen > self.lost_timeout_s:
             return self.fail(self._lost_message(now))
@@ -345,6 +370,8 @@ class ApproachEdge(CorrectionAction):
 
     Error = boundary distance - target (m): positive means the edge is too far ahead, so the robot
     moves forward; after a rail escape it is negative and the robot backs up, as in the thesis.
+    While perception says the edge is below the view (nearer than the nearest floor the camera
+    sees, as right after a rail escape), it backs up at slow_factor x speed_x until it sees it.
     SUCCESS: |error| < tolerance (and low rate with the PID) for ``hold_s``.
     FAILURE: boundary lost for ``lost_timeout_s``, or ``timeout_s``.
     Terminate: zero velocity, request withdrawn.
@@ -374,6 +401,13 @@ class ApproachEdge(CorrectionAction):
         if m.boundary_distance_m is None:
             return None
         return m.boundary_distance_m - self.target_m
+
+    def search_output(self, m: RailMeasurement) -> float | None:
+        # The edge below the view is nearer than the nearest floor seen: back up at the thesis's
+        # 0.1 x speed_x until it comes into view (bounded by timeout_s).
+        if EDGE_NOT_IN_VIEW in m.reason:
+            return -min(self.spec.speed, self.ctx.params.slow_factor * self.ctx.params.speed_x_m_s)
+        return None
 
     def output(self, u: float) -> None:
         self.drive(vx=u)

@@ -16,6 +16,10 @@ import numpy as np
 
 from gh_bt.perception.params import PerceptionParams
 
+#: Start of the reason given when the aisle edge lies below the camera's view (too near): the
+#: X-correction then backs up to bring it into view, as the thesis's X law does.
+EDGE_NOT_IN_VIEW = "aisle edge not in view"
+
 
 def roi_depth(depth: np.ndarray, roi_flat: np.ndarray, depth_scale: float) -> float | None:
     """Median optical depth (m) of the valid pixels in the ROI; None when none is valid."""
@@ -84,7 +88,7 @@ def estimate_boundary(
         or floor_seen < max(params.min_boundary_points // 4, 6)
         or other > max(2, FLOOR_STRIP_CLUTTER * (floor_seen + other))
     ):
-        return None, "aisle edge not in view (no open floor seen in front of the canopy)"
+        return None, f"{EDGE_NOT_IN_VIEW} (no open floor seen in front of the canopy)"
     if aligned:
         return front * s + m * c, ""
     fronts = []

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from py_trees.common import Status
 
 from gh_bt.behaviours.base import CORRECTION_REQUEST, VELOCITY_COMMAND
 from gh_bt.messages import Correction
-from gh_bt.testing import FakeRobot, Harness
+from gh_bt.testing import FakePerception, FakeRobot, Harness
 
 
 def _bb(h, key):
@@ -98,6 +99,21 @@ def test_approach_edge_backs_up_to_the_target_and_stops(params):
     assert abs(robot.boundary_distance_m - 1.6) < 0.03
     assert robot.command_v.is_zero
     assert set(h.perception.calls) == {Correction.X}
+
+
+def test_approach_edge_backs_up_while_the_edge_is_below_the_view(params):
+    # after a rail escape the edge (0.65 m) is nearer than the nearest floor the camera sees
+    # (1.2 m here): perception says "not in view", the X-correction backs up slowly to find it
+    robot = FakeRobot(x=-0.65)
+    perception = FakePerception(robot, nearest_edge_m=1.2)
+    h = Harness("approach_edge: {target_m: 1.5}", robot=robot, params=params, perception=perception)
+    h.tick(4)
+    assert robot.command_v.vx == pytest.approx(-params.slow_factor * params.speed_x_m_s)
+    assert "searching" in h.root.feedback_message
+    trace = h.tick(3000, until="done")
+    assert trace[-1] is Status.SUCCESS
+    assert abs(robot.boundary_distance_m - 1.5) < 0.03
+    assert robot.command_v.is_zero
 
 
 def test_approach_edge_fails_without_a_boundary(params):
