@@ -24,30 +24,30 @@ from gh_bt.errors import GhBtError
 M = Mecanum(0.1, 0.6, 0.4)
 
 
-def approx(values, expected):
+def assert_close(values, expected):
     assert tuple(values) == pytest.approx(tuple(expected), abs=1e-12)
 
 
 def test_pure_forward_turns_all_wheels_forward():
-    approx(M.wheel_speeds(1.0, 0.0, 0.0), (10.0, 10.0, 10.0, 10.0))
+    assert_close(M.wheel_speeds(1.0, 0.0, 0.0), (10.0, 10.0, 10.0, 10.0))
 
 
 def test_pure_left_strafe_follows_mecanum_pattern():
     # FL and RR run backwards, FR and RL forwards (ros2_controllers convention).
-    approx(M.wheel_speeds(0.0, 0.5, 0.0), (-5.0, 5.0, 5.0, -5.0))
+    assert_close(M.wheel_speeds(0.0, 0.5, 0.0), (-5.0, 5.0, 5.0, -5.0))
 
 
 def test_pure_ccw_turn_runs_left_side_backwards():
-    approx(M.wheel_speeds(0.0, 0.0, 0.2), (-2.0, 2.0, -2.0, 2.0))
+    assert_close(M.wheel_speeds(0.0, 0.0, 0.2), (-2.0, 2.0, -2.0, 2.0))
 
 
 def test_mixed_command_is_the_sum_of_its_parts():
     # vx=0.3, vy=-0.2, wz=0.1 (k=1): FL=(0.3+0.2-0.1)/0.1, FR=(0.3-0.2+0.1)/0.1, ...
-    approx(M.wheel_speeds(0.3, -0.2, 0.1), (4.0, 2.0, 0.0, 6.0))
+    assert_close(M.wheel_speeds(0.3, -0.2, 0.1), (4.0, 2.0, 0.0, 6.0))
 
 
 def test_forward_kinematics_of_hand_vector():
-    approx(M.body_velocity(4.0, 2.0, 0.0, 6.0), (0.3, -0.2, 0.1))
+    assert_close(M.body_velocity(4.0, 2.0, 0.0, 6.0), (0.3, -0.2, 0.1))
 
 
 @settings(max_examples=60, deadline=None)
@@ -81,7 +81,7 @@ def test_rpm_conversion_round_trip():
 def test_saturation_keeps_direction_and_limit():
     wheels = M.wheel_speeds(0.3, -0.2, 0.1)  # (4, 2, 0, 6)
     limited = saturate(wheels, 3.0)
-    approx(limited, (2.0, 1.0, 0.0, 3.0))
+    assert_close(limited, (2.0, 1.0, 0.0, 3.0))
     assert limited.peak == pytest.approx(3.0)
     vx, vy, wz = M.body_velocity(*limited)
     assert (vx, vy, wz) == pytest.approx((0.15, -0.1, 0.05))
@@ -104,7 +104,7 @@ def test_rail_wheels_drive_only_along_the_rail():
     rail = RailWheels.from_description(RobotDescription.load("thesis"))
     assert rail.wheel_radius == pytest.approx(0.0705)
     assert rail.gauge == pytest.approx(0.550)
-    approx(rail.wheel_speeds(0.705), (10.0, 10.0, 10.0, 10.0))
+    assert_close(rail.wheel_speeds(0.705), (10.0, 10.0, 10.0, 10.0))
     assert rail.body_velocity(10.0, 10.0, 10.0, 10.0) == pytest.approx((0.705, 0.0, 0.0))
     with pytest.raises(KinematicsError, match="only drive along the rail"):
         rail.wheel_speeds(0.2, 0.1, 0.0)
