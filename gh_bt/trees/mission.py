@@ -191,7 +191,8 @@ class Mission:
     def summary_line(self) -> str:
         lay = self.layout
         return (
-            f"{self.name}: {lay.rails} rails x {lay.rail_length_m:g} m, pitch "
+            f"{self.name}: {lay.rails} rail{'s' if lay.rails != 1 else ''} x "
+            f"{lay.rail_length_m:g} m, pitch "
             f"{lay.rail_pitch_m:g} m, next rail {lay.next_rail}, controller "
             f"{self.params.controller}, {self.tree.count()} nodes"
         )
