@@ -111,7 +111,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     mission = load_mission(args.mission)
     root = build_for_display(mission)
     if args.format == "dot":
-        print(py_trees.display.dot_tree(root).to_string())
+        graph = py_trees.display.dot_tree(root)
+        graph.set_name(json.dumps(mission.name))  # a quoted DOT ID: any mission name is valid
+        print(graph.to_string())
     elif args.format == "ascii":
         print(mission.summary_line())
         print(py_trees.display.ascii_tree(root))
