@@ -18,7 +18,8 @@ tree:
   sequence:
     name: one rail
     children:
-      - align_y
+      - align_yaw            # square up first: CX is measured ~1.8 m ahead, so a yawed robot
+      - align_y              # lined up there would reach the pipe ends off-centre
       - enter_rail: {max_distance_m: 2.5}
       - set_wheels: {wheels: inner}
       - traverse_rail
