@@ -215,5 +215,5 @@ def test_a_failing_mission_stops_safely_and_says_where_and_why():
     robot.rail_visible = False
     s = run_mission(mission, robot, perception=FakePerception(robot))
     assert s.status == "failure"
-    assert s.reason.startswith("align_y: lost")
+    assert s.reason.startswith("align_yaw: lost")  # the first step of single_rail
     assert robot.command_v.is_zero
