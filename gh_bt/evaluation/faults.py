@@ -208,13 +208,7 @@ def run_fault_trial(spec: FaultTrialSpec, log: Any = None) -> FaultTrialResult:
         fault=fault.kind if fault else "",
         fault_description=fault.describe() if fault else "",
     )
-    observer = TruthObserver(
-        robot.world,
-        robot.truth,
-        robot_length_m=robot.description.length_m,
-        robot_width_m=robot.description.width_m,
-        path_every_s=spec.path_every_s,
-    )
+    observer = TruthObserver.for_robot(robot, path_every_s=spec.path_every_s)
     try:
         summary = run_mission(mission, robot, on_tick=observer, log=log)
         # leave the robot alone a while: a safe stop stays stopped

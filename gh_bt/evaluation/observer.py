@@ -100,6 +100,19 @@ class TruthObserver:
         self.t_start: float | None = None
 
     # -- the on_tick callback -----------------------------------------------------------------
+
+    @classmethod
+    def for_robot(cls, robot: Any, *, path_every_s: float = 0.0) -> TruthObserver:
+        """The observer of a :class:`~gh_bt.sim.SimRobot`: its world, truth and body size."""
+
+        return cls(
+            robot.world,
+            robot.truth,
+            robot_length_m=robot.description.length_m,
+            robot_width_m=robot.description.width_m,
+            path_every_s=path_every_s,
+        )
+
     def __call__(self, ex: Any) -> None:
         if self._nodes is None:
             self._nodes = [n for n in ex.nodes if isinstance(n, _WATCHED)]

@@ -137,13 +137,7 @@ def run_trial(spec: TrialSpec, model: TrialModel | None = None) -> TrialResult:
         start_offset_m=spec.start_offset_m,
         start_yaw_deg=spec.start_yaw_deg,
     )
-    observer = TruthObserver(
-        robot.world,
-        robot.truth,
-        robot_length_m=robot.description.length_m,
-        robot_width_m=robot.description.width_m,
-        path_every_s=spec.path_every_s,
-    )
+    observer = TruthObserver.for_robot(robot, path_every_s=spec.path_every_s)
     try:
         with model.patch():
             summary = run_mission(mission, robot, on_tick=observer)
