@@ -53,20 +53,27 @@ def estimate_boundary(
             intersected with the robot's x axis.
     """
 
-    s = math.sqrt(1.0 + m * m)
-    along_all = (qx + m * (qy - c)) * (1.0 / s)
-    lat_all = np.abs((qy - c - m * qx) * (1.0 / s))
-    band = (lat_all >= params.canopy_clearance_m) & (lat_all <= params.canopy_outer_m)
-    high = np.flatnonzero((h > 0.15 + 2.0 * sigma) & (h < 1.5))
-    qx, qy, sg = qx[high], qy[high], sigma[high]
-    lat = (qy - c - m * qx) * (1.0 / s)
-    alat = np.abs(lat)
-    zone = (alat >= params.canopy_clearance_m) & (alat <= params.canopy_outer_m)
-    n = int(np.count_nonzero(zone))
-    if n < params.min_boundary_points:
+    inv_s = 1.0 / math.sqrt(1.0 + m * m)
+    s = 1.0 / inv_s
+    # lateral distance of every point from the centreline; the band beside the working path
+    lat_all = qy - m * qx
+    lat_all -= c
+    lat_all *= inv_s
+    alat = np.abs(lat_all)
+    band = alat >= params.canopy_clearance_m
+    band &= alat <= params.canopy_outer_m
+    high = h > 0.15 + 2.0 * sigma
+    high &= h < 1.5
+    high &= band
+    zone = np.flatnonzero(high)
+    if zone.size < params.min_boundary_points:
         return None, "no crop canopy beside the working path in view"
-    qx, qy, la, sg = qx[zone], qy[zone], lat[zone], sg[zone]
-    a = (qx + m * (qy - c)) * (1.0 / s)
+    qxz, la, sg = qx[zone], lat_all[zone], sigma[zone]
+    # position along the rail direction: (qx + m (qy - c)) / s
+    a = qy[zone] - c
+    a *= m
+    a += qxz
+    a *= inv_s
     # Without the rail the edge is not perpendicular to the axes used, and a pooled estimate
     # would find the nearer end of a slanted edge: take the front on each side separately and
     # the edge line through both.
@@ -77,12 +84,22 @@ def estimate_boundary(
     # view, what lies "in front" of the nearest canopy seen is canopy seen from above (low parts,
     # floor through gaps), not a clean floor strip.
     front = front_surface(a, sg)
-    strip = band & (lat_all >= FLOOR_CHECK_LAT_M) & (along_all < front - FLOOR_BEFORE_EDGE_M)
-    on_floor = np.abs(h) < 0.03 + 2.0 * sigma
-    floor_seen = int(np.count_nonzero(strip & on_floor))
-    other = int(np.count_nonzero(strip & ~on_floor))
-    near = band & (lat_all >= FLOOR_CHECK_LAT_M)
-    depth_of_strip = front - float(along_all[near].min()) if near.any() else 0.0
+    band &= alat >= FLOOR_CHECK_LAT_M
+    near = np.flatnonzero(band)
+    if near.size:
+        along = qy[near] - c
+        along *= m
+        along += qx[near]
+        along *= inv_s
+        depth_of_strip = front - float(along.min())
+        strip = along < front - FLOOR_BEFORE_EDGE_M
+        hn, sn = h[near], sigma[near]
+        on_floor = np.abs(hn) < 0.03 + 2.0 * sn
+        n_strip = int(np.count_nonzero(strip))
+        floor_seen = int(np.count_nonzero(strip & on_floor))
+        other = n_strip - floor_seen
+    else:
+        depth_of_strip, floor_seen, other = 0.0, 0, 0
     if (
         depth_of_strip < MIN_FLOOR_STRIP_M
         or floor_seen < max(params.min_boundary_points // 4, 6)
@@ -145,16 +162,25 @@ def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 8) -> floa
     first = int(np.argmax(counts >= max(3.0, FRONT_SHARE * counts.max())))
     est = lo + (first + 0.5) * bin_m
     # what lies far behind the front never enters the window: drop it once
-    keep = a < est + 0.3 + 3.0 * float(sigma.max(initial=0.0))
+    keep = np.flatnonzero(a < est + 0.3 + 3.0 * float(sigma.max(initial=0.0)))
     a, sigma = a[keep], sigma[keep]
     inv = 1.0 / (sigma * sigma)
+    # sample i is in the window while a_i - sigma_i < est < a_i + 3 sigma_i
+    lo_w = a - sigma
+    hi_w = sigma * 3.0
+    hi_w += a
+    sums = np.empty((2, a.size))  # inverse-variance weights and weighted corrected samples
+    sums[0] = inv
+    np.multiply(sigma, -_TRUNC_MEAN, out=sums[1])
+    sums[1] += a
+    sums[1] *= inv
     for _ in range(iterations):
-        r = (a - est) / sigma
-        win = (r > -3.0) & (r < 1.0)
-        wsum = float(inv[win].sum())
+        win = lo_w < est
+        win &= hi_w > est
+        wsum, wa = (sums @ win).tolist()
         if wsum <= 0.0:
             break
-        new = float(((a[win] - _TRUNC_MEAN * sigma[win]) * inv[win]).sum() / wsum)
+        new = wa / wsum
         if abs(new - est) < 2e-4:
             est = new
             break

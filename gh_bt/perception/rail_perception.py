@@ -28,7 +28,7 @@ from gh_bt.messages import Correction, DepthFrame, RailMeasurement
 from gh_bt.perception.boundary import estimate_boundary, roi_depth
 from gh_bt.perception.floor import FloorPlane, fit_floor
 from gh_bt.perception.params import PerceptionParams
-from gh_bt.perception.rails import PairFit, PairGuess, fit_pair_rays, search_pair
+from gh_bt.perception.rails import PairFit, PairGuess, PipePixels, fit_pair_rays, search_pair
 from gh_bt.perception.tables import CameraTables
 
 
@@ -52,19 +52,9 @@ class RailPerception:
         self._half_k = float(self.params.fine_samples_per_row // 2)
         self._k = np.arange(-self._half_k, self._half_k + 1.0)
         self._rows = np.arange(k.height)
-        self._t_unit = np.linspace(0.0, 1.0, 24)
+        self._yn = (self._rows - k.ppy) / k.fy  # normalised image y of each row
         self._rot = camera.mount.rotation
         self._trans = camera.mount.translation
-
-    def _project(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Robot-frame points (N, 3) to columns, rows and optical depth (pinhole, cached pose)."""
-
-        k = self.camera.intrinsics
-        o = (pts - self._trans) @ self._rot
-        z = o[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / z
-        return k.fx * o[:, 0] * inv + k.ppx, k.fy * o[:, 1] * inv + k.ppy, z
 
     # -- public --------------------------------------------------------------------------
     def measure(self, frame: DepthFrame, want: Correction | None = None) -> RailMeasurement:
@@ -177,16 +167,13 @@ class RailPerception:
         noise_scale: float,
     ) -> tuple[PairFit | None, str]:
         p = self.params
-        o = self.tables.t
-        origin = np.array(floor.to_floor(o[0], o[1], o[2]), dtype=np.float64)
-        pts = self._pipe_windows(depth, floor, guess, qx_min, noise_scale)
-        if pts is None:
+        pix = self._pipe_windows(depth, floor, guess, qx_min, noise_scale)
+        if pix is None:
             return None, "rail pair out of view"
-        z, sigma, side, rays = pts
         # One wide step from the coarse guess, then the fine fit on the pixels near it. The
         # windows' margin covers what the coarse guess can be off by: re-centring them and
         # fitting again changed no result in the evaluation.
-        fit = fit_pair_rays(origin, *rays, z, sigma, side, guess, p, wide_margin_m=0.03)
+        fit = fit_pair_rays(pix, guess, p)
         names = ("left", "right")
         for name, st in zip(names, fit.pipes, strict=True):
             if st.inliers < p.min_pipe_inliers:
@@ -211,60 +198,121 @@ class RailPerception:
         guess: PairGuess,
         qx_min: float,
         noise_scale: float,
-    ) -> tuple[np.ndarray, ...] | None:
-        """Floor-frame points in windows along the predicted images of both pipes."""
+    ) -> PipePixels | None:
+        """Valid depth pixels in windows along the predicted images of both pipes.
+
+        A pipe axis is a straight 3-D line, so its pinhole image is a straight line too and,
+        row by row, the point of the axis a row sees follows in closed form: no projection of
+        sample points and no interpolation. Rows are taken about evenly along the pipe (dense
+        far away, sparse near), and a fixed number of columns per row across a window of the
+        pipe's width plus a margin.
+        """
 
         p = self.params
         cam = self.camera
         k = cam.intrinsics
-        t0 = max(qx_min - 0.2, 0.05)
-        t = t0 * ((cam.mount.x + p.max_range_m) / t0) ** self._t_unit
-        s = math.sqrt(1.0 + guess.m * guess.m)
-        n = t.size
-        q = np.empty((2 * n, 3))
-        q[:, 0] = np.concatenate([t, t])
-        q[:n, 1] = guess.c + guess.m * t + p.gauge_m * s / 2.0
-        q[n:, 1] = guess.c + guess.m * t - p.gauge_m * s / 2.0
-        q[:, 2] = p.pipe_height_m
-        u_all, v_all, z_all = self._project(floor.to_robot(q))
-        flat_parts, side_parts = [], []
-        for sgn, sl in ((1.0, slice(0, n)), (-1.0, slice(n, 2 * n))):
-            u, v, zc = u_all[sl], v_all[sl], z_all[sl]
-            ok = zc > 0.05
-            if ok.sum() < 2:
+        m = guess.m
+        s = math.sqrt(1.0 + m * m)
+        # optical frame o = a_mat @ q + b_vec for floor-frame points q
+        a_mat = self._rot.T @ floor.rotation
+        b_vec = self._rot.T @ (floor.origin - self._trans)
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a_mat.tolist()
+        b0, b1, b2 = b_vec.tolist()
+        # the axis q(t) = (t, y_side + m t, pipe height): o(t) = o0 + t * od
+        odx, ody, odz = a00 + m * a01, a10 + m * a11, a20 + m * a21
+        t_near = max(qx_min - 0.2, 0.05)
+        t_far = cam.mount.x + p.max_range_m
+        rows_parts, t_parts = [], []
+        o0s = []
+        for sgn in (1.0, -1.0):
+            y_side = guess.c + sgn * p.gauge_m * s / 2.0
+            o0x = a01 * y_side + a02 * p.pipe_height_m + b0
+            o0y = a11 * y_side + a12 * p.pipe_height_m + b1
+            o0z = a21 * y_side + a22 * p.pipe_height_m + b2
+            ta, tb = t_near, t_far
+            # in front of the camera only (optical depth > 5 cm)
+            if odz > 1e-12:
+                ta = max(ta, (0.05 - o0z) / odz)
+            elif odz < -1e-12:
+                tb = min(tb, (0.05 - o0z) / odz)
+            elif o0z <= 0.05:
                 continue
-            u, v, zc = u[ok], v[ok], zc[ok]
-            order = np.argsort(v)
-            u, v, zc = u[order], v[order], zc[order]
-            v0 = max(int(math.ceil(v[0])), 0)
-            v1 = min(int(math.floor(v[-1])), k.height - 1)
+            if tb <= ta:
+                continue
+            va = k.fy * (o0y + ta * ody) / (o0z + ta * odz) + k.ppy
+            vb = k.fy * (o0y + tb * ody) / (o0z + tb * odz) + k.ppy
+            v0 = max(int(math.ceil(min(va, vb))), 0)
+            v1 = min(int(math.floor(max(va, vb))), k.height - 1)
             if v1 < v0:
                 continue
-            rows = self._rows[v0 : v1 + 1]
-            zr = np.interp(rows, v, zc)
-            # Sample rows about evenly along the pipe (dense far away, sparse near) and a fixed
-            # number of columns per row across a window of the pipe's width plus a margin.
-            step = np.clip(np.rint(p.fine_row_density_m / zr), 1, 8).astype(np.intp)
-            keep = rows % step == 0
-            rows, zr = rows[keep], zr[keep]
-            ur = np.interp(rows, v, u)
-            half = (p.pipe_radius_m + p.fine_margin_m) * k.fx / zr
-            cstep = np.maximum(np.ceil(half / self._half_k), 1.0)
-            cols = np.rint(ur)[:, None] + self._k[None, :] * cstep[:, None]
-            inside = (cols >= 0) & (cols < k.width)
-            rr = np.broadcast_to(rows[:, None], cols.shape)[inside]
-            flat_parts.append(rr * k.width + cols[inside].astype(np.intp))
-            side_parts.append(np.full(rr.size, sgn))
-        if len(flat_parts) < 2:
+            yn = self._yn[v0 : v1 + 1]
+            t = yn * o0z
+            t -= o0y
+            t /= ody - yn * odz
+            rows_parts.append(self._rows[v0 : v1 + 1])
+            t_parts.append(t)
+            o0s.append((o0x, o0z, yn.size))
+        if len(rows_parts) < 2:
             return None
-        flat = np.concatenate(flat_parts)
-        side = np.concatenate(side_parts)
+        n_l = o0s[0][2]
+        rows = np.concatenate(rows_parts)
+        t = np.concatenate(t_parts)
+        o0x = np.empty(rows.size)
+        o0x[:n_l], o0x[n_l:] = o0s[0][0], o0s[1][0]
+        o0z = np.empty(rows.size)
+        o0z[:n_l], o0z[n_l:] = o0s[0][1], o0s[1][1]
+        zr = t * odz
+        zr += o0z
+        step = np.rint(p.fine_row_density_m / zr)
+        np.clip(step, 1.0, 8.0, out=step)
+        keep = np.flatnonzero(rows % step.astype(np.intp) == 0)
+        n_l = int(np.searchsorted(keep, n_l))
+        rows, t, zr, o0x = rows[keep], t[keep], zr[keep], o0x[keep]
+        ur = t * odx
+        ur += o0x
+        ur *= k.fx
+        ur /= zr
+        ur += k.ppx
+        # columns: a fixed number per row, spread over the pipe's width plus the margin
+        cstep = ((p.pipe_radius_m + p.fine_margin_m) * k.fx / self._half_k) / zr
+        np.ceil(cstep, out=cstep)
+        np.maximum(cstep, 1.0, out=cstep)
+        cols = np.rint(ur)[:, None] + self._k[None, :] * cstep[:, None]
+        n_l *= self._k.size
+        cols = cols.ravel()
+        flat = np.repeat(rows * k.width, self._k.size)
+        if cols.min() < 0.0 or cols.max() >= k.width:
+            inside = np.flatnonzero((cols >= 0.0) & (cols < k.width))
+            n_l = int(np.searchsorted(inside, n_l))
+            cols, flat = cols[inside], flat[inside]
+        flat += cols.astype(np.intp)
         d = depth.ravel()[flat]
-        good = d > 0
-        flat, side = flat[good], side[good]
-        z = d[good].astype(np.float64) * cam.depth_scale
-        rays = floor.rotation.T @ np.take(self.tables.rays3, flat, axis=1)  # floor frame (3, n)
-        return z, p.sigma(z) * noise_scale, side, rays
+        good = np.flatnonzero(d)
+        n_l = int(np.searchsorted(good, n_l))
+        flat = flat[good]
+        data = np.empty((6, good.size))
+        # floor-frame ray directions (3, n)
+        tb = self.tables
+        if tb.separable:
+            # pinhole: the optical ray of pixel (v, u) is (xn[u], yn[v], 1), no table gather
+            to_floor = floor.rotation.T @ self._rot
+            v, u = np.divmod(flat, k.width)
+            np.outer(to_floor[:, 0], tb.xn[u], out=data[:3])
+            data[:3] += np.outer(to_floor[:, 1], self._yn[v])
+            data[:3] += to_floor[:, 2:3]
+        else:
+            np.matmul(floor.rotation.T, np.take(tb.rays3, flat, axis=1), out=data[:3])
+        z = data[3]
+        np.multiply(d[good], cam.depth_scale, out=z)
+        sigma = data[4]
+        np.multiply(z, z, out=sigma)
+        sigma *= p.depth_rms_coeff
+        np.maximum(sigma, p.depth_rms_min_m, out=sigma)
+        sigma *= noise_scale
+        data[5, :n_l] = p.gauge_m / 2.0
+        data[5, n_l:] = -p.gauge_m / 2.0
+        origin = floor.rotation.T @ (self.tables.t - floor.origin)
+        return PipePixels(origin, data, n_l)
 
     def _confidence(self, fit: PairFit) -> float:
         p = self.params

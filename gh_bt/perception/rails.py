@@ -149,67 +149,86 @@ def _search_grid(params: PerceptionParams) -> _SearchGrid:
     )  # fmt: skip
 
 
+#: Rows of :attr:`PipePixels.data`.
+DX, DY, DZ, Z, SIGMA, HG = range(6)
+
+
+@dataclass(frozen=True)
+class PipePixels:
+    """Depth pixels sampled along both pipes' predicted images, in the floor frame.
+
+    Attributes:
+        origin: the common origin of the pixels' rays, the camera centre (floor frame, m).
+        data: (6, n) float64, one pixel per column; rows ``DX, DY, DZ`` its ray direction per
+            unit optical depth (floor frame), ``Z`` its measured optical depth (m), ``SIGMA`` the
+            depth noise there (m), ``HG`` the signed half gauge of its pipe (+gauge/2 for the
+            left pipe, -gauge/2 for the right one, m).
+        split: the first ``split`` columns are the left pipe's pixels, the rest the right's.
+    """
+
+    origin: np.ndarray
+    data: np.ndarray
+    split: int
+
+    def take(self, idx: np.ndarray) -> PipePixels:
+        """The pixels at the ascending column indices ``idx`` (one gather for all rows)."""
+
+        split = int(np.searchsorted(idx, self.split))
+        return PipePixels(self.origin, np.take(self.data, idx, axis=1), split)
+
+
 def fit_pair_rays(
-    origin: np.ndarray,
-    dx: np.ndarray,
-    dy: np.ndarray,
-    dz: np.ndarray,
-    z: np.ndarray,
-    sigma: np.ndarray,
-    side: np.ndarray,
+    pix: PipePixels,
     start: PairGuess | PairFit,
     params: PerceptionParams,
     *,
     iterations: int = 3,
     margin_m: float = 0.012,
-    wide_margin_m: float | None = None,
 ) -> PairFit:
     """Refine the pair by comparing measured depth with the depth the model predicts per pixel.
 
-    Each pixel's ray (floor frame: common ``origin``, directions ``dx, dy, dz`` per unit optical
-    depth) is intersected with its pipe's cylinder; where it hits, the predicted optical depth
-    is compared with the measured ``z`` (m). Unlike the point-to-surface distance this never
-    mistakes a floor pixel beside a pipe for a pipe pixel, which matters far away where the depth
-    noise is as large as the pipe. Gauss-Newton with Tukey weights on ``(z - predicted) / sigma``.
+    Each pixel's ray is intersected with its pipe's cylinder; where it hits, the predicted
+    optical depth is compared with the measured one (m). Unlike the point-to-surface distance
+    this never mistakes a floor pixel beside a pipe for a pipe pixel, which matters far away
+    where the depth noise is as large as the pipe. Gauss-Newton with Tukey weights on
+    ``(z - predicted) / sigma``.
 
-    Only pixels whose ray passes within ``margin_m`` of the pipes take part. From a coarse
-    ``PairGuess`` with ``wide_margin_m`` set, one step with that margin and a wide noise scale
-    comes first.
+    From a coarse ``PairGuess`` one step on every second pixel with a wide noise scale (at
+    least 2 cm, so a guess a few centimetres off still finds its pipes) comes first; only rays
+    that hit the model cylinders take part in a step. Then ``iterations`` fine steps on the
+    pixels whose ray passes within ``margin_m`` of its pipe's axis.
     """
 
     c, m = start.c, start.m
-    wide = not isinstance(start, PairFit)
-    dh = 0.0 if wide else start.dh
-    all_pts = (dx, dy, dz, z, sigma, side)
-    pts = all_pts
-    if wide and wide_margin_m is not None:
-        pts = _near_pipes(origin, pts, c, m, dh, params.pipe_radius_m + wide_margin_m, params)
-        # the wide step only positions the pipes for the fine fit: every second pixel will do
-        half = tuple(a[::2] for a in pts)
-        c, m, dh, _, _ = _gauss_newton(origin, half, c, m, dh, params, 1, True)
-        wide = False
-    pts = _near_pipes(origin, pts, c, m, dh, params.pipe_radius_m + margin_m, params)
-    c, m, dh, it, (ok, e, w, lam) = _gauss_newton(origin, pts, c, m, dh, params, iterations, wide)
-    dx, dy, dz, z, sigma, side = pts
-    ox = float(origin[0])
-    raised = _raised_fractions(origin, all_pts, c, m, dh, params)
-    inlier = ok & (w > 0) & (np.abs(e) < 2.5 * sigma)
+    dh = start.dh if isinstance(start, PairFit) else 0.0
+    if isinstance(start, PairGuess):
+        half = pix.data[:, ::2]
+        c, m, dh, _, _ = _gauss_newton(pix.origin, half, c, m, dh, params, 1, True)
+    near = _near_pipes(pix, c, m, dh, params.pipe_radius_m + margin_m, params)
+    pts = pix.take(near)
+    c, m, dh, it, (ok, e, w, px) = _gauss_newton(pts.origin, pts.data, c, m, dh, params,
+                                                 iterations, False)  # fmt: skip
+    raised = _raised_fractions(pix, c, m, dh, params)
+    sigma = pts.data[SIGMA]
+    inlier = (w > 0.0) & (np.abs(e) < 2.5 * sigma)
+    # Pixels that see *through* the model pipe contradict it; nearer depth (a leaf) does not.
+    through = ok & (e > 2.5 * sigma)
+    r2 = e / sigma
+    r2 *= r2
     stats = []
-    for k, sgn in enumerate((1.0, -1.0)):
-        mine = side == sgn
-        sel = inlier & mine
-        n = int(sel.sum())
+    for k, sl in enumerate((slice(0, pts.split), slice(pts.split, None))):
+        sel = inlier[sl]
+        n = int(np.count_nonzero(sel))
         agree = 0.0
         if n >= 2:
-            xs = ox + lam[sel] * dx[sel]
+            xs = px[sl][sel]
             lo, hi = float(xs.min()), float(xs.max())
             extent = hi - lo
-            rms = float(np.sqrt(np.mean((e[sel] / sigma[sel]) ** 2)))
-            # Over the stretch where the pipe was seen (pipes start and end): pixels that see
-            # *through* the model pipe contradict it; nearer depth (a leaf on it) does not.
-            hx = ox + lam * dx
-            through = ok & mine & (hx >= lo) & (hx <= hi) & (e > 2.5 * sigma)
-            agree = n / (n + int(np.count_nonzero(through)))
+            rms = math.sqrt(float(r2[sl] @ sel) / n)
+            # ... counted over the stretch where the pipe was seen (pipes start and end)
+            hx = px[sl]
+            n_through = int(np.count_nonzero(through[sl] & (hx >= lo) & (hx <= hi)))
+            agree = n / (n + n_through)
         else:
             extent, rms = 0.0, float("inf")
         stats.append(PipeStats(n, extent, rms, raised[k], agree))
@@ -217,31 +236,32 @@ def fit_pair_rays(
 
 
 def _near_pipes(
-    origin: np.ndarray,
-    pts: tuple[np.ndarray, ...],
-    c: float,
-    m: float,
-    dh: float,
-    reach_m: float,
-    params: PerceptionParams,
-) -> tuple[np.ndarray, ...]:
-    """The pixels whose ray passes within ``reach_m`` of its pipe's axis."""
+    pix: PipePixels, c: float, m: float, dh: float, reach_m: float, params: PerceptionParams
+) -> np.ndarray:
+    """Column indices (ascending) of the pixels whose ray passes within ``reach_m`` of its pipe's
+    axis."""
 
-    dx, dy, dz, z, sigma, side = pts
-    ox, oy, oz = (float(v) for v in origin)
-    s = math.sqrt(1.0 + m * m)
-    u0 = (oy - c - m * ox) / s - (params.gauge_m / 2.0) * side
-    du = (dy - m * dx) / s
+    dx, dy, dz, _, _, hg = pix.data
+    ox, oy, oz = pix.origin.tolist()
+    inv_s = 1.0 / math.sqrt(1.0 + m * m)
+    u0 = (oy - c - m * ox) * inv_s - hg
+    du = dy - m * dx
+    du *= inv_s
     w0 = oz - (params.pipe_height_m + dh)
-    a = du * du + dz * dz
-    b = u0 * du + w0 * dz
-    near = np.flatnonzero(b * b > a * (u0 * u0 + (w0 * w0 - reach_m * reach_m)))
-    return dx[near], dy[near], dz[near], z[near], sigma[near], side[near]
+    a = du * du
+    a += dz * dz
+    b = u0 * du
+    b += w0 * dz
+    u0 *= u0
+    u0 += w0 * w0 - reach_m * reach_m
+    u0 *= a
+    b *= b
+    return np.flatnonzero(b > u0)
 
 
 def _gauss_newton(
     origin: np.ndarray,
-    pts: tuple[np.ndarray, ...],
+    data: np.ndarray,
     c: float,
     m: float,
     dh: float,
@@ -249,28 +269,31 @@ def _gauss_newton(
     iterations: int,
     wide: bool,
 ) -> tuple[float, float, float, int, tuple[np.ndarray, ...]]:
-    """Gauss-Newton iterations of the ray-cylinder fit; returns (c, m, dh, iterations, state)."""
+    """Gauss-Newton iterations of the ray-cylinder fit on :class:`PipePixels` data rows.
 
-    dx, dy, dz, z, sigma, side = pts
+    Returns (c, m, dh, iterations run, state) with the state of the last evaluation: per pixel
+    whether its ray hits its cylinder, the residual ``z - predicted`` (m), the weight, and the
+    hit point's floor-frame x (m).
+    """
+
+    dx, dy, dz, z, sigma, hg = data
     r = params.pipe_radius_m
-    ox, oy, oz = (float(v) for v in origin)
-    half_g_side = (params.gauge_m / 2.0) * side
+    ox, oy, oz = origin.tolist()
     prior_dh = 1.0 / (0.02**2)
     inv_var = 1.0 / (sigma * sigma)
-    inv_tukey = 1.0 / (_TUKEY * sigma)
-    inv_tukey_wide = 1.0 / (_TUKEY * np.maximum(sigma, 0.02))
+    inv_tukey = 1.0 / (_TUKEY * (np.maximum(sigma, 0.02) if wide else sigma))
     dz2 = dz * dz
     graze = (0.15 * r) ** 2
     it = 0
     ok = np.zeros(z.shape, bool)
     e = np.zeros_like(z)
     w = np.zeros_like(z)
-    lam = np.zeros_like(z)
+    px = np.zeros_like(z)
     g = np.empty((3, z.size))  # Jacobian rows (contiguous): d lambda / d(c, m, dh)
     for it in range(1, iterations + 1):
         s = math.sqrt(1.0 + m * m)
         inv_s = 1.0 / s
-        u0 = (oy - c - m * ox) * inv_s - half_g_side
+        u0 = (oy - c - m * ox) * inv_s - hg
         du = dy - m * dx
         du *= inv_s
         w0 = oz - (params.pipe_height_m + dh)
@@ -290,7 +313,7 @@ def _gauss_newton(
         np.negative(lam, out=lam)
         ok &= lam > 0
         e = z - lam
-        uu = e * (inv_tukey_wide if it == 1 and wide else inv_tukey)
+        uu = e * inv_tukey
         w = uu * uu
         np.subtract(1.0, w, out=w)
         np.maximum(w, 0.0, out=w)
@@ -304,7 +327,7 @@ def _gauss_newton(
         px = lam * dx
         px += ox
         np.multiply(us, -inv_s, out=g[0])
-        uu += half_g_side
+        uu += hg
         uu *= us
         uu *= m * inv_s * inv_s
         np.multiply(g[0], px, out=g[1])
@@ -326,16 +349,11 @@ def _gauss_newton(
         dh = min(max(dh + step[2], -_DH_MAX), _DH_MAX)
         if it >= 2 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
             break
-    return c, m, dh, it, (ok, e, w, lam)
+    return c, m, dh, it, (ok, e, w, px)
 
 
 def _raised_fractions(
-    origin: np.ndarray,
-    pts: tuple[np.ndarray, ...],
-    c: float,
-    m: float,
-    dh: float,
-    params: PerceptionParams,
+    pix: PipePixels, c: float, m: float, dh: float, params: PerceptionParams
 ) -> tuple[float, float]:
     """Per pipe (left, right): share of the points over its footprint that stand well above it.
 
@@ -343,18 +361,23 @@ def _raised_fractions(
     it). A wall or the canopy edge at pipe height fails this test.
     """
 
-    dx, dy, dz, z, sigma, side = pts
+    dx, dy, dz, z, sigma, hg = pix.data
+    ox, oy, oz = pix.origin.tolist()
     r = params.pipe_radius_m
-    s = math.sqrt(1.0 + m * m)
-    qx = origin[0] + z * dx
-    qy = origin[1] + z * dy
-    h = origin[2] + z * dz
-    dhor = (qy - c - m * qx) * (1.0 / s) - (params.gauge_m / 2.0) * side
+    inv_s = 1.0 / math.sqrt(1.0 + m * m)
+    # horizontal offset of each point from its pipe's axis: (qy - c - m qx) / s - hg
+    dhor = dy - m * dx
+    dhor *= z
+    dhor *= inv_s
+    dhor += (oy - c - m * ox) * inv_s
+    dhor -= hg
     over = np.abs(dhor) < r
-    tall = over & (h > params.pipe_height_m + dh + r + np.maximum(0.04, 3.0 * sigma))
+    # height above the axis top: h = oz + z dz > pipe_height + dh + r + max(0.04, 3 sigma)
+    top = z * dz
+    top -= np.maximum(0.04, 3.0 * sigma)
+    tall = over & (top > params.pipe_height_m + dh + r - oz)
     out = []
-    for sgn in (1.0, -1.0):
-        mine = side == sgn
-        n_over = int(np.count_nonzero(over & mine))
-        out.append(np.count_nonzero(tall & mine) / n_over if n_over else 1.0)
+    for sl in (slice(0, pix.split), slice(pix.split, None)):
+        n_over = int(np.count_nonzero(over[sl]))
+        out.append(np.count_nonzero(tall[sl]) / n_over if n_over else 1.0)
     return out[0], out[1]

@@ -31,6 +31,10 @@ class CameraTables:
         sample_rays3: the sample set's rays, (3, N) float64.
         ref_row: the reference row round(ppy) (px).
         roi_flat: flat pixel indices of the ROI-depth window.
+        separable: the camera has no distortion, so the optical ray of pixel (v, u) is
+            ``(xn[u], yn[v], 1)``: rays of scattered pixels are computed from two small
+            tables instead of gathered from ``rays3`` (cheaper than 3 cache misses a pixel).
+        xn, yn: normalised image coordinates of each column (W,) and row (H,) (pinhole).
     """
 
     rx: np.ndarray
@@ -43,6 +47,9 @@ class CameraTables:
     roi_flat: np.ndarray
     rays3: np.ndarray
     sample_rays3: np.ndarray
+    separable: bool
+    xn: np.ndarray
+    yn: np.ndarray
 
     @staticmethod
     def build(camera: CameraModel, params: PerceptionParams) -> CameraTables:
@@ -69,11 +76,15 @@ class CameraTables:
         crz = rz.ravel()[sample_flat]
         ref_row = int(min(max(round(camera.intrinsics.ppy), 0), camera.height - 1))
         roi_flat = roi_pixels(camera, params, ref_row, rz, ry)
+        k = camera.intrinsics
         return CameraTables(
             rx, ry, rz, camera.mount.translation.astype(np.float64), sample_flat,
             int(grid.sum()), ref_row, roi_flat,
             np.stack([rx.ravel(), ry.ravel(), rz.ravel()]).astype(np.float64),
             np.stack([crx, cry, crz]).astype(np.float64),
+            not k.has_distortion,
+            (np.arange(w) - k.ppx) / k.fx,
+            (np.arange(h) - k.ppy) / k.fy,
         )  # fmt: skip
 
 
