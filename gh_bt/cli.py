@@ -32,6 +32,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gh_bt.sim.cli",
     "gh_bt.perception.cli",
     "gh_bt.drivers.cli",
+    "gh_bt.calibrate_cli",
 )
 
 

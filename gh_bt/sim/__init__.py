@@ -1,6 +1,8 @@
-"""The greenhouse simulator: world, depth renderer, ground truth and a simulated robot."""
+"""The greenhouse simulator: world, depth renderer, ground truth, camera mount error and a
+simulated robot."""
 
 from gh_bt.sim.clock import SimClock
+from gh_bt.sim.mount import MountError, as_built_mount_error
 from gh_bt.sim.pose import Pose2D
 from gh_bt.sim.render import CONDITIONS, DepthRenderer
 from gh_bt.sim.robot import CommandRefused, SimEvent, SimRobot, SimTruth
@@ -12,11 +14,13 @@ __all__ = [
     "CommandRefused",
     "DepthRenderer",
     "GroundTruth",
+    "MountError",
     "Pose2D",
     "SimClock",
     "SimEvent",
     "SimRobot",
     "SimTruth",
     "World",
+    "as_built_mount_error",
     "ground_truth",
 ]

@@ -26,6 +26,10 @@ Sensors, each with its own sample clock: proximity (50 Hz, hysteresis), TF-03 Li
 frame returned was captured at least one frame period earlier and is stamped with its capture
 time).
 
+Camera mount error (:mod:`gh_bt.sim.mount`): frames are rendered through the *true* camera,
+``robot.camera`` (the believed one, which perception uses and which frames carry) plus
+``mount_error``. Without an error the two are the same object.
+
 Determinism: the same world, description, seed, start and sequence of calls give the same run
 bit for bit (the physics draws from one generator in a fixed order; each camera frame has its
 own generator keyed by seed and frame number).
@@ -46,6 +50,7 @@ from gh_bt.messages import BodyVelocity, DepthFrame, SensorSnapshot, WheelSet
 from gh_bt.sim.clock import SimClock
 from gh_bt.sim.dynamics import Drive, SlipModel
 from gh_bt.sim.faults import FaultInjector, FaultPlan
+from gh_bt.sim.mount import MountError
 from gh_bt.sim.pose import Pose2D
 from gh_bt.sim.render import DepthRenderer, condition_named
 from gh_bt.sim.sensors import LidarModel, LidarReading, ProximityModel, steel_distance
@@ -120,6 +125,18 @@ class SimTruth:
         return r._rail if r._rail is not None else r.world.rail_index_near(r._pose.y)
 
     @property
+    def mount_error(self) -> MountError:
+        """True camera mount minus the one the robot believes in (``robot.camera``)."""
+
+        return self._robot.mount_error
+
+    @property
+    def camera(self) -> CameraModel:
+        """The camera as it truly is (the simulator renders through it)."""
+
+        return self._robot.true_camera
+
+    @property
     def events(self) -> tuple[SimEvent, ...]:
         return tuple(self._robot._events)
 
@@ -157,12 +174,15 @@ class SimRobot:
         description: the robot (limits, lag, sensor mounts).
         condition: "night" or "day" (depth camera noise and dropout).
         seed: all randomness (slip, sensor noise, exit errors, depth noise).
-        camera: the depth camera (default: the description's).
+        camera: the depth camera the robot believes in (default: the description's); it is
+            :attr:`camera`, what perception uses.
         dt: physics step (s).
         start: initial pose (default: 1.5 m before rail 0, square to it).
         camera_fps: depth frame rate (Hz).
         faults: faults to inject (:mod:`gh_bt.sim.faults`); default the world's ``faults``.
             Geometry faults change :attr:`world` (the greenhouse as it really is).
+        mount_error: how the camera truly sits relative to ``camera`` (default: exactly as
+            believed). Frames are rendered through ``mount_error.true_camera(camera)``.
     """
 
     def __init__(
@@ -176,6 +196,7 @@ class SimRobot:
         start: Pose2D | None = None,
         camera_fps: float = 30.0,
         faults: FaultPlan | None = None,
+        mount_error: MountError | None = None,
     ) -> None:
         condition_named(condition)
         if int(seed) < 0:
@@ -189,6 +210,9 @@ class SimRobot:
         #: the fault injector (None without faults); ``faults.injected`` counts what it did
         self.faults = FaultInjector(plan, seed, description) if plan else None
         self.camera = camera or description.camera
+        self.mount_error = mount_error or MountError()
+        #: the camera as it truly is: the renderer's (ground truth; perception never sees it)
+        self.true_camera = self.mount_error.true_camera(self.camera)
         self.condition = condition
         self.seed = int(seed)
         self.dt = float(dt)
@@ -453,7 +477,7 @@ class SimRobot:
         if self._frame is not None and self._frame.seq == k:
             return self._frame
         if self._renderer is None:
-            self._renderer = DepthRenderer(self.world, self.camera)
+            self._renderer = DepthRenderer(self.world, self.true_camera)
         stamp = k / self.camera_fps
         rng = np.random.default_rng([self.seed, 7, k])
         depth = self._renderer.render(self._pose_at(stamp), self.condition, rng)
