@@ -163,7 +163,7 @@ def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 8) -> floa
     est = lo + (first + 0.5) * bin_m
     # what lies far behind the front never enters the window: drop it once
     keep = np.flatnonzero(a < est + 0.3 + 3.0 * float(sigma.max(initial=0.0)))
-    a, sigma = a[keep], sigma[keep]
+    a, sigma = a[keep].astype(np.float64), sigma[keep].astype(np.float64)
     inv = 1.0 / (sigma * sigma)
     # sample i is in the window while a_i - sigma_i < est < a_i + 3 sigma_i
     lo_w = a - sigma

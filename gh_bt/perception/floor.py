@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gh_bt.perception.lsq import normal_equations_rows, solve3
+from gh_bt.perception.lsq import solve3
 
 
 @dataclass(frozen=True)
@@ -91,31 +91,42 @@ def fit_floor(
     w = (np.abs(z) < np.maximum(start_tolerance_m, 3.0 * sigma_h)).astype(np.float64)
     if np.count_nonzero(w) < min_points:
         return None
-    inv_var = 1.0 / (sigma_h * sigma_h)
-    design = np.stack([x, y, np.ones_like(x)])  # rows (3, N)
+    inv_sh = 1.0 / sigma_h
+    inv_var = inv_sh * inv_sh
+    design = np.empty((3, z.size))  # rows x, y, 1
+    design[0] = x
+    design[1] = y
+    design[2] = 1.0
+    gw = np.empty_like(design)
     scale = 1.0
     coeffs = (0.0, 0.0, 0.0)
     for it in range(iterations):
-        a, rhs = normal_equations_rows(design, w * inv_var, z)
-        sol = solve3(a, rhs)
+        w *= inv_var
+        np.multiply(design, w, out=gw)
+        sol = solve3(gw @ design.T, gw @ z)
         if sol is None:
             return None
         coeffs = sol
         rn = z - np.asarray(sol) @ design
-        rn /= sigma_h
         if it == 0:
-            u = rn * (sigma_h / (4.685 * np.maximum(sigma_h, 0.01)))
+            u = rn / (4.685 * np.maximum(sigma_h, 0.01))
         else:
+            rn *= inv_sh
             r2 = rn * rn
             near = r2 < (3.0 * scale) ** 2
             n_near = np.count_nonzero(near)
             if n_near >= min_points:
                 # RMS of a normal truncated at 3 sigma is 0.9866 sigma
-                scale = min(max(float(np.sqrt(r2[near].mean())) / 0.9866, 0.5), 4.0)
-            u = rn * (1.0 / (4.685 * scale))
-        w = np.maximum(1.0 - u * u, 0.0)
+                rms = math.sqrt(float(r2 @ near) / n_near)
+                scale = min(max(rms / 0.9866, 0.5), 4.0)
+            u = rn
+            u *= 1.0 / (4.685 * scale)
+        u *= u
+        w = np.subtract(1.0, u, out=u)
+        np.maximum(w, 0.0, out=w)
         w *= w
-        if np.count_nonzero(w) < min_points:
+        n_w = np.count_nonzero(w)
+        if n_w < min_points:
             return None
     a_, b_, c_ = coeffs
-    return FloorPlane.from_coeffs(a_, b_, c_, int(np.count_nonzero(w)), scale)
+    return FloorPlane.from_coeffs(a_, b_, c_, int(n_w), scale)

@@ -18,7 +18,6 @@ Pipeline (all in numpy, no Python loop over pixels):
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
@@ -85,39 +84,50 @@ class RailPerception:
         need_x = want in (None, Correction.X)
         p = self.params
         tb = self.tables
-        empty = RailMeasurement(stamp=frame.stamp, rail_found=False)
+        fields: dict[str, float | bool | str | None] = {}
 
         sub = depth.ravel()[tb.sample_flat]
-        valid = np.flatnonzero(sub)
         frac = np.count_nonzero(sub[: tb.n_grid]) / tb.n_grid
         if frac < p.min_valid_fraction:
-            return replace(empty, reason=f"too few valid depth pixels ({100 * frac:.1f} %)")
-        z = sub[valid].astype(np.float64)
-        z *= cam.depth_scale
-        rays = np.take(tb.sample_rays3, valid, axis=1)  # (np.take: 2-D fancy indexing is slow)
-        near = np.flatnonzero(z * rays[0] < p.max_range_m)
-        idx, z, rays = valid[near], z[near], np.take(rays, near, axis=1)
-        pts = rays * z
-        pts += tb.t[:, None]  # robot frame (3, N)
-        sigma = p.sigma(z)
-        up = np.abs(rays[2])
-        in_grid = np.flatnonzero(idx < tb.n_grid)[:: p.floor_subsample]
-        gp = np.take(pts, in_grid, axis=1)
-        sigma_h = np.maximum(sigma[in_grid] * up[in_grid], 0.001)
+            reason = f"too few valid depth pixels ({100 * frac:.1f} %)"
+            return RailMeasurement(stamp=frame.stamp, rail_found=False, reason=reason)
+        # valid and nearer than max_range_m along robot x (sub - 1 wraps 0 to the top)
+        idx = np.flatnonzero((sub - np.uint16(1)) < tb.sample_limit)
+        z = sub[idx].astype(np.float32)
+        z *= np.float32(cam.depth_scale)
+        rays = np.take(tb.sample_rays3, idx, axis=1)  # (3, N) float32, robot frame
+        # the floor fit, in float64, on every n-th point of the coarse grid (a prefix of idx)
+        n_g = int(np.searchsorted(idx, tb.n_grid))
+        zg = z[: n_g : p.floor_subsample].astype(np.float64)
+        gp = rays[:, : n_g : p.floor_subsample].astype(np.float64)
+        up_g = np.abs(gp[2])
+        gp *= zg
+        gp += tb.t[:, None]
+        sigma_h = np.maximum(p.sigma(zg) * up_g, 0.001)
         floor = fit_floor(gp[0], gp[1], gp[2], sigma_h)
-        roi = roi_depth(depth, tb.roi_flat, cam.depth_scale) if need_x else None
+        if need_x:
+            fields["roi_depth_m"] = roi_depth(depth, tb.roi_flat, cam.depth_scale)
         if floor is None:
-            return replace(empty, roi_depth_m=roi, reason="floor not found in view")
-        pts -= floor.origin[:, None]
-        qx, qy, h = floor.rotation.T @ pts
-        sigma = sigma * floor.noise_scale
+            fields["reason"] = "floor not found in view"
+            return RailMeasurement(stamp=frame.stamp, rail_found=False, **fields)  # type: ignore[arg-type]
+        # floor-frame points: R^T (t + z ray - origin) = (R^T ray) z + R^T (t - origin)
+        rt = floor.rotation.T
+        q = rt.astype(np.float32) @ rays
+        q *= z
+        q += (rt @ (tb.t - floor.origin)).astype(np.float32)[:, None]
+        qx, qy, h = q
+        ns = floor.noise_scale
+        sigma = z * z
+        sigma *= np.float32(p.depth_rms_coeff * ns)
+        np.maximum(sigma, np.float32(p.depth_rms_min_m * ns), out=sigma)
+        # heights are as noisy as the depth times the ray's vertical component
+        sigma_up = np.abs(rays[2])
+        sigma_up *= sigma
 
         reasons: list[str] = []
-        out = replace(empty, roi_depth_m=roi)
         pair: PairFit | None = None
         pair_ok = False
-        # heights are as noisy as the depth times the ray's vertical component
-        guesses = search_pair(qx, qy, h, sigma * up, p)
+        guesses = search_pair(qx, qy, h, sigma_up, p)
         if not guesses:
             if need_rail:
                 reasons.append("no rail pair in view")
@@ -127,8 +137,9 @@ class RailPerception:
             # one pipe and a canopy edge, passes weakly).
             first_why = ""
             best_conf = -1.0
+            qx_min = float(qx.min())
             for guess in guesses:
-                fit, why = self._fit(depth, floor, guess, float(qx.min()), floor.noise_scale)
+                fit, why = self._fit(depth, floor, guess, qx_min, ns)
                 if why:
                     first_why = first_why or why
                     continue
@@ -145,17 +156,20 @@ class RailPerception:
                 reasons.append(first_why)
         if pair_ok and need_rail:
             assert pair is not None
-            out = replace(out, **self._rail_fields(floor, pair, want))
+            fields.update(self._rail_fields(floor, pair, want))
         elif pair_ok:
-            out = replace(out, rail_found=True, confidence=self._confidence(pair))
+            assert pair is not None
+            fields.update(rail_found=True, confidence=self._confidence(pair))
         if need_x:
             c, m = (pair.c, pair.m) if pair_ok and pair is not None else (0.0, 0.0)
             bd, why = estimate_boundary(qx, qy, h, sigma, c, m, p, aligned=pair_ok)
             if why:
                 reasons.append(why if pair_ok else f"{why} (rail not found: robot axes used)")
             else:
-                out = replace(out, boundary_distance_m=bd)
-        return replace(out, reason="; ".join(reasons))
+                fields["boundary_distance_m"] = bd
+        fields["reason"] = "; ".join(reasons)
+        fields.setdefault("rail_found", False)
+        return RailMeasurement(stamp=frame.stamp, **fields)  # type: ignore[arg-type]
 
     # -- steps ---------------------------------------------------------------------------
     def _fit(
@@ -343,8 +357,8 @@ class RailPerception:
             if cx is not None:
                 fields["cx_px"] = cx
                 fields["cx_error_px"] = self._half_width - cx
+        fields["yaw_rad"] = float(math.atan2(d[1], d[0]))  # Y's entry prediction needs it too
         if want in (None, Correction.YAW):
-            fields["yaw_rad"] = float(math.atan2(d[1], d[0]))
             do = self._rot.T @ d
             if do[2] > 1e-6:
                 vx = float(k.fx * do[0] / do[2] + k.ppx)

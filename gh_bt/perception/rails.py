@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gh_bt.perception.lsq import normal_equations_rows, solve3
+from gh_bt.perception.lsq import solve3
 from gh_bt.perception.params import PerceptionParams
 
 _BIN_M = 0.01
@@ -82,9 +82,13 @@ def search_pair(
     r = params.pipe_radius_m
     g = _search_grid(params)
     lo_h = params.pipe_height_m - r - 0.01
-    hi_h = params.pipe_height_m + r + 0.02 + 2.0 * sigma
     reach = g.half_span + g.max_slope * float(qx.max(initial=0.0))
-    band = np.flatnonzero((h > lo_h) & (h < hi_h) & (np.abs(qy) < reach))
+    hi_h = sigma * 2.0
+    hi_h += params.pipe_height_m + r + 0.02
+    sel = h < hi_h
+    sel &= h > lo_h
+    band = np.flatnonzero(sel)
+    band = band[np.abs(qy[band]) < reach]
     if band.size < 4:
         return []
     bx, by = qx[band], qy[band]
@@ -98,7 +102,7 @@ def search_pair(
     cs = np.zeros((g.slopes.size, g.n_bins + 1), np.int64)
     np.cumsum(hist, axis=1, out=cs[:, 1:])
     win = cs[:, _WINDOW_BINS:] - cs[:, :-_WINDOW_BINS]  # win[k, j] = sum hist[k, j:j+W]
-    left = np.take_along_axis(win, g.partner, axis=1)
+    left = np.take(win, g.partner_flat)  # the window a gauge to the left of each
     score = np.minimum(win, left)
     score *= g.allowed
     out: list[PairGuess] = []
@@ -126,7 +130,7 @@ class _SearchGrid:
     half_span: float
     n_bins: int
     row_base: np.ndarray  # (K, 1) offset of each slope's histogram row
-    partner: np.ndarray  # (K, n_win) window index a gauge to the left (clipped)
+    partner_flat: np.ndarray  # (K, n_win) flat index of the window a gauge to the left (clipped)
     allowed: np.ndarray  # (K, n_win) 1 where the partner exists and the centre is in range
     centre: np.ndarray  # (K, n_win) pair centre offset (m)
 
@@ -145,7 +149,8 @@ def _search_grid(params: PerceptionParams) -> _SearchGrid:
     allowed = ((jl < n_win) & (np.abs(centre) <= params.max_lateral_m)).astype(np.int64)
     return _SearchGrid(
         slopes, float(slopes[-1]), half_span, n_bins,
-        (np.arange(n_slopes) * n_bins)[:, None], np.minimum(jl, n_win - 1), allowed, centre,
+        (np.arange(n_slopes) * n_bins)[:, None],
+        np.minimum(jl, n_win - 1) + (np.arange(n_slopes) * n_win)[:, None], allowed, centre,
     )  # fmt: skip
 
 
@@ -202,7 +207,7 @@ def fit_pair_rays(
     c, m = start.c, start.m
     dh = start.dh if isinstance(start, PairFit) else 0.0
     if isinstance(start, PairGuess):
-        half = pix.data[:, ::2]
+        half = np.ascontiguousarray(pix.data[:, ::2])  # (strided rows are slow to compute on)
         c, m, dh, _, _ = _gauss_newton(pix.origin, half, c, m, dh, params, 1, True)
     near = _near_pipes(pix, c, m, dh, params.pipe_radius_m + margin_m, params)
     pts = pix.take(near)
@@ -277,66 +282,87 @@ def _gauss_newton(
     """
 
     dx, dy, dz, z, sigma, hg = data
+    n = z.size
     r = params.pipe_radius_m
     ox, oy, oz = origin.tolist()
     prior_dh = 1.0 / (0.02**2)
-    inv_var = 1.0 / (sigma * sigma)
-    inv_tukey = 1.0 / (_TUKEY * (np.maximum(sigma, 0.02) if wide else sigma))
-    dz2 = dz * dz
+    # work rows, reused every iteration (no temporaries): dun = -du, bn = -b, t scratch
+    inv_var, inv_tk, dz2, dun, a, bn, sq, lam, t, u = np.empty((10, n))
+    gw = np.empty((3, n))
+    g = np.empty((3, n))  # Jacobian rows: d lambda / d(c, m, dh)
+    e = np.empty(n)
+    w = np.empty(n)
+    px = np.empty(n)
+    ok = np.empty(n, bool)
+    ok2 = np.empty(n, bool)
+    np.multiply(sigma, sigma, out=inv_var)
+    np.divide(1.0, inv_var, out=inv_var)
+    if wide:
+        np.maximum(sigma, 0.02, out=inv_tk)
+        inv_tk *= _TUKEY
+    else:
+        np.multiply(sigma, _TUKEY, out=inv_tk)
+    np.divide(1.0, inv_tk, out=inv_tk)
+    np.multiply(dz, dz, out=dz2)
     graze = (0.15 * r) ** 2
     it = 0
-    ok = np.zeros(z.shape, bool)
-    e = np.zeros_like(z)
-    w = np.zeros_like(z)
-    px = np.zeros_like(z)
-    g = np.empty((3, z.size))  # Jacobian rows (contiguous): d lambda / d(c, m, dh)
     for it in range(1, iterations + 1):
         s = math.sqrt(1.0 + m * m)
         inv_s = 1.0 / s
-        u0 = (oy - c - m * ox) * inv_s - hg
-        du = dy - m * dx
-        du *= inv_s
         w0 = oz - (params.pipe_height_m + dh)
-        a = du * du
+        # u = u0 = horizontal offset of the ray origin from the axis; dun = -du
+        np.subtract((oy - c - m * ox) * inv_s, hg, out=u)
+        np.multiply(dx, m * inv_s, out=dun)
+        np.multiply(dy, inv_s, out=t)
+        dun -= t
+        np.multiply(dun, dun, out=a)
         a += dz2
-        b = u0 * du
-        b += w0 * dz
-        disc = u0 * u0
-        disc += w0 * w0 - r * r
-        disc *= a
-        np.subtract(b * b, disc, out=disc)
-        ok = disc > graze * a
-        np.maximum(disc, 1e-12, out=disc)
-        sq = np.sqrt(disc, out=disc)
-        lam = b + sq
+        # bn = -b = u0 * dun - w0 * dz
+        np.multiply(u, dun, out=bn)
+        np.multiply(dz, w0, out=t)
+        bn -= t
+        # disc = b^2 - a (u0^2 + w0^2 - r^2)
+        np.multiply(u, u, out=sq)
+        sq += w0 * w0 - r * r
+        sq *= a
+        np.multiply(bn, bn, out=t)
+        np.subtract(t, sq, out=sq)
+        np.multiply(a, graze, out=t)
+        np.greater(sq, t, out=ok)
+        np.maximum(sq, 1e-12, out=sq)
+        np.sqrt(sq, out=sq)
+        np.subtract(bn, sq, out=lam)
         lam /= a
-        np.negative(lam, out=lam)
-        ok &= lam > 0
-        e = z - lam
-        uu = e * inv_tukey
-        w = uu * uu
+        np.greater(lam, 0.0, out=ok2)
+        ok &= ok2
+        np.subtract(z, lam, out=e)
+        np.multiply(e, inv_tk, out=w)
+        np.multiply(w, w, out=w)
         np.subtract(1.0, w, out=w)
         np.maximum(w, 0.0, out=w)
         w *= w
         w *= inv_var
         w *= ok
-        inv_sq = 1.0 / sq
-        uu = lam * du
-        uu += u0  # U: horizontal offset of the hit point from the pipe axis
-        us = uu * inv_sq
-        px = lam * dx
+        np.divide(1.0, sq, out=sq)  # 1 / sqrt(disc)
+        # U = u0 + lam du = u0 - lam dun
+        np.multiply(lam, dun, out=t)
+        u -= t
+        # us = U / sq  -> t
+        np.multiply(u, sq, out=t)
+        np.multiply(t, -inv_s, out=g[0])
+        np.multiply(lam, dx, out=px)
         px += ox
-        np.multiply(us, -inv_s, out=g[0])
-        uu += hg
-        uu *= us
-        uu *= m * inv_s * inv_s
         np.multiply(g[0], px, out=g[1])
-        g[1] -= uu
-        wz = lam * dz
-        wz += w0
-        np.multiply(wz, inv_sq, out=g[2])
-        np.negative(g[2], out=g[2])
-        mat, rhs = normal_equations_rows(g, w, e)
+        u += hg
+        u *= t
+        u *= m * inv_s * inv_s
+        g[1] -= u
+        np.multiply(lam, dz, out=g[2])
+        np.subtract(-w0, g[2], out=g[2])
+        g[2] *= sq
+        np.multiply(g, w, out=gw)
+        mat = gw @ g.T
+        rhs = gw @ e
         if mat[0, 0] <= 0.0:
             break
         mat[2, 2] += prior_dh

@@ -27,8 +27,13 @@ class CameraTables:
             (``n_grid`` pixels, used for the floor fit), then a denser grid where the nominal
             floor is far away (``far_floor_m`` .. ``max_range_m``), where distant pipes are only
             a few pixels wide.
-        rays3: all rays as one (3, H*W) float64 table (one gather for many pixels).
-        sample_rays3: the sample set's rays, (3, N) float64.
+        rays3: all rays as one (3, H*W) float32 table (one gather for many pixels; used for
+            cameras with distortion).
+        sample_rays3: the sample set's rays, (3, N) float32.
+        sample_limit: per sample, the largest depth value minus one (depth units, uint16)
+            that lies nearer than ``max_range_m`` along robot x from the camera, so that
+            ``(d - 1) < sample_limit`` in uint16 arithmetic (0 wraps to 65535) keeps exactly
+            the valid samples in range.
         ref_row: the reference row round(ppy) (px).
         roi_flat: flat pixel indices of the ROI-depth window.
         separable: the camera has no distortion, so the optical ray of pixel (v, u) is
@@ -47,6 +52,7 @@ class CameraTables:
     roi_flat: np.ndarray
     rays3: np.ndarray
     sample_rays3: np.ndarray
+    sample_limit: np.ndarray
     separable: bool
     xn: np.ndarray
     yn: np.ndarray
@@ -80,12 +86,26 @@ class CameraTables:
         return CameraTables(
             rx, ry, rz, camera.mount.translation.astype(np.float64), sample_flat,
             int(grid.sum()), ref_row, roi_flat,
-            np.stack([rx.ravel(), ry.ravel(), rz.ravel()]).astype(np.float64),
-            np.stack([crx, cry, crz]).astype(np.float64),
+            np.stack([rx.ravel(), ry.ravel(), rz.ravel()]).astype(np.float32),
+            np.stack([crx, cry, crz]).astype(np.float32),
+            sample_limit(crx.astype(np.float64), camera.depth_scale, params.max_range_m),
             not k.has_distortion,
             (np.arange(w) - k.ppx) / k.fx,
             (np.arange(h) - k.ppy) / k.fy,
         )  # fmt: skip
+
+
+def sample_limit(rx: np.ndarray, depth_scale: float, max_range_m: float) -> np.ndarray:
+    """Per ray (robot-frame x per unit optical depth): the depth values ``d`` (depth units) with
+    ``d * depth_scale * rx < max_range_m`` are exactly those with ``d - 1 < limit`` (uint16).
+
+    For an integer ``d`` and a real bound ``T``, ``d < T`` is ``d < ceil(T)``; rays that do not
+    point forward (``rx <= 0``) never exceed the range: their limit 65535 keeps every valid value.
+    """
+
+    with np.errstate(divide="ignore"):
+        bound = np.where(rx > 0.0, np.ceil(max_range_m / (depth_scale * rx)), 65536.0)
+    return (np.clip(bound, 1.0, 65536.0) - 1.0).astype(np.uint16)
 
 
 def roi_pixels(
