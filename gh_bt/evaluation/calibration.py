@@ -14,13 +14,20 @@ simulated robot, leaving the simulator's code alone:
 * ``canopy_jitter_m``: how ragged the crop canopy's front (the ground boundary) is;
 * ``slip``: floor wheel slip times this factor;
 * ``mount_yaw_deg`` / ``mount_pitch_deg``: the camera's true mount differs from the one
-  perception assumes (an extrinsic calibration error).
+  perception assumes by this much more than the trial's as-built error (an extrinsic
+  calibration error; the simulator's own mount error, :mod:`gh_bt.sim.mount`).
+
+The trials are the evaluation's (:func:`gh_bt.evaluation.trials.plan`): every robot has its
+as-built camera mount yaw error (``--mount-error-deg``, default 1 deg; 0 turns it off, as the
+simulator was before it modelled one), and ``--camera-calibration`` says whose robots are
+calibrated on a rail first (default ``pid``; the bang-bang runs uncalibrated).
 
 ::
 
     python -m gh_bt.evaluation.calibration [--trials N] [--mission M] [--rails R]
         [--rail-length L] [--conditions night,day] [--controller bangbang]
-        [--variants NAME,...] [--jobs J] [--json]
+        [--variants NAME,...] [--mount-error-deg SIGMA] [--camera-calibration pid|all|none]
+        [--jobs J] [--json]
 
 The default mission is ``missions/thesis.yaml`` cut down to one rail of 10 m (``--rails``,
 ``--rail-length``; 0 keeps the mission's layout): the same corrections, parameters and initial
@@ -52,8 +59,9 @@ import yaml
 from gh_bt.evaluation.metrics import GroupResult, group_trials, summarise
 from gh_bt.evaluation.runner import Progress, TrialModel, default_jobs, run_trial, run_trials
 from gh_bt.evaluation.thesis import CALIBRATION_FACTOR, thesis_band, thesis_pooled
-from gh_bt.evaluation.trials import plan
+from gh_bt.evaluation.trials import CALIBRATION_CHOICES, MOUNT_ERROR_SIGMA_DEG, plan
 from gh_bt.messages import DepthFrame
+from gh_bt.sim.mount import MountError
 
 
 @dataclass(frozen=True)
@@ -72,7 +80,7 @@ class ModelChange(TrialModel):
     mount_pitch_deg: float = 0.0
 
     @property
-    def mount_error(self) -> bool:
+    def has_mount_error(self) -> bool:
         return self.mount_yaw_deg != 0.0 or self.mount_pitch_deg != 0.0
 
     def world(self, world: Any) -> Any:
@@ -90,21 +98,16 @@ class ModelChange(TrialModel):
             )
         return d
 
-    def sim_camera(self, camera: Any) -> Any:
-        if not self.mount_error:
-            return camera
-        m = camera.mount
-        true_mount = dataclasses.replace(
-            m,
-            yaw=m.yaw + math.radians(self.mount_yaw_deg),
-            pitch=m.pitch + math.radians(self.mount_pitch_deg),
-        )
-        return dataclasses.replace(camera, mount=true_mount)
+    def mount_error(self, error: MountError) -> MountError:
+        """The trial's as-built error plus this change's extra yaw and pitch."""
+
+        if not self.has_mount_error:
+            return error
+        return error + MountError(yaw_deg=self.mount_yaw_deg, pitch_deg=self.mount_pitch_deg)
 
     def wrap(self, robot: Any) -> Any:
-        if self.frame_age_s > 0.0 or self.depth_noise != 1.0 or self.mount_error:
-            nominal = robot.description.camera if self.mount_error else None
-            robot = CameraChange(robot, self.frame_age_s, self.depth_noise, nominal)
+        if self.frame_age_s > 0.0 or self.depth_noise != 1.0:
+            robot = CameraChange(robot, self.frame_age_s, self.depth_noise)
         if self.command_latency_s > 0.0:
             robot = DelayedCommands(robot, self.command_latency_s)
         return robot
@@ -136,8 +139,7 @@ def _slip_scaled(factor: float) -> Iterator[None]:
 
 
 class CameraChange:
-    """A robot whose depth frames arrive ``latency_s`` later and/or carry more noise, and whose
-    perception believes in the ``nominal`` camera while the simulator renders through another.
+    """A robot whose depth frames arrive ``latency_s`` later and/or carry more noise.
 
     Latency: every depth read captures a frame (the simulator's), and the newest captured frame
     at least ``latency_s`` old is handed on, with its true capture stamp. Noise: valid pixels get
@@ -146,13 +148,11 @@ class CameraChange:
     stay repeatable. Everything else is the wrapped robot's.
     """
 
-    def __init__(
-        self, robot: Any, latency_s: float, depth_noise: float, nominal: Any = None
-    ) -> None:
+    def __init__(self, robot: Any, latency_s: float, depth_noise: float) -> None:
         from gh_bt.sim.render import BASELINE_M, condition_named
 
         self._robot = robot
-        self.camera = nominal if nominal is not None else robot.camera
+        self.camera = robot.camera
         self.latency_s = float(latency_s)
         self.depth_noise = float(depth_noise)
         self._frames: list[DepthFrame] = []
@@ -177,8 +177,6 @@ class CameraChange:
         return dataclasses.replace(snap, depth=old[-1] if old else None)
 
     def _noisy(self, frame: DepthFrame) -> DepthFrame:
-        if frame.camera is not self.camera:
-            frame = dataclasses.replace(frame, camera=self.camera)
         if self._k_mm <= 0.0:
             return frame
         rng = np.random.default_rng([self._robot.seed, 11, frame.seq])
@@ -333,10 +331,22 @@ def run_variants(
     jobs: int,
     controller: str = "bangbang",
     progress_stream: Any = None,
+    *,
+    mount_error_deg: float = MOUNT_ERROR_SIGMA_DEG,
+    camera_calibration: str = "pid",
 ) -> list[tuple[ModelChange, list[GroupResult]]]:
-    """Run ``trials`` paired trials of ``controller`` per condition under every variant."""
+    """Run ``trials`` paired trials of ``controller`` per condition under every variant
+    (robots as built with ``mount_error_deg``, calibrated per ``camera_calibration``)."""
 
-    specs = plan(mission, trials, conditions, [controller], seed)
+    specs = plan(
+        mission,
+        trials,
+        conditions,
+        [controller],
+        seed,
+        mount_error_deg=mount_error_deg,
+        camera_calibration=camera_calibration,
+    )
     out = []
     for v in variants:
         prog = Progress(progress_stream, len(specs)) if progress_stream is not None else None
@@ -400,6 +410,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="set a mission parameter (what-if on the mission, e.g. x_tolerance_m=0.005)",
     )
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--mount-error-deg",
+        type=float,
+        default=MOUNT_ERROR_SIGMA_DEG,
+        help="sigma of the as-built camera mount yaw error (deg; 0: exact mount)",
+    )
+    ap.add_argument("--camera-calibration", choices=CALIBRATION_CHOICES, default="pid")
     ap.add_argument("--jobs", type=int, default=None)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
@@ -427,6 +444,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.jobs or default_jobs(),
         args.controller,
         progress_stream=sys.stderr,
+        mount_error_deg=args.mount_error_deg,
+        camera_calibration=args.camera_calibration,
     )
     if args.json:
         print(
@@ -434,6 +453,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 {
                     "trials": args.trials,
                     "controller": args.controller,
+                    "mount_error_deg": args.mount_error_deg,
+                    "camera_calibration": args.camera_calibration,
                     "variants": [
                         {
                             "variant": v.name,
@@ -448,6 +469,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         print(
             f"mission {args.mission} with {args.rails or 'its'} rail(s) of {args.rail_length or 'its'} m"
+            f"; mount yaw error as built N(0, {args.mount_error_deg:g} deg), calibrated: "
+            f"{args.camera_calibration}"
         )
         print(format_variants(rows))
     tmp.cleanup()

@@ -4,13 +4,16 @@
 
     gh-bt eval [--trials N] [--conditions day,night] [--controllers pid,bangbang] [--seed S]
                [--mission M] [--rails R] [--rail-length L] [--jobs J] [--out DIR] [--json]
+               [--camera-calibration pid|all|none] [--mount-error-deg SIGMA]
 
 Prints the thesis's tables with its figures beside this project's (RMSE and max per condition
 and controller) and the issue's checks; ``--json`` prints one JSON object instead. ``--out DIR``
 writes ``trials.csv`` (every rail of every trial), ``results.json``, ``eval_<measure>.png``
 (bar charts like the thesis's Fig. 3-6) and ``eval_paths.png``. ``--rails`` / ``--rail-length``
 run the mission on a smaller layout (the same tree and parameters). A progress bar goes to
-stderr.
+stderr. Every trial's robot has an as-built camera mount yaw error (N(0, ``--mount-error-deg``),
+from the seed and the trial index); the robots of the controllers named by
+``--camera-calibration`` (default: pid) are calibrated on a rail before their missions.
 Exit status 0 when every trial ran (whatever the numbers), 2 on bad arguments.
 """
 
@@ -18,12 +21,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from gh_bt.errors import ConfigError, Location
+from gh_bt.evaluation.trials import CALIBRATION_CHOICES, MOUNT_ERROR_SIGMA_DEG
 
 CONDITION_CHOICES = ("day", "night")
 CONTROLLER_CHOICES = ("pid", "bangbang")
@@ -55,6 +60,21 @@ def register(subparsers: Any) -> None:
         "--rail-length", type=float, default=0.0, help="rail length in m (default: the mission's)"
     )
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument(
+        "--camera-calibration",
+        choices=CALIBRATION_CHOICES,
+        default="pid",
+        help="whose robots get the commissioning camera calibration before the mission "
+        "(default pid: the project's stack; the thesis's bang-bang runs uncalibrated)",
+    )
+    p.add_argument(
+        "--mount-error-deg",
+        type=float,
+        default=MOUNT_ERROR_SIGMA_DEG,
+        metavar="SIGMA",
+        help=f"sigma of the as-built camera mount yaw error (deg, default "
+        f"{MOUNT_ERROR_SIGMA_DEG:g}; 0: the camera sits exactly as described)",
+    )
     p.add_argument("--out", help="directory for trials.csv, results.json and the PNG plots")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument(  # fault injection (issue 8): gh_bt/evaluation/faults.py, docs/faults.md
@@ -101,6 +121,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
         raise ConfigError("mission file not found", Location(args.mission), field="--mission")
     if args.rails < 0 or args.rail_length < 0:
         raise ConfigError("--rails and --rail-length must not be negative", _CLI)
+    sigma = args.mount_error_deg
+    if not (math.isfinite(sigma) and 0.0 <= sigma <= 5.0):
+        raise ConfigError(f"--mount-error-deg must be within 0..5, got {sigma}", _CLI)
     mission_file = args.mission
     tmp = None
     if args.rails or args.rail_length:
@@ -132,6 +155,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         controllers,
         args.seed,
         path_every_s=0.5 if out_dir is not None else 0.0,
+        mount_error_deg=sigma,
+        camera_calibration=args.camera_calibration,
     )
     progress = Progress(sys.stderr, len(specs))
     t0 = time.perf_counter()
@@ -156,6 +181,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         controllers=controllers,
         jobs=jobs,
         wall_time_s=round(wall, 2),
+        camera_calibration=args.camera_calibration,
+        mount_error_deg=sigma,
     )
     if out_dir is not None:
         _write_outputs(out_dir, trials, groups, doc, mission)
@@ -166,6 +193,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print(
             f"{args.trials} trials per condition and controller, seed {args.seed}, "
             f"{len(specs)} runs on {jobs} jobs in {wall:.1f} s"
+        )
+        print(
+            f"camera mount yaw error as built: N(0, {sigma:g} deg); calibrated on a rail before "
+            f"the mission: {args.camera_calibration}"
         )
         print()
         print(format_tables(groups))

@@ -95,6 +95,12 @@ class TrialResult:
             mission completed.
         derailments, rail_end_contacts: counted from ground truth during the run.
         path: true (x, y, yaw) poses, a few per second (for plots).
+        mount_yaw_error_deg: the robot's camera mount yaw error as built (deg, true minus the
+            description's); None when the trial did not model one.
+        camera_calibrated: the camera was calibrated on a rail before the mission.
+        mount_yaw_residual_deg, mount_y_residual_mm: what the mission's robot did not know of
+            its camera: true minus believed mount yaw (deg) and y (mm); the as-built error
+            when not calibrated.
     """
 
     condition: str
@@ -112,6 +118,10 @@ class TrialResult:
     derailments: int = 0
     rail_end_contacts: int = 0
     path: list[tuple[float, float, float]] = field(default_factory=list, repr=False)
+    mount_yaw_error_deg: float | None = None
+    camera_calibrated: bool = False
+    mount_yaw_residual_deg: float | None = None
+    mount_y_residual_mm: float | None = None
 
     @property
     def entry_attempts(self) -> int:
@@ -138,6 +148,10 @@ class TrialResult:
             "rail_change_time_s": _round(self.rail_change_time_s),
             "derailments": self.derailments,
             "rail_end_contacts": self.rail_end_contacts,
+            "mount_yaw_error_deg": _round(self.mount_yaw_error_deg),
+            "camera_calibrated": self.camera_calibrated,
+            "mount_yaw_residual_deg": _round(self.mount_yaw_residual_deg),
+            "mount_y_residual_mm": _round(self.mount_y_residual_mm),
         }
         rails = self.rails or [RailSample(rail=-1)]
         rows = []
@@ -177,6 +191,11 @@ class GroupResult:
     rail_end_contacts: int
     rail_change_time_s: float | None
     rail_change_trials: int
+    calibrated_trials: int = 0
+    mount_yaw_error_rmse_deg: float | None = None
+    mount_yaw_residual_rmse_deg: float | None = None
+    mount_yaw_residual_max_deg: float | None = None
+    mount_y_residual_rmse_mm: float | None = None
 
     @property
     def entry_success_rate(self) -> float | None:
@@ -215,6 +234,11 @@ class GroupResult:
             "entry_attempts": self.entry_attempts,
             "entries": self.entries,
             "rail_change_trials": self.rail_change_trials,
+            "calibrated_trials": self.calibrated_trials,
+            "mount_yaw_error_rmse_deg": r(self.mount_yaw_error_rmse_deg, 4),
+            "mount_yaw_residual_rmse_deg": r(self.mount_yaw_residual_rmse_deg, 4),
+            "mount_yaw_residual_max_deg": r(self.mount_yaw_residual_max_deg, 4),
+            "mount_y_residual_rmse_mm": r(self.mount_y_residual_rmse_mm, 3),
         }
         return out
 
@@ -240,6 +264,11 @@ def summarise(trials: Sequence[TrialResult]) -> GroupResult:
             rmse(present), max_abs(present), len(present), len(vals) - len(present), mean(present)
         )
     changes = [t.rail_change_time_s for t in trials if t.rail_change_time_s is not None]
+
+    def present(values: Iterable[float | None]) -> list[float]:
+        return [v for v in values if v is not None]
+
+    residual = present(t.mount_yaw_residual_deg for t in trials)
     return GroupResult(
         condition=condition,
         controller=controller,
@@ -252,6 +281,11 @@ def summarise(trials: Sequence[TrialResult]) -> GroupResult:
         rail_end_contacts=sum(t.rail_end_contacts for t in trials),
         rail_change_time_s=mean(changes),
         rail_change_trials=len(changes),
+        calibrated_trials=sum(1 for t in trials if t.camera_calibrated),
+        mount_yaw_error_rmse_deg=rmse(present(t.mount_yaw_error_deg for t in trials)),
+        mount_yaw_residual_rmse_deg=rmse(residual),
+        mount_yaw_residual_max_deg=max_abs(residual),
+        mount_y_residual_rmse_mm=rmse(present(t.mount_y_residual_mm for t in trials)),
     )
 
 

@@ -75,6 +75,22 @@ def format_tables(groups: Sequence[GroupResult]) -> str:
             f"  {f'{g.entries}/{g.entry_attempts}':>9}  {_f(None if rate is None else 100 * rate, 1):>5}%"
             f"  {g.derailments:>6}  {g.rail_end_contacts:>7}  {_f(g.rail_change_time_s, 1):>8}"
         )
+    lines.append("")
+    lines.append(
+        "Camera mount yaw error (true minus believed): as built, and what the mission's robot "
+        "did not know"
+    )
+    lines.append(
+        f"  {'condition':<9}  {'controller':<10}  {'calibrated':>10}  {'as built deg':>12}"
+        f"  {'residual deg':>12}  {'max deg':>7}  {'y resid mm':>10}"
+    )
+    for g in groups:
+        lines.append(
+            f"  {g.condition:<9}  {g.controller:<10}  {f'{g.calibrated_trials}/{g.trials}':>10}"
+            f"  {_f(g.mount_yaw_error_rmse_deg):>12}  {_f(g.mount_yaw_residual_rmse_deg):>12}"
+            f"  {_f(g.mount_yaw_residual_max_deg):>7}  {_f(g.mount_y_residual_rmse_mm, 1):>10}"
+        )
+    lines.append("  (RMSE over trials; residual = the as-built error when not calibrated)")
     return "\n".join(lines)
 
 

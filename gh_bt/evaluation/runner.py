@@ -2,7 +2,9 @@
 
 ``run_trial(spec)`` is a pure function of its :class:`~gh_bt.evaluation.trials.TrialSpec`: the
 simulator is seeded from the spec, so a trial gives the same numbers in any process, in any
-order. ``run_trials(specs, jobs)`` farms the trials out to ``jobs`` worker processes
+order. A trial whose spec says ``calibrate_camera`` is *commissioned* first: its camera is
+calibrated on rail 0 (:func:`commission_camera`, a separate simulated robot with the same mount
+error) and the mission's robot believes the calibrated camera. ``run_trials(specs, jobs)`` farms the trials out to ``jobs`` worker processes
 (``multiprocessing``) and returns the results in the order of ``specs`` whatever the number of
 jobs.
 """
@@ -10,6 +12,7 @@ jobs.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import math
 import multiprocessing
@@ -22,6 +25,7 @@ from typing import Any
 from gh_bt.evaluation.metrics import TrialResult, rail_change_time
 from gh_bt.evaluation.observer import TruthObserver
 from gh_bt.evaluation.trials import TrialSpec
+from gh_bt.sim.mount import MountError
 from gh_bt.sim.pose import Pose2D
 
 ProgressFn = Callable[[int, int, TrialResult], None]
@@ -52,10 +56,9 @@ class TrialModel:
     """Changes to the simulated robot for one trial; the default changes nothing.
 
     What-if experiments (:mod:`gh_bt.evaluation.calibration`) and fault injection subclass it:
-    ``world`` and ``description`` may return changed copies, ``sim_camera`` the camera the
-    simulator renders through (the true one; perception keeps the description's), ``wrap`` may
-    put a layer between
-    the executive and the simulator (it must keep ``world``, ``truth``, ``description``,
+    ``world`` and ``description`` may return changed copies, ``mount_error`` the camera's true
+    mount error (relative to the description's camera; it is given the trial's as-built one),
+    ``wrap`` may put a layer between the executive and the simulator (it must keep ``world``, ``truth``, ``description``,
     ``camera`` and ``clock``), and ``patch`` is a context manager held for the whole run.
     Subclasses must be picklable (they travel to the worker processes).
     """
@@ -68,8 +71,8 @@ class TrialModel:
     def description(self, description: Any) -> Any:
         return description
 
-    def sim_camera(self, camera: Any) -> Any:
-        return camera
+    def mount_error(self, error: MountError) -> MountError:
+        return error
 
     def wrap(self, robot: Any) -> Any:
         return robot
@@ -82,11 +85,21 @@ def make_robot(
     mission: Any,
     condition: str,
     seed: int,
-    start: Callable[[Any], Pose2D],
+    start: Callable[[Any], Pose2D] | None,
     model: TrialModel | None = None,
+    *,
+    mount_error: MountError | None = None,
+    believed: Any = None,
+    min_rail_length_m: float = 0.0,
 ) -> Any:
     """The simulator robot for ``mission`` (world from the mission, else from its layout),
-    placed at ``start(world)``, with ``model``'s changes."""
+    placed at ``start(world)`` (None: the simulator's default), with ``model``'s changes.
+
+    ``mount_error``: the camera's true mount relative to the description's (passed through
+    ``model.mount_error``); ``believed``: the camera the robot believes in (default the
+    description's, e.g. a calibrated one). The simulator renders through the true camera.
+    ``min_rail_length_m``: rails shorter than this are lengthened (the calibration's stand).
+    """
 
     from gh_bt.description import RobotDescription
     from gh_bt.sim import SimRobot, World
@@ -99,15 +112,56 @@ def make_robot(
         lay = mission.layout
         world = World.from_layout(lay.rails, lay.rail_pitch_m, lay.rail_length_m, lay.next_rail)
     world = model.world(world)
+    if world.rail_length_m < min_rail_length_m:
+        world = dataclasses.replace(world, rail_length_m=float(min_rail_length_m))
+    error = model.mount_error(mount_error or MountError())
+    true_mount = error.apply(description.camera.mount)
+    camera = believed if believed is not None else description.camera
     robot = SimRobot(
         world,
         description,
         condition=condition,
         seed=seed,
-        start=start(world),
-        camera=model.sim_camera(description.camera),
+        start=start(world) if start is not None else None,
+        camera=camera,
+        mount_error=MountError.between(camera.mount, true_mount),
     )
     return model.wrap(robot)
+
+
+#: depth frames measured by the commissioning calibration of a trial's camera
+CALIBRATION_FRAMES = 30
+#: where the commissioning calibration stands the robot: rail 0, this far in (m)
+CALIBRATION_RAIL_X_M = 3.0
+#: the calibration needs this much straight rail (m); a shorter test layout is lengthened for it
+CALIBRATION_MIN_RAIL_M = 10.0
+
+
+def commission_camera(mission: Any, spec: TrialSpec, model: TrialModel | None = None) -> Any:
+    """Calibrate trial ``spec``'s camera the way a technician commissions the robot: a
+    simulated robot with the trial's mount error (and ``model``'s changes) stands on rail 0,
+    :data:`CALIBRATION_RAIL_X_M` in (rails shorter than :data:`CALIBRATION_MIN_RAIL_M`
+    lengthened: a technician picks a long straight rail), and :func:`gh_bt.perception.extrinsics.calibrate_on_rail`
+    measures :data:`CALIBRATION_FRAMES` frames; returns its
+    :class:`~gh_bt.perception.extrinsics.ExtrinsicCalibration` (raises ``CalibrationError``
+    when it refuses)."""
+
+    from gh_bt.perception.extrinsics import calibrate_on_rail
+
+    robot = make_robot(
+        mission,
+        spec.condition,
+        spec.calibration_seed,
+        None,
+        model,
+        mount_error=MountError(yaw_deg=spec.mount_yaw_error_deg),
+        min_rail_length_m=CALIBRATION_MIN_RAIL_M,
+    )
+    try:
+        robot.place_on_rail(0, CALIBRATION_RAIL_X_M)
+        return calibrate_on_rail(robot, CALIBRATION_FRAMES)
+    finally:
+        robot.close()
 
 
 def run_trial(spec: TrialSpec, model: TrialModel | None = None) -> TrialResult:
@@ -122,13 +176,19 @@ def run_trial(spec: TrialSpec, model: TrialModel | None = None) -> TrialResult:
     model = model or TrialModel()
     mission = load_mission(spec.mission).with_controller(spec.controller)
     standoff = mission.params.edge_distance_m
+    believed = None
+    if spec.calibrate_camera:
+        believed = commission_camera(mission, spec, model).calibrated
     robot = make_robot(
         mission,
         spec.condition,
         spec.seed,
         lambda world: arrival_pose(world, standoff, spec.start_offset_m, spec.start_yaw_deg),
         model,
+        mount_error=MountError(yaw_deg=spec.mount_yaw_error_deg),
+        believed=believed,
     )
+    residual = robot.truth.mount_error  # what the mission's robot does not know
     result = TrialResult(
         condition=spec.condition,
         controller=spec.controller,
@@ -136,6 +196,10 @@ def run_trial(spec: TrialSpec, model: TrialModel | None = None) -> TrialResult:
         seed=spec.seed,
         start_offset_m=spec.start_offset_m,
         start_yaw_deg=spec.start_yaw_deg,
+        mount_yaw_error_deg=model.mount_error(MountError(yaw_deg=spec.mount_yaw_error_deg)).yaw_deg,
+        camera_calibrated=believed is not None,
+        mount_yaw_residual_deg=residual.yaw_deg,
+        mount_y_residual_mm=1000.0 * residual.y_m,
     )
     observer = TruthObserver.for_robot(robot, path_every_s=spec.path_every_s)
     try:

@@ -9,6 +9,14 @@ pose under every controller and condition, so the comparisons are paired.
 Arrivals are drawn like a real one at the end of the main aisle: lateral offset of rail 0 from
 the robot uniform in +/-``max_offset_m`` (0.15 m), yaw uniform in +/-``max_yaw_deg`` (3 deg), the
 robot origin ``standoff_m`` in front of the aisle edge (the mission's X target).
+
+The robot itself is drawn "as built" too: its camera's mount yaw error
+(:func:`gh_bt.sim.mount.as_built_mount_error`, N(0, ``mount_error_deg``)) comes from
+``SeedSequence(seed, spawn_key=(MOUNT, index))``, so trial ``i`` is the same robot under every
+controller and condition. A *commissioned* trial (``camera_calibration``: the PID's by default)
+first calibrates that robot's camera on a rail (:mod:`gh_bt.perception.extrinsics`) with its own
+simulator seed ``SeedSequence(seed, spawn_key=(CALIBRATION, condition, index))`` (the same for
+both controllers: with ``all`` both get the same calibration).
 """
 
 from __future__ import annotations
@@ -21,9 +29,15 @@ import numpy as np
 
 _SIM_STREAM = 1
 _POSE_STREAM = 2
+_MOUNT_STREAM = 3
+_CALIBRATION_STREAM = 4
 
 MAX_OFFSET_M = 0.15
 MAX_YAW_DEG = 3.0
+#: which controllers' robots are calibrated before their missions (``--camera-calibration``)
+CALIBRATION_CHOICES = ("pid", "all", "none")
+#: the as-built camera mount yaw error's sigma (deg), ``--mount-error-deg``
+MOUNT_ERROR_SIGMA_DEG = 1.0
 
 
 def name_code(name: str) -> int:
@@ -38,7 +52,38 @@ def sim_seed(seed: int, condition: str, controller: str, index: int) -> int:
     ss = np.random.SeedSequence(
         int(seed), spawn_key=(_SIM_STREAM, name_code(condition), name_code(controller), int(index))
     )
+    return _seed_of(ss)
+
+
+def _seed_of(ss: np.random.SeedSequence) -> int:
     return int(ss.generate_state(2, dtype=np.uint32).view(np.uint64)[0] >> np.uint64(1))
+
+
+def calibration_seed(seed: int, condition: str, index: int) -> int:
+    """The simulator seed of trial ``index``'s camera calibration (same for every controller)."""
+
+    ss = np.random.SeedSequence(
+        int(seed), spawn_key=(_CALIBRATION_STREAM, name_code(condition), int(index))
+    )
+    return _seed_of(ss)
+
+
+def mount_yaw_error(seed: int, index: int, sigma_deg: float = MOUNT_ERROR_SIGMA_DEG) -> float:
+    """The as-built camera mount yaw error of trial ``index``'s robot (deg, +CCW)."""
+
+    from gh_bt.sim.mount import as_built_mount_error
+
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(_MOUNT_STREAM, index)))
+    return as_built_mount_error(rng, sigma_deg).yaw_deg
+
+
+def calibrates(controller: str, camera_calibration: str) -> bool:
+    """Whether ``controller``'s robot is calibrated under ``camera_calibration`` (pid, all,
+    none)."""
+
+    if camera_calibration not in CALIBRATION_CHOICES:
+        raise ValueError(f"camera_calibration must be one of {CALIBRATION_CHOICES}")
+    return camera_calibration == "all" or camera_calibration == controller
 
 
 def start_pose(
@@ -64,6 +109,10 @@ class TrialSpec:
         start_offset_m: rail 0's lateral offset from the robot at the start (m, +left).
         start_yaw_deg: the robot's yaw at the start (deg, +CCW).
         path_every_s: record the true pose this often (s) for the path plot; 0 = not at all.
+        mount_yaw_error_deg: the robot's camera mount yaw error as built (deg, true minus the
+            description's).
+        calibrate_camera: calibrate the camera on a rail before the mission (commissioning).
+        calibration_seed: the calibration's simulator seed (:func:`calibration_seed`).
     """
 
     mission: str
@@ -74,6 +123,9 @@ class TrialSpec:
     start_offset_m: float
     start_yaw_deg: float
     path_every_s: float = 0.0
+    mount_yaw_error_deg: float = 0.0
+    calibrate_camera: bool = False
+    calibration_seed: int = 0
 
 
 def plan(
@@ -84,10 +136,19 @@ def plan(
     seed: int,
     *,
     path_every_s: float = 0.0,
+    mount_error_deg: float = MOUNT_ERROR_SIGMA_DEG,
+    camera_calibration: str = "pid",
 ) -> list[TrialSpec]:
-    """All trials, grouped by condition, then controller, then index."""
+    """All trials, grouped by condition, then controller, then index.
 
+    ``mount_error_deg``: sigma of the as-built camera mount yaw error (deg; 0: none);
+    ``camera_calibration``: whose robots are calibrated before the mission (pid, all, none).
+    """
+
+    for ctrl in controllers:
+        calibrates(ctrl, camera_calibration)  # refuses a bad choice before anything runs
     poses = [start_pose(seed, i) for i in range(trials)]
+    mounts = [mount_yaw_error(seed, i, mount_error_deg) for i in range(trials)]
     return [
         TrialSpec(
             mission=str(mission),
@@ -98,6 +159,9 @@ def plan(
             start_offset_m=poses[i][0],
             start_yaw_deg=poses[i][1],
             path_every_s=path_every_s,
+            mount_yaw_error_deg=mounts[i],
+            calibrate_camera=calibrates(ctrl, camera_calibration),
+            calibration_seed=calibration_seed(seed, cond, i),
         )
         for cond in conditions
         for ctrl in controllers

@@ -169,7 +169,7 @@ def estimate_extrinsics(
     ]
     if len(good) < max(lim.min_frames, math.ceil(lim.min_found_fraction * n)):
         reasons = sorted({m.reason for m in measurements if m not in good and m.reason})
-        why = f" ({'; '.join(reasons[:3])})" if reasons else ""
+        why = f" ({'; '.join(reasons[:2])})" if reasons else ""
         raise CalibrationError(
             f"the rail was found in only {len(good)} of {n} frames{why}: stand the robot on a "
             "straight stretch of rail with a clear view ahead"

@@ -64,18 +64,27 @@ def test_extra_depth_noise_scales_the_d435_model_and_keeps_invalid_pixels():
     assert np.array_equal(again.depth, frame.depth)  # seeded per frame: repeatable
 
 
-def test_mount_error_renders_through_the_true_mount_while_perception_keeps_the_nominal():
+def test_mount_error_adds_to_the_trials_as_built_error_and_needs_no_wrapper():
+    from gh_bt.sim.mount import MountError
+
     change = ModelChange("m", mount_yaw_deg=1.0, mount_pitch_deg=-0.5)
-    nominal = CameraModel()
-    true = change.sim_camera(nominal)
-    assert true.mount.yaw == pytest.approx(math.radians(1.0))
-    assert true.mount.pitch == pytest.approx(nominal.mount.pitch - math.radians(0.5))
-    sim = _Camera()
-    sim.camera = true
-    robot = change.wrap(sim)
+    err = change.mount_error(MountError(yaw_deg=0.3))
+    assert err.yaw_deg == pytest.approx(1.3) and err.pitch_deg == pytest.approx(-0.5)
+    assert ModelChange("as built").mount_error(MountError(yaw_deg=0.3)) == MountError(yaw_deg=0.3)
+    plain = SimpleNamespace(description=RobotDescription.load("thesis"))
+    assert change.wrap(plain) is plain  # the simulator itself renders through the true camera
+
+
+def test_a_mount_error_change_reaches_the_simulated_robot():
+    from gh_bt.evaluation.runner import make_robot
+    from gh_bt.sim.mount import MountError
+
+    mission = load_mission("missions/thesis.yaml")
+    change = ModelChange("m", mount_yaw_deg=1.0)
+    robot = make_robot(mission, "night", 1, None, change, mount_error=MountError(yaw_deg=0.5))
+    assert robot.truth.mount_error.yaw_deg == pytest.approx(1.5)
     assert robot.camera == robot.description.camera  # what perception is given
-    frame = robot.read(depth=True).depth
-    assert frame is not None and frame.camera == robot.description.camera
+    assert robot.truth.camera.mount.yaw == pytest.approx(math.radians(1.5))
 
 
 def test_drive_world_and_slip_changes():

@@ -17,6 +17,9 @@ from gh_bt.cli import main
         (["eval", "--jobs", "0"], "--jobs must be at least 1"),
         (["eval", "--mission", "no/such/mission.yaml"], "no/such/mission.yaml"),
         (["eval", "--trials", "many"], "invalid int value"),
+        (["eval", "--mount-error-deg", "-1"], "--mount-error-deg must be within 0..5"),
+        (["eval", "--mount-error-deg", "nan"], "--mount-error-deg must be within 0..5"),
+        (["eval", "--camera-calibration", "bangbang"], "invalid choice: 'bangbang'"),
         (["bench", "--mission", "no/such/mission.yaml"], "no/such/mission.yaml"),
     ],
 )

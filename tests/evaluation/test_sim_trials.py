@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -93,3 +94,24 @@ def test_json_output_is_one_object_with_the_required_keys(capsys):
     assert result["derailments"] == 0 and result["rail_end_contacts"] == 0
     assert result["x_rmse_mm"] is not None and result["rail_change_time_s"] > 0
     assert doc["layout"] == {"rails": 1, "rail_length_m": 3.0} and doc["mission"] == "thesis"
+    assert doc["camera_calibration"] == "pid" and doc["mount_error_deg"] == 1.0
+    assert result["calibrated_trials"] == 0  # the thesis's bang-bang runs uncalibrated
+    assert result["mount_yaw_residual_rmse_deg"] == result["mount_yaw_error_rmse_deg"] > 0
+
+
+def test_a_commissioned_trial_believes_the_calibrated_camera(mission):
+    from gh_bt.evaluation.runner import commission_camera, run_trial
+    from gh_bt.trees import load_mission
+
+    (spec,) = plan(mission, 1, ["night"], ["pid"], seed=3)
+    spec = dataclasses.replace(spec, mount_yaw_error_deg=1.7)
+    assert spec.calibrate_camera
+    cal = commission_camera(load_mission(mission), spec)
+    assert cal.yaw_error_deg == pytest.approx(1.7, abs=0.1)
+    result = run_trial(spec)
+    assert result.status == "success", result.reason
+    assert result.camera_calibrated and result.mount_yaw_error_deg == 1.7
+    assert result.mount_yaw_residual_deg == pytest.approx(1.7 - cal.yaw_error_deg, abs=1e-9)
+    assert abs(result.mount_y_residual_mm) < 2.0
+    uncalibrated = run_trial(dataclasses.replace(spec, calibrate_camera=False))
+    assert not uncalibrated.camera_calibrated and uncalibrated.mount_yaw_residual_deg == 1.7
