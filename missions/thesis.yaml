@@ -26,10 +26,16 @@ params:
   speed_x_m_s: 0.8           # along the rail (the thesis's speed_x)
   speed_y_m_s: 0.2           # sideways on the mecanum wheels (speed_y)
   speed_yaw_deg_s: 8         # turning on the mecanum wheels (speed_yaw)
-  slow_factor: 0.1           # rail entry and X-correction at 0.1 x speed_x
+  slow_factor: 0.1           # rail entry at 0.1 x speed_x; the bang-bang's slow zone
+  x_speed_m_s: 0.15          # X-correction speed cap
   y_tolerance_px: 6          # T for CXerror
   yaw_tolerance_px: 6        # T for VXerror
   x_tolerance_m: 0.02
+  pid:                       # while the PID runs (gh-bt run --controller, gh-bt eval switch both)
+    y_tolerance_px: 2        # it settles inside 2 px (5 mm at the reference row), not just 6
+    x_tolerance_m: 0.005     # and stops within 5 mm of the X target
+    entry_speed_m_s: 0.25    # lined up that well, it can climb on faster
+    x_speed_m_s: 0.3         # it slows down near the target by itself
   edge_distance_m: 1.5       # stop with the aisle edge this far ahead of the robot origin
   rail_end_distance_m: 0.6   # LiDAR range at which the rail end counts as reached
   hold_s: 0.4
@@ -72,7 +78,7 @@ subtrees:
         name: climb onto the rail
         retries: 2
         child:
-          enter_rail: {max_distance_m: 2.5}
+          enter_rail: {max_distance_m: 2.5, guide: true}   # guide: the PID keeps lining up on the way in
         recover:
           sequence:
             name: back off and line up again
@@ -87,7 +93,7 @@ subtrees:
         name: stop at the aisle edge
         retries: 2
         child:
-          approach_edge: {speed_m_s: 0.15, frame_rate_hz: 5}   # the PID slows near the target
+          approach_edge: {frame_rate_hz: 5, expect: after_escape}
         recover:
           wait: {name: settle before looking again, seconds: 1.0}
 

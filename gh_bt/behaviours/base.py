@@ -101,6 +101,8 @@ class MissionContext:
     gains: Any = None
     events: list[dict[str, Any]] = field(default_factory=list)
     active: set[Any] = field(default_factory=set)
+    #: when (robot clock, s) the last motion of a kind ended, e.g. ``rail_escaped``
+    marks: dict[str, float] = field(default_factory=dict)
 
     def emit(self, event: str, **data: Any) -> None:
         """Record a mission event (rail started/done, aligned, recovery, ...)."""

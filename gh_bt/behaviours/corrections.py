@@ -18,7 +18,7 @@ from typing import Any
 from py_trees.common import Status
 
 from gh_bt.behaviours.base import CORRECTION_RESULT, Action, CorrectionResult, MissionContext
-from gh_bt.behaviours.laws import LawSpec, make_law
+from gh_bt.behaviours.laws import LawSpec, error_gain, make_law
 from gh_bt.messages import Correction, RailMeasurement
 from gh_bt.perception.boundary import EDGE_NOT_IN_VIEW
 from gh_bt.trees.schema import DEG, Param, register, seconds, speed
@@ -238,7 +238,11 @@ def _r(value: float | None, digits: int = 4) -> float | None:
 class AlignY(CorrectionAction):
     """Y-correction (thesis step 1): drive vy from CXerror until the rail is centred.
 
-    SUCCESS: |CXerror| < tolerance (and, with the PID, a low error rate) for ``hold_s``.
+    With the bang-bang law the error is the thesis's CXerror. With the PID it is the offset the
+    robot will have when its front rail wheels reach the pipe ends, from perception's lateral
+    offset and yaw (:meth:`entry_offset_m`), in the same px: a slightly turned robot then still
+    meets the rail centred.
+    SUCCESS: |error| < tolerance (and, with the PID, a low error rate) for ``hold_s``.
     FAILURE: rail lost for ``lost_timeout_s``, or ``timeout_s``.
     Terminate: zero velocity, request withdrawn.
     """
@@ -256,9 +260,32 @@ class AlignY(CorrectionAction):
     ):
         accel = ctx.description.limits.accel_m_s2
         super().__init__(name, ctx, speed=speed_m_s, tolerance=tolerance_px, accel=accel, **common)
+        self.front_axle_x_m = ctx.description.inner.wheelbase_m / 2.0
+        self.cx_gain = error_gain(Correction.Y, ctx.description)
 
     def error_of(self, m: RailMeasurement) -> float | None:
-        return m.cx_error_px if m.rail_found else None
+        if not m.rail_found:
+            return None
+        if self.spec.controller == "bangbang" or m.lateral_offset_m is None or m.yaw_rad is None:
+            return m.cx_error_px  # the thesis's CXerror, at the reference row
+        return self.cx_gain * self.entry_offset_m(m)
+
+    def entry_offset_m(self, m: RailMeasurement) -> float:
+        """The rail centreline's offset from the robot origin (m, +left) at the moment the front
+        rail-wheel axle reaches the pipe ends, if the robot drove straight ahead from here.
+
+        CXerror is the offset at the reference row, about 1.8 m ahead; a robot turned by
+        ``yaw`` meets the pipes ``(reach - 1.8 m) * tan(yaw)`` away from that, with ``reach`` =
+        aisle edge distance - front axle x (about 0.9 m). The PID lines up on this prediction
+        instead (in CXerror px, ``cx_gain`` px/m, so the same tuned gains apply).
+        """
+
+        edge = m.boundary_distance_m
+        if edge is None or not math.isfinite(edge):
+            edge = self.ctx.params.edge_distance_m
+        reach = min(max(edge - self.front_axle_x_m, 0.0), 3.0)
+        assert m.lateral_offset_m is not None and m.yaw_rad is not None
+        return m.lateral_offset_m + reach * math.tan(m.yaw_rad)
 
     def output(self, u: float) -> None:
         self.drive(vy=u)
@@ -348,7 +375,7 @@ class AlignYaw(CorrectionAction):
             min=0.0,
             exclusive_min=True,
             optional=True,
-            derived="slow_factor x speed_x_m_s",
+            derived="x_speed_m_s, else slow_factor x speed_x_m_s",
             description="largest speed (the thesis's 0.1 x speed_x)",
         ),
         Param(
@@ -359,6 +386,22 @@ class AlignYaw(CorrectionAction):
             exclusive_min=True,
             inherit="x_tolerance_m",
             description="stop when |distance - target| < tolerance",
+        ),
+        Param(
+            "expect",
+            "choice",
+            "none",
+            choices=("none", "after_escape"),
+            description="where the edge should be at the start: after_escape = under the proximity sensor (the pipe ends), then moved by the distance driven; readings farther than gate_m from that are ignored",
+        ),
+        Param(
+            "gate_m",
+            "number",
+            0.25,
+            unit="m",
+            min=0.0,
+            exclusive_min=True,
+            description="largest difference between a reading and the expected edge distance",
         ),
         *_common(60.0),
     ),
@@ -371,7 +414,12 @@ class ApproachEdge(CorrectionAction):
     Error = boundary distance - target (m): positive means the edge is too far ahead, so the robot
     moves forward; after a rail escape it is negative and the robot backs up, as in the thesis.
     While perception says the edge is below the view (nearer than the nearest floor the camera
-    sees, as right after a rail escape), it backs up at slow_factor x speed_x until it sees it.
+    sees, as right after a rail escape), it backs up at ``speed_m_s`` until it sees it. With
+    ``expect: after_escape`` it knows roughly where the edge is: under the proximity sensor
+    when the correction starts (the escape ended there), then moved by the distance driven
+    (dead reckoned from the commands); a reading more than ``gate_m`` from that (a gap in the
+    crop that looks like open floor) is ignored, and it keeps backing up while the edge should
+    still be nearer than that reading.
     SUCCESS: |error| < tolerance (and low rate with the PID) for ``hold_s``.
     FAILURE: boundary lost for ``lost_timeout_s``, or ``timeout_s``.
     Terminate: zero velocity, request withdrawn.
@@ -389,25 +437,67 @@ class ApproachEdge(CorrectionAction):
         target_m: float,
         speed_m_s: float | None,
         tolerance_m: float,
+        expect: str = "none",
+        gate_m: float = 0.25,
         **common: Any,
     ):
         if speed_m_s is None:
-            speed_m_s = ctx.params.slow_factor * ctx.params.speed_x_m_s
+            speed_m_s = ctx.params.x_speed
         self.target_m = target_m
+        self.expect = expect
+        self.gate_m = gate_m
+        self.start_edge_m = ctx.description.proximity.mount.x
+        self.driven_m = 0.0
+        self.implausible = False
+        self._u = 0.0
+        self._u_t: float | None = None
+        self.prior = False
+        self._used: float | None = None
         accel = ctx.description.limits.accel_m_s2
         super().__init__(name, ctx, speed=speed_m_s, tolerance=tolerance_m, accel=accel, **common)
 
+    def start(self) -> None:
+        super().start()
+        self.driven_m = 0.0
+        self.implausible = False
+        self._u = 0.0
+        self._u_t = self.started
+        # The prior holds right after a rail escape only, not on a retry (the robot has moved
+        # since): each escape is used once.
+        self.prior = False
+        escaped = self.ctx.marks.get("rail_escaped")
+        if self.expect == "after_escape" and escaped is not None and escaped != self._used:
+            self.prior = True
+            self._used = escaped
+
+    def expected_edge_m(self) -> float | None:
+        """Where the edge should be now (m ahead of the robot origin), None without a prior."""
+
+        if not self.prior:
+            return None
+        return self.start_edge_m - self.driven_m
+
     def error_of(self, m: RailMeasurement) -> float | None:
+        self.implausible = False
         if m.boundary_distance_m is None:
+            return None
+        expected = self.expected_edge_m()
+        if expected is not None and abs(m.boundary_distance_m - expected) > self.gate_m:
+            self.implausible = m.boundary_distance_m > expected
             return None
         return m.boundary_distance_m - self.target_m
 
     def search_output(self, m: RailMeasurement) -> float | None:
-        # The edge below the view is nearer than the nearest floor seen: back up at the thesis's
-        # 0.1 x speed_x until it comes into view (bounded by timeout_s).
-        if EDGE_NOT_IN_VIEW in m.reason:
-            return -min(self.spec.speed, self.ctx.params.slow_factor * self.ctx.params.speed_x_m_s)
+        # The edge below the view is nearer than the nearest floor seen (or a reading says it is
+        # farther than it can be): back up at the X-correction's speed until it comes into view
+        # (bounded by timeout_s).
+        if EDGE_NOT_IN_VIEW in m.reason or self.implausible:
+            return -self.spec.speed
         return None
 
     def output(self, u: float) -> None:
+        now = self.now()
+        if self._u_t is not None:
+            self.driven_m += self._u * max(0.0, now - self._u_t)
+        self._u, self._u_t = u, now
         self.drive(vx=u)

@@ -19,16 +19,18 @@ from collections import deque
 from py_trees.common import Status
 
 from gh_bt.behaviours.base import (
+    CORRECTION_RESULT,
     FRONT_RANGE,
     ON_RAIL,
     WHEEL_SET,
     WHEEL_SET_REQUEST,
     Action,
+    CorrectionResult,
     MissionContext,
     finite_or_none,
 )
 from gh_bt.governor import stopping_speed
-from gh_bt.messages import WheelSet
+from gh_bt.messages import Correction, WheelSet
 from gh_bt.trees.schema import Param, register, seconds, speed
 
 
@@ -75,11 +77,13 @@ RANGE_NOISE_ALLOWANCE_M = 0.10
     params=(
         Param(
             "speed_m_s", "number", unit="m/s", min=0.0, exclusive_min=True, optional=True,
-            derived="slow_factor x speed_x_m_s", description="entry speed (the thesis's 0.1 x speed_x)",
+            derived="entry_speed_m_s, else slow_factor x speed_x_m_s", description="entry speed (the thesis's 0.1 x speed_x)",
         ),
         seconds("debounce_s", 0.1, "the sensor must say on-rail this long"),
         Param("max_distance_m", "number", 4.0, unit="m", min=0.0, exclusive_min=True, description="fail when no rail was found within this distance"),
         seconds("timeout_s", 90.0, "fail when not on the rail within this time"),
+        Param("guide", "boolean", False, description="with the PID: keep lining up (vy) on the predicted entry offset while approaching the pipe ends"),
+        Param("guide_stop_m", "number", 0.15, unit="m", min=0.0, description="stop guiding when the front axle is this far (dead-reckoned) from the pipe ends"),
     ),
     needs=("on_rail",),
     thesis="Fig. 2-22 step 2",
@@ -87,26 +91,46 @@ RANGE_NOISE_ALLOWANCE_M = 0.10
 class EnterRail(Action):
     """Drive forward at the entry speed until ``/on_rail`` is True for ``debounce_s``.
 
+    With ``guide`` and the PID controller it also keeps lining up while it approaches: the
+    Y-correction's Kalman filter and PID (the same gains) act on the offset the robot will have
+    when its front rail wheels reach the pipe ends (as ``align_y`` does), so that wheel slip on
+    the way in is corrected too; sideways motion stops ``guide_stop_m`` before the pipe ends (by
+    dead reckoning from ``edge_distance_m``), so the robot meets the pipes driving straight. The
+    thesis (and the bang-bang law) drives straight in.
     SUCCESS: on the rail (debounced); emits ``rail_entered``.
     FAILURE: on the inner wheels already, no rail within ``max_distance_m``, or ``timeout_s``.
     Terminate: zero velocity.
     """
 
     def __init__(
-        self, name: str, ctx: MissionContext, *, speed_m_s, debounce_s, max_distance_m, timeout_s
+        self,
+        name: str,
+        ctx: MissionContext,
+        *,
+        speed_m_s,
+        debounce_s,
+        max_distance_m,
+        timeout_s,
+        guide=False,
+        guide_stop_m=0.15,
     ):  # type: ignore[no-untyped-def]
         super().__init__(name, ctx, timeout_s)
-        self.speed = (
-            speed_m_s if speed_m_s is not None else ctx.params.slow_factor * ctx.params.speed_x_m_s
-        )
+        self.speed = speed_m_s if speed_m_s is not None else ctx.params.entry_speed
         self.debounce_s = debounce_s
         self.max_distance_m = max_distance_m
         self.ramp = _Ramp(ctx.description.limits.accel_m_s2)
         self.on_since: float | None = None
+        self.guide = (
+            _EntryGuide(ctx, guide_stop_m) if guide and ctx.params.controller == "pid" else None
+        )
+        if self.guide is not None:
+            self.needs = frozenset({"on_rail", "depth"})
 
     def start(self) -> None:
         self.ramp.reset(self.started)
         self.on_since = None
+        if self.guide is not None:
+            self.guide.start(self)
 
     def step(self, now: float) -> Status:
         if self.get(WHEEL_SET) is WheelSet.INNER:
@@ -125,9 +149,67 @@ class EnterRail(Action):
                 f"no rail under the proximity sensor after {self.ramp.travelled:.2f} m"
             )
         v = self.ramp.step(now, self.speed)
-        self.drive(vx=v)
+        vy = self.guide.step(self, now, self.ramp.travelled) if self.guide is not None else 0.0
+        self.drive(vx=v, vy=vy)
         self.feedback_message = f"entering, {self.ramp.travelled:.2f} m"
         return Status.RUNNING
+
+
+class _EntryGuide:
+    """``enter_rail``'s guidance: the Y-correction's PID on the predicted entry offset."""
+
+    def __init__(self, ctx: MissionContext, stop_m: float):
+        from gh_bt.behaviours.laws import LawSpec, error_gain, make_law
+
+        p = ctx.params
+        self.ctx = ctx
+        self.stop_m = stop_m
+        self.front_axle_x_m = ctx.description.inner.wheelbase_m / 2.0
+        self.gain = error_gain(Correction.Y, ctx.description)
+        spec = LawSpec(
+            Correction.Y,
+            "pid",
+            p.speed_y_m_s,
+            p.y_tolerance_px,
+            p.slow_factor,
+            ctx.description.limits.accel_m_s2,
+            2.0 * p.y_tolerance_px,
+        )
+        self.law = make_law(spec, ctx.description, ctx.gains)
+        self.last_seq = -1
+        self.guiding = True
+
+    def start(self, action: Action) -> None:
+        action.request(Correction.Y)
+        self.law.reset(action.now())
+        self.guiding = True
+        result = action.get(CORRECTION_RESULT)
+        self.last_seq = result.seq if isinstance(result, CorrectionResult) else -1
+
+    def step(self, action: Action, now: float, travelled: float) -> float:
+        """The sideways command (m/s) for this tick."""
+
+        reach = self.ctx.params.edge_distance_m - self.front_axle_x_m - travelled
+        if not self.guiding or reach <= self.stop_m:
+            if self.guiding:  # from here on straight ahead, without perception
+                self.guiding = False
+                action.request(None)
+                action.needs = type(action).needs
+            return 0.0
+        error = None
+        stamp = now
+        result = action.get(CORRECTION_RESULT)
+        if (
+            isinstance(result, CorrectionResult)
+            and result.seq > self.last_seq
+            and result.correction is Correction.Y
+        ):
+            self.last_seq = result.seq
+            m = result.measurement
+            stamp = m.stamp
+            if m.rail_found and m.lateral_offset_m is not None and m.yaw_rad is not None:
+                error = self.gain * (m.lateral_offset_m + max(reach, 0.0) * math.tan(m.yaw_rad))
+        return self.law.update(error, stamp, now)
 
 
 @register(
@@ -316,6 +398,7 @@ class EscapeRail(Action):
                 self.ctx.emit(
                     "rail_escaped", node=self.name, distance_m=round(self.ramp.travelled, 3)
                 )
+                self.ctx.marks["rail_escaped"] = now
                 return self.succeed(f"off the rail after {self.ramp.travelled:.2f} m")
         else:
             self.off_since = None

@@ -34,7 +34,9 @@ PARAM_DOCS: dict[str, str] = {
     "speed_x_m_s": "speed along the rail and the thesis's speed_x (m/s)",
     "speed_y_m_s": "sideways speed on the mecanum wheels, the thesis's speed_y (m/s)",
     "speed_yaw_deg_s": "turning rate, the thesis's speed_yaw (deg/s)",
-    "slow_factor": "the thesis's 0.1: rail entry and X-correction speed, bang-bang slow zone",
+    "slow_factor": "the thesis's 0.1: rail entry and X-correction speed (unless set below), bang-bang slow zone",
+    "entry_speed_m_s": "rail entry speed (m/s); null: slow_factor x speed_x_m_s",
+    "x_speed_m_s": "largest X-correction speed (m/s); null: slow_factor x speed_x_m_s",
     "y_tolerance_px": "T for CXerror (px)",
     "yaw_tolerance_px": "T for VXerror (px)",
     "x_tolerance_m": "tolerance of the X-correction (m)",
@@ -46,6 +48,10 @@ PARAM_DOCS: dict[str, str] = {
 }
 
 
+#: MissionParams fields that are not YAML parameters themselves
+_NOT_PARAMS = ("overrides", "shared")
+
+
 def registry_json() -> dict[str, Any]:
     return {
         "behaviours": [bt.to_dict() for bt in sorted(registry().values(), key=lambda b: b.name)],
@@ -53,6 +59,7 @@ def registry_json() -> dict[str, Any]:
         "params": [
             {"name": f.name, "default": getattr(MissionParams(), f.name), "description": PARAM_DOCS.get(f.name, "")}
             for f in dataclasses.fields(MissionParams)
+            if f.name not in _NOT_PARAMS
         ],
     }  # fmt: skip
 
@@ -131,8 +138,22 @@ def registry_markdown() -> str:
     ]
     defaults = MissionParams()
     for f in dataclasses.fields(MissionParams):
+        if f.name in _NOT_PARAMS:
+            continue
         lines.append(f"| `{f.name}` | {getattr(defaults, f.name)} | {PARAM_DOCS.get(f.name, '')} |")
     lines += [
+        "",
+        "Per-controller values: a block named after a controller (`pid:` or `bangbang:`) inside",
+        "`params:` holds numeric parameters that apply only while that controller runs, and",
+        "replace the shared ones then (`gh-bt run --controller`, `gh-bt eval --controllers` switch",
+        "both together). A PID settles inside a much tighter band than a bang-bang law can stop in:",
+        "",
+        "```yaml",
+        "params:",
+        "  y_tolerance_px: 6        # T of the thesis's bang-bang law",
+        "  pid:",
+        "    y_tolerance_px: 2      # the PID settles within 2 px (5 mm)",
+        "```",
         "",
         "## Nodes",
         "",

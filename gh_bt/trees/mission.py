@@ -51,12 +51,38 @@ class Layout:
         return layout
 
 
+#: (key, unit, max) of the numeric mission parameters, in the order of the YAML reference
+NUMERIC_PARAMS: tuple[tuple[str, str, float | None], ...] = (
+    ("tick_rate_hz", "Hz", 200.0),
+    ("perception_rate_hz", "Hz", 200.0),
+    ("speed_x_m_s", "m/s", 1.45),
+    ("speed_y_m_s", "m/s", 1.45),
+    ("speed_yaw_deg_s", "deg/s", 90.0),
+    ("slow_factor", "", 1.0),
+    ("entry_speed_m_s", "m/s", 1.45),
+    ("x_speed_m_s", "m/s", 1.45),
+    ("y_tolerance_px", "px", None),
+    ("yaw_tolerance_px", "px", None),
+    ("x_tolerance_m", "m", None),
+    ("edge_distance_m", "m", 10.0),
+    ("rail_end_distance_m", "m", 20.0),
+    ("hold_s", "s", 60.0),
+    ("lost_timeout_s", "s", 600.0),
+    ("time_limit_s", "s", None),
+)
+
+
 @dataclass(frozen=True)
 class MissionParams:
     """Mission-wide parameters (YAML ``params:``); behaviours inherit their defaults from here.
 
     Speeds are the thesis's speed_x / speed_y / speed_yaw; ``slow_factor`` is its 0.1 (rail entry,
     X-correction and the bang-bang slow zone). Angles are degrees, as in the YAML.
+
+    ``overrides`` holds the YAML's per-controller blocks (``params: {pid: {...}, bangbang:
+    {...}}``): values that apply only while that controller runs, e.g. the tighter tolerances a
+    PID can settle in and a bang-bang law cannot. The fields are always the values in effect for
+    ``controller``; :meth:`with_controller` switches the controller and its overrides together.
     """
 
     controller: str = "pid"
@@ -67,6 +93,10 @@ class MissionParams:
     speed_y_m_s: float = 0.2
     speed_yaw_deg_s: float = 8.0
     slow_factor: float = 0.1
+    #: rail entry speed (m/s); None: slow_factor x speed_x_m_s, as in the thesis
+    entry_speed_m_s: float | None = None
+    #: largest X-correction speed (m/s); None: slow_factor x speed_x_m_s, as in the thesis
+    x_speed_m_s: float | None = None
     y_tolerance_px: float = 6.0
     yaw_tolerance_px: float = 6.0
     x_tolerance_m: float = 0.02
@@ -75,40 +105,70 @@ class MissionParams:
     hold_s: float = 0.4
     lost_timeout_s: float = 1.5
     time_limit_s: float = 3600.0
+    overrides: dict[str, dict[str, float]] = field(default_factory=dict, compare=False)
+    #: the shared values the active overrides replaced (to undo them on a controller switch)
+    shared: dict[str, float] = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def entry_speed(self) -> float:
+        """The rail entry speed in effect (m/s)."""
+
+        if self.entry_speed_m_s is not None:
+            return self.entry_speed_m_s
+        return self.slow_factor * self.speed_x_m_s
+
+    @property
+    def x_speed(self) -> float:
+        """The largest X-correction speed in effect (m/s)."""
+
+        if self.x_speed_m_s is not None:
+            return self.x_speed_m_s
+        return self.slow_factor * self.speed_x_m_s
 
     def with_controller(self, controller: str) -> MissionParams:
-        return dataclasses.replace(self, controller=controller)
+        """The same parameters for ``controller``: its overrides in effect, the other's undone."""
+
+        values = {**{k: getattr(self, k) for k, _, _ in NUMERIC_PARAMS}, **self.shared}
+        active = self.overrides.get(controller, {})
+        shared = {k: values[k] for k in active}
+        return dataclasses.replace(
+            self, controller=controller, **{**values, **active}, shared=shared
+        )
 
     def as_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        d.pop("shared", None)
+        return d
 
     @staticmethod
     def from_section(sec: Section) -> MissionParams:
         d = MissionParams()
-
-        def pos(key: str, unit: str, max: float | None = None) -> float:
-            return sec.positive(key, getattr(d, key), unit=unit, max=max)
-
+        values = {
+            key: sec.positive(key, getattr(d, key), unit=unit, max=mx)
+            for key, unit, mx in NUMERIC_PARAMS
+        }
+        overrides: dict[str, dict[str, float]] = {}
+        for name in CONTROLLERS:
+            if not sec.has(name):
+                continue
+            sub = sec.section(name)
+            overrides[name] = {
+                key: sub.positive(key, unit=unit, max=mx)
+                for key, unit, mx in NUMERIC_PARAMS
+                if sub.has(key)
+            }
+            for key, _, _ in NUMERIC_PARAMS:  # known keys, for the did-you-mean in finish()
+                sub.raw(key, None)
+            sub.finish()
         params = MissionParams(
             controller=sec.string("controller", d.controller, choices=CONTROLLERS),
             gains=sec.string("gains", d.gains),
-            tick_rate_hz=pos("tick_rate_hz", "Hz", 200.0),
-            perception_rate_hz=pos("perception_rate_hz", "Hz", 200.0),
-            speed_x_m_s=pos("speed_x_m_s", "m/s", 1.45),
-            speed_y_m_s=pos("speed_y_m_s", "m/s", 1.45),
-            speed_yaw_deg_s=pos("speed_yaw_deg_s", "deg/s", 90.0),
-            slow_factor=pos("slow_factor", "", 1.0),
-            y_tolerance_px=pos("y_tolerance_px", "px"),
-            yaw_tolerance_px=pos("yaw_tolerance_px", "px"),
-            x_tolerance_m=pos("x_tolerance_m", "m"),
-            edge_distance_m=pos("edge_distance_m", "m", 10.0),
-            rail_end_distance_m=pos("rail_end_distance_m", "m", 20.0),
-            hold_s=pos("hold_s", "s", 60.0),
-            lost_timeout_s=pos("lost_timeout_s", "s", 600.0),
-            time_limit_s=pos("time_limit_s", "s"),
+            overrides=overrides,
+            shared=values,
+            **values,
         )
         sec.finish()
-        return params
+        return params.with_controller(params.controller)
 
 
 @dataclass(frozen=True)
