@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 
 from gh_bt.camera import CameraModel
+from gh_bt.sim.pipe_pixels import PipeView, silhouette_lines, strip_lines
 from gh_bt.sim.pose import Pose2D
 from gh_bt.sim.texture import (
     FACE_RES_M,
@@ -56,6 +57,7 @@ _FLOOR_LEAF_RANGE_M = 3.0  # fallen leaves are drawn only this close (invisible 
 _RAIL_LEAF_HALF_WIDTH_M = 0.06
 _RAIL_LEAF_LIFT_M = 0.004
 _PIPE_HULL_M = 0.07  # radius around a pipe axis that holds the pipe and leaves on it
+_BLOB_AXES_PX = (5.0, 30.0)  # semi-axes of the day's blobs of lost depth, at 848 x 480
 _BLOCK_PIXELS = 100_000  # pixels per block of rows: keeps the temporaries in the CPU cache
 
 
@@ -99,7 +101,7 @@ def noise_sigma_m(z_m: np.ndarray | float, fx: float, subpixel: float = 0.08) ->
 
 @dataclass(frozen=True)
 class _View:
-    """Per-frame quantities of one pose: heading, camera origin, pipe windows."""
+    """Per-frame quantities of one pose: heading and camera origin (world, m)."""
 
     pose: Pose2D
     c: np.float32
@@ -107,7 +109,6 @@ class _View:
     ox: float
     oy: float
     oz: float
-    pipes: tuple[tuple[int, float, int, int, int, int, float, float], ...]
 
 
 class DepthRenderer:
@@ -158,24 +159,30 @@ class DepthRenderer:
             tt = np.where(np.isfinite(t), t, np.float32(0.0))
             return np.float32(m.x) + tt * self._rx, np.float32(m.y) + tt * self._ry
 
-        self._fl_x, self._fl_y = plane_points(self._t_floor_leaf)
         self._rl_x, self._rl_y = plane_points(self._t_rail_leaf)
         near_rows = np.nonzero(np.any(self._t_floor_leaf < _FLOOR_LEAF_RANGE_M, axis=1))[0]
         self._fl_row0 = int(near_rows[0]) if near_rows.size else camera.height
         self._rz2 = rz * rz
         h, w = camera.height, camera.width
-        self._block = max(8, _BLOCK_PIXELS // w)
         self._cols = np.arange(w, dtype=np.float32)[None, :]
+        self._block = max(8, _BLOCK_PIXELS // w)
         self._n = h * w
         self._noise = np.random.default_rng(_NOISE_TABLE_SEED).standard_normal(
             max(1 << 21, 3 * self._n), dtype=np.float32
         )
         self._keep: dict[float, np.ndarray] = {}
         tex = make_textures(world)
-        self._face = tex.face.reshape(-1)
-        self._leaves = tex.leaves.reshape(-1)
-        self._floor_tex = tex.floor.reshape(-1)
-        self._rail_tex = tex.rail
+        self._face = np.ascontiguousarray(tex.face, dtype=np.uint8).reshape(-1)
+        self._leaves = np.ascontiguousarray(tex.leaves, dtype=np.uint8).reshape(-1)
+        self._dz_face = rz * np.float32(1.0 / FACE_RES_M)
+        self._dz_leaf = rz * np.float32(1.0 / LEAF_RES_M)
+        self._floor_tex = np.tile(tex.floor.astype(np.uint8), (2, 2))  # see _floor_leaf_mask
+        self._fl_on = world.floor_leaf_density > 0.0
+        self._fl_homography = self._plane_homography(_FLOOR_LEAF_HEIGHT_M)
+        self._fl_leaf = np.zeros((h, w), dtype=np.uint8)
+        self._fl_line: tuple[np.ndarray, np.ndarray] = (self._cols, np.zeros((h, 1), np.float32))
+        self._rail_tex = np.ascontiguousarray(tex.rail, dtype=np.float32)
+        self._pipe_y = np.array(world.all_pipe_centres_y(), dtype=np.float64)
         self._clip_leaf_rows = world.canopy_height_m >= (LEAF_SHAPE[0] - 1) * LEAF_RES_M
         self._clip_face_rows = world.canopy_height_m >= (FACE_SHAPE[0] - 1) * FACE_RES_M
         shape = (self._block, w)
@@ -183,15 +190,25 @@ class DepthRenderer:
         self._buf = {k: np.empty(shape, np.float32) for k in names}
         self._mask = np.empty(shape, dtype=bool)
         self._mask2 = np.empty(shape, dtype=bool)
+        cnames = ("ta", "tb", "lo", "hi", "dd", "tmp", "iv", "wi", "te", "tf", "along")
+        self._cbuf = {k: np.empty(shape, np.float32) for k in cnames}
+        self._cmask = np.empty(shape, dtype=bool)
+        self._cbase = np.empty(shape, dtype=bool)
+        self._ibuf = (np.empty(shape, np.int32), np.empty(shape, np.int32))
+        self._u8buf = np.empty(shape, np.uint8)
+        self._blob = np.ones((h, w), dtype=np.uint8)
 
-    def _project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``CameraModel.project`` with the mount rotation computed once."""
+    def _plane_homography(self, height: float) -> np.ndarray:
+        """3x3 map from pixel (u, v, 1) to the homogeneous robot-frame point (X, Y, 1) where
+        the pixel's ray meets the plane z = ``height`` (m); the weight is the ray's z, < 0 on
+        rays that go down."""
 
-        p = (np.asarray(points, dtype=np.float64) - self._mount_t) @ self._mount_r
-        z = p[..., 2]
         k = self.camera.intrinsics
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return k.fx * p[..., 0] / z + k.ppx, k.fy * p[..., 1] / z + k.ppy, z
+        k_inv = np.linalg.inv(np.array([[k.fx, 0.0, k.ppx], [0.0, k.fy, k.ppy], [0.0, 0.0, 1.0]]))
+        mx, my, mz = self._m
+        dz = height - mz
+        plane = np.array([[dz, 0.0, mx], [0.0, dz, my], [0.0, 0.0, 1.0]])
+        return plane @ np.asarray(self._mount_r, dtype=np.float64) @ k_inv
 
     def _keep_table(self, dropout: float) -> np.ndarray:
         """Pixels kept by random dropout, one boolean per entry of the noise table.
@@ -227,30 +244,22 @@ class DepthRenderer:
             ox,
             oy,
             mz,
-            (),
         )
-        pipes = []
-        w_pipe = self.world
-        for pipe_id, yp in enumerate(self.world.all_pipe_centres_y()):
-            win = self._pipe_window(pose, yp)
-            if win is not None:
-                idx = self._pipe_pixels(view, yp, *win, hull=w_pipe.pipe_radius_m + 0.004)
-                leaf_idx = None
-                if w_pipe.rail_leaf_density > 0.0:
-                    leaf_idx = self._pipe_pixels(view, yp, *win, hull=_PIPE_HULL_M)
-                pipes.append((pipe_id, yp, idx, leaf_idx))
+        pipes = self._pipe_candidates(view)
         h, w = self.camera.height, self.camera.width
         z = np.empty((h, w), dtype=np.float32)
         zf = z.reshape(-1)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             blocks = [(r0, min(r0 + self._block, h)) for r0 in range(0, h, self._block)]
+            if self._fl_on:
+                self._floor_leaf_mask(view)
             for r0, r1 in blocks:
                 self._depth_rows(view, r0, r1, z[r0:r1])
-            for pipe_id, yp, idx, leaf_idx in pipes:  # few pixels each: one pass over the frame
-                if idx.size:
-                    self._pipe(view, zf, idx, yp)
-                if leaf_idx is not None and leaf_idx.size:
-                    self._rail_leaves(view, zf, leaf_idx, yp, pipe_id)
+            idx, pipe, leaf_idx, leaf_pipe = pipes  # few pixels: one pass over the frame
+            if idx.size:
+                self._pipes(view, zf, idx, pipe)
+            if leaf_idx.size:
+                self._rail_leaves(view, zf, leaf_idx, leaf_pipe)
             if sink is not None:
                 for r0, r1 in blocks:
                     sink(r0, r1, z[r0:r1])
@@ -273,8 +282,9 @@ class DepthRenderer:
         np.divide(np.float32(1.0), dx, out=inv_dx)
         np.copyto(z, self._t_floor[rows])
         self._end_wall(v, rows, z, inv_dx)
-        if r1 > self._fl_row0:
-            self._floor_leaves(v, max(r0, self._fl_row0), r1, z[max(r0, self._fl_row0) - r0 :])
+        if self._fl_on and r1 > self._fl_row0:
+            a = max(r0, self._fl_row0)
+            self._floor_leaves(a, r1, z[a - r0 :])
         self._canopy(v, rows, z, dx, dy, inv_dx)
 
     def _end_wall(self, v: _View, rows: slice, z: np.ndarray, inv_dx: np.ndarray) -> None:
@@ -287,33 +297,61 @@ class DepthRenderer:
         np.copyto(t, np.float32(np.inf), where=bad)
         np.minimum(z, t, out=z)
 
-    def _floor_leaves(self, v: _View, r0: int, r1: int, z: np.ndarray) -> None:
-        """Fallen leaves: 1.5 cm above the floor where the floor texture has one (not in the
-        aisle, which is kept clean)."""
+    def _floor_leaf_mask(self, v: _View) -> None:
+        """Fill ``self._fl_leaf`` (uint8 0/1, rows from ``_fl_row0``) with the floor texture
+        seen through each pixel, for this pose.
 
-        if self.world.floor_leaf_density <= 0.0:
+        The pixel -> texture-cell map of a plane is a homography, so one
+        ``cv2.warpPerspective`` (nearest cell) samples the texture for every pixel. The texture
+        is periodic (1024 cells, 10.24 m) and held as 2 x 2 periods; the periods are placed so
+        that the camera lies in the middle one, so leaves exist at least 5.12 m around the
+        camera along x and y (they are invisible in the noise well before that, see
+        ``_FLOOR_LEAF_RANGE_M``).
+        """
+
+        r0 = self._fl_row0
+        h, w = self.camera.height, self.camera.width
+        if r0 >= h:
             return
-        lx, ly = self._fl_x[r0:r1], self._fl_y[r0:r1]
-        inv = np.float32(1.0 / FLOOR_RES_M)
-        gx = np.float32(v.pose.x) + v.c * lx
-        gx -= v.s * ly
-        gx *= inv
-        swept = gx < np.float32(self.world.edge_x_m / FLOOR_RES_M)  # the aisle is kept clean
-        gy = np.float32(v.pose.y) + v.s * lx
-        gy += v.c * ly
-        gy *= inv
-        ix = gx.astype(np.int32)
-        ix &= np.int32(FLOOR_SHAPE[1] - 1)
-        iy = gy.astype(np.int32)
-        iy &= np.int32(FLOOR_SHAPE[0] - 1)
-        iy *= np.int32(FLOOR_SHAPE[1])
-        iy += ix
-        leaf = np.take(self._floor_tex, iy)
-        leaf &= ~swept
-        leaf = np.flatnonzero(leaf)
-        if leaf.size:
-            zs = z.reshape(-1)
-            zs[leaf] = np.minimum(zs[leaf], self._t_floor_leaf[r0:r1].reshape(-1)[leaf])
+        c, s = float(v.c), float(v.s)
+        px, py = float(v.pose.x), float(v.pose.y)
+        world = np.array([[c, -s, px], [s, c, py], [0.0, 0.0, 1.0]])
+        inv = 1.0 / FLOOR_RES_M
+        rows, cols = FLOOR_SHAPE
+        off_x = math.floor(v.ox * inv / cols - 0.5) * cols  # camera at 512..1536 of 2048
+        off_y = math.floor(v.oy * inv / rows - 0.5) * rows
+        # -0.5: nearest-cell sampling of (coordinate - 0.5) is the floor of the coordinate
+        tex = np.array([[inv, 0.0, -off_x - 0.5], [0.0, inv, -off_y - 0.5], [0.0, 0.0, 1.0]])
+        shift = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, float(r0)], [0.0, 0.0, 1.0]])  # dst row 0
+        m = tex @ world @ self._fl_homography @ shift
+        cv2.warpPerspective(
+            self._floor_tex,
+            m,
+            (w, h - r0),
+            dst=self._fl_leaf[r0:],
+            flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=0,
+        )
+        # the aisle (world x < edge_x) is kept clean: a half-plane of the image, linear in the
+        # homogeneous coordinates; its weight (row 2) is negative on every ray that goes down
+        line = (world @ self._fl_homography)[0] - self.world.edge_x_m * self._fl_homography[2]
+        self._fl_line = (
+            (line[0] * np.arange(w)).astype(np.float32)[None, :],
+            (line[1] * np.arange(h) + line[2]).astype(np.float32)[:, None],
+        )
+
+    def _floor_leaves(self, r0: int, r1: int, z: np.ndarray) -> None:
+        """Fallen leaves: 1.5 cm above the floor where the floor texture has one (not in the
+        aisle, which is kept clean). Rows r0..r1 (all at or below ``_fl_row0``)."""
+
+        n = r1 - r0
+        lin, mask = self._buf["t1"][:n], self._mask[:n]
+        cu, cv = self._fl_line
+        np.add(cu, cv[r0:r1], out=lin)
+        np.less_equal(lin, np.float32(0.0), out=mask)  # not in the aisle
+        mask &= self._fl_leaf[r0:r1].view(bool)
+        np.minimum(z, self._t_floor_leaf[r0:r1], out=z, where=mask)
 
     def _canopy(
         self,
@@ -330,112 +368,170 @@ class DepthRenderer:
         lateral position farther than the layer offset from the nearest rail centreline. A ray's
         entry into that region has a closed form: where it crosses ``x = edge_x`` (front face)
         or, starting inside a working path, where it crosses the path's side boundary.
+
+        Computed densely over the block with branch-free array operations (most pixels see
+        some canopy, and gathering a subset costs more than it saves); only the rays that
+        enter the canopy before ``t_hi`` (the x range's far end, the canopy top, ``z``) are
+        written back. Rays parallel to a boundary give inf or NaN, which ``np.fmin`` skips.
         """
 
         w = self.world
         n = z.shape[0]
         sign = np.float32(w.side_sign)
         pitch = np.float32(w.rail_pitch_m)
-        b = self._buf
-        ta, tb = b["t1"][:n], b["t2"][:n]
-        t_lo, dd, t_e, tmp = b["a"][:n], b["b"][:n], b["c"][:n], b["d"][:n]
-        np.multiply(inv_dx, np.float32(w.edge_x_m - v.ox), out=ta)
-        np.multiply(inv_dx, np.float32(w.wall_x_m - v.ox), out=tb)
-        np.minimum(ta, tb, out=t_lo)
-        np.maximum(t_lo, np.float32(0.0), out=t_lo)
-        t_hi = np.maximum(ta, tb, out=tb)
-        np.minimum(t_hi, self._t_canopy_top[rows], out=t_hi)
-        np.minimum(t_hi, z, out=t_hi)
+        b = {k: a[:n] for k, a in self._cbuf.items()}
+        ox, oy, oz = v.ox, v.oy, v.oz
+        # the ray inside the x range [edge, wall]: t_lo..t_hi, also below the canopy top and
+        # before what it already hits (floor, wall, leaves on the floor)
+        ta, tb, t_lo, t_hi = b["ta"], b["tb"], b["lo"], b["hi"]
+        np.multiply(inv_dx, np.float32(w.edge_x_m - ox), out=ta)
+        np.multiply(inv_dx, np.float32(w.wall_x_m - ox), out=tb)
+        np.fmin(ta, tb, out=t_lo)
+        np.fmax(t_lo, np.float32(0.0), out=t_lo)
+        np.fmax(ta, tb, out=t_hi)
+        np.fmin(t_hi, self._t_canopy_top[rows], out=t_hi)
+        np.fmin(t_hi, z, out=t_hi)
         # lateral position (along the rail index direction) where the ray enters the x range,
         # and its offset dd from the nearest rail centreline
         dyr = dy if sign > 0 else np.negative(dy, out=ta)
+        dd, tmp, iv, wi = b["dd"], b["tmp"], b["iv"], b["wi"]
         np.multiply(t_lo, dyr, out=dd)
-        dd += np.float32(v.oy) * sign
+        dd += np.float32(oy) * sign
         np.multiply(dd, np.float32(1.0) / pitch, out=tmp)
         np.rint(tmp, out=tmp)
         np.clip(tmp, 0, w.rails - 1, out=tmp)
         tmp *= pitch
         dd -= tmp
-        # entry into the outermost layer (hanging leaves, or the face when there are none)
-        leaves = w.leaf_density > 0.0 and w.leaf_reach_m > 0.0
-        outer = np.float32(w.canopy_offset_m - (w.leaf_reach_m if leaves else 0.0))
-        np.copysign(outer, dyr, out=t_e)
-        t_e -= dd
-        t_e /= dyr
-        t_e += t_lo
         ad = np.abs(dd, out=tmp)
-        np.copyto(t_e, t_lo, where=ad >= outer)
-        base = np.flatnonzero(np.less(t_e, t_hi, out=self._mask[:n]))
-        if base.size == 0:
-            return
-        zf = z.reshape(-1)
-        te_outer = np.take(t_e.reshape(-1), base)
-        t_lo_c = np.take(t_lo.reshape(-1), base)
-        dx_c = np.take(dx.reshape(-1), base)
-        dy_c = np.take(dy.reshape(-1), base)
-        dz_c = np.take(self._rz[rows].reshape(-1), base)
-        dyr_c = np.take(dyr.reshape(-1), base)
-        dd = np.take(dd.reshape(-1), base)
-        ad = np.take(ad.reshape(-1), base)
-        best = np.take(t_hi.reshape(-1), base)
-        dxy_c = dx_c + dy_c
-        ox, oy, oz = np.float32(v.ox), np.float32(v.oy), np.float32(v.oz)
+        # a ray inside a path at t_lo leaves it sideways through |dd| = off at
+        # t_lo + off / |dyr| - dd / dyr
+        np.divide(np.float32(1.0), dyr, out=iv)
+        np.abs(iv, out=wi)
+        np.multiply(dd, iv, out=dd)  # dd / dyr
+        front = self._cmask[:n]
 
-        def entry(off: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            """Pixels (of the compressed arrays) that enter the layer before ``best``, and where."""
+        def entry(off: float, out: np.ndarray) -> None:
+            """Optical depth at which each ray enters the layer ``off`` from the rail
+            centreline (``front``: the rays that enter it through ``x = edge``)."""
 
-            front = ad >= np.float32(off)
-            t_e = np.copysign(np.float32(off), dyr_c)
-            t_e -= dd
-            t_e /= dyr_c
-            t_e += t_lo_c
-            np.copyto(t_e, t_lo_c, where=front)
-            sel = np.flatnonzero(t_e < best)
-            return sel, np.take(t_e, sel), np.take(front, sel)
+            np.multiply(wi, np.float32(off), out=out)
+            out -= dd
+            out += t_lo
+            np.greater_equal(ad, np.float32(off), out=front)
+            np.copyto(out, t_lo, where=front)
 
-        # hanging leaves first (they are in front of the face): one layer ``leaf_reach_m``
-        # in front of it, where the leaf texture has a leaf
-        if leaves:  # every compressed ray enters the leaf layer (the outermost) before best
-            ih = (ox + oy) + te_outer * dxy_c
-            ih *= np.float32(1.0 / LEAF_RES_M)
-            iz = oz + te_outer * dz_c
-            iz *= np.float32(1.0 / LEAF_RES_M)
-            flat = iz.astype(np.int32)  # 0 <= z <= canopy height inside the canopy region
-            if self._clip_leaf_rows:
-                np.clip(flat, 0, LEAF_SHAPE[0] - 1, out=flat)
-            flat *= np.int32(LEAF_SHAPE[1])
-            flat += ih.astype(np.int32) & np.int32(LEAF_SHAPE[1] - 1)
-            hit = np.flatnonzero(np.take(self._leaves, flat))
-            best[hit] = te_outer[hit]
-        # the face, pushed back by the face texture (plant jitter, holes, missing plants)
-        sel, te, front = entry(w.canopy_offset_m)
-        if sel.size:
-            ih = (ox + oy) + te * np.take(dxy_c, sel)
-            ih *= np.float32(1.0 / FACE_RES_M)
-            iz = oz + te * np.take(dz_c, sel)
-            iz *= np.float32(1.0 / FACE_RES_M)
-            flat = iz.astype(np.int32)
-            if self._clip_face_rows:
-                np.clip(flat, 0, FACE_SHAPE[0] - 1, out=flat)
-            flat *= np.int32(FACE_SHAPE[1])
-            flat += ih.astype(np.int32) & np.int32(FACE_SHAPE[1] - 1)
-            pen = np.take(self._face, flat).astype(np.float32)
-            pen *= np.float32(FACE_STEP_M)
-            speed = np.where(front, np.abs(np.take(dx_c, sel)), np.abs(np.take(dyr_c, sel)))
-            np.maximum(speed, np.float32(1e-4), out=speed)
-            pen /= speed
-            pen += te
-            keep = pen < best[sel]
-            best[sel[keep]] = pen[keep]
-        zf[base] = best
+        te, i1, i2, tf = b["te"], self._ibuf[0][:n], self._ibuf[1][:n], b["tf"]
+        u8 = self._u8buf[:n]
+        along = b["along"]  # d(x + y)/dt in face cells: position along the face
+        np.add(dx, dy, out=along)
+        along *= np.float32(1.0 / FACE_RES_M)
+        along0 = np.float32((ox + oy) / FACE_RES_M)
 
-    def _pipe(self, v: _View, zf: np.ndarray, idx: np.ndarray, yp: float) -> None:
-        """One pipe: a finite cylinder with end caps.
+        def lookup(t: np.ndarray, res: float, dz_cells: np.ndarray, shape: tuple[int, int],
+                   clip: bool, texture: np.ndarray) -> None:  # fmt: skip
+            """Texture ``texture`` (flat uint8, ``shape``, cells of ``res`` m) at the point
+            (x + y, z) reached at ``t``, into ``u8``."""
 
-        ``idx`` are the candidate pixels (flat indices, see :meth:`_pipe_pixels`): between the
-        two silhouette lines of a cylinder 4 mm wider than the pipe. On those pixels the ray is
-        intersected exactly with the pipe's cylinder and the slab 0 <= x <= rail_length (so
-        the end caps are hit when a pipe is seen end-on).
+            k = np.float32(FACE_RES_M / res)
+            np.multiply(t, along, out=tf)
+            np.add(tf, along0, out=tf)
+            if k != 1.0:
+                np.multiply(tf, k, out=tf)
+            np.copyto(i1, tf, casting="unsafe")  # toward zero, like the texture's wrap
+            np.bitwise_and(i1, np.int32(shape[1] - 1), out=i1)
+            np.multiply(t, dz_cells, out=tf)
+            np.add(tf, np.float32(oz / res), out=tf)
+            np.copyto(i2, tf, casting="unsafe")
+            if clip:
+                np.clip(i2, 0, shape[0] - 1, out=i2)
+            else:  # only rays that miss the canopy can be out of range: any row will do
+                np.bitwise_and(i2, np.int32(shape[0] - 1), out=i2)
+            np.multiply(i2, np.int32(shape[1]), out=i2)
+            np.add(i2, i1, out=i2)
+            np.take(texture, i2, out=u8)
+
+        # the rays that enter the outermost layer (hanging leaves, or the face when there are
+        # none) before t_hi: only these change; the lookups below are clamped to t_hi, which
+        # changes nothing for them and keeps the other rays' texture reads near theirs
+        leaves = w.leaf_density > 0.0 and w.leaf_reach_m > 0.0
+        entry(w.canopy_offset_m - (w.leaf_reach_m if leaves else 0.0), te)
+        enters = np.less(te, t_hi, out=self._cbase[:n])
+        if leaves:  # one layer ``leaf_reach_m`` in front of the face, where the texture has a leaf
+            np.fmin(te, t_hi, out=te)
+            lookup(te, LEAF_RES_M, self._dz_leaf[rows], LEAF_SHAPE, self._clip_leaf_rows,
+                   self._leaves)  # fmt: skip
+            np.copyto(tf, u8)
+            np.divide(te, tf, out=tf)  # te where there is a leaf, inf (or NaN) where not
+            np.fmin(t_hi, tf, out=t_hi)
+            entry(w.canopy_offset_m, te)
+        # the face, pushed back by the face texture (plant jitter, holes, missing plants):
+        # FACE_STEP_M per step, along the ray: / |dx| through the front, / |dyr| sideways
+        np.fmin(te, t_hi, out=te)
+        lookup(te, FACE_RES_M, self._dz_face[rows], FACE_SHAPE, self._clip_face_rows,
+               self._face)  # fmt: skip
+        speed = b["ta"] if dyr is not b["ta"] else b["tb"]
+        np.abs(inv_dx, out=speed)
+        np.copyto(wi, speed, where=front)
+        np.fmin(wi, np.float32(1e4), out=wi)  # 1 / max(speed, 1e-4)
+        wi *= np.float32(FACE_STEP_M)
+        np.copyto(tf, u8)
+        tf *= wi
+        tf += te
+        np.fmin(t_hi, tf, out=t_hi)
+        np.copyto(z, t_hi, where=enters)
+
+    def _pipe_candidates(self, v: _View) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Candidate pixels of every pipe in view, and of the leaves lying on the pipes.
+
+        Returns flat pixel indices with the pipe (index into ``self._pipe_y``) of each: for
+        the pipes, the pixels between the silhouette lines of a cylinder 4 mm wider than the
+        pipe; for the leaves, the pixels between the edges of the strip they can lie in
+        (half-width ``_RAIL_LEAF_HALF_WIDTH_M``, just above the pipe's top). Both inside the
+        window of the part of the pipe at optical depth 0.2..10.5 m (see
+        ``gh_bt.sim.pipe_pixels``).
+        """
+
+        w = self.world
+        k = self.camera.intrinsics
+        empty = np.empty(0, np.int64)
+        if self._pipe_y.size == 0:
+            return empty, empty, empty, empty
+        view = PipeView(
+            self._mount_t,
+            self._mount_r,
+            k.fx,
+            k.fy,
+            k.ppx,
+            k.ppy,
+            self.camera.width,
+            self.camera.height,
+            (v.pose.x, v.pose.y, v.pose.yaw),
+        )
+        win = view.windows(self._pipe_y, w.pipe_height_m, w.rail_length_m, _PIPE_HULL_M)
+        if win.pipe.size == 0:
+            return empty, empty, empty, empty
+        yp = self._pipe_y[win.pipe]
+        lines, ok = silhouette_lines(
+            (v.oy, v.oz), yp, w.pipe_height_m, w.pipe_radius_m + 0.004, win.x_range
+        )
+        idx, owner = view.spans(win, lines, ok)
+        pipe = win.pipe[owner]
+        leaf_idx, leaf_pipe = empty, empty
+        if w.rail_leaf_density > 0.0:
+            strips = strip_lines(
+                yp, w.pipe_top_m + _RAIL_LEAF_LIFT_M, _RAIL_LEAF_HALF_WIDTH_M, win.x_range
+            )
+            leaf_idx, owner = view.spans(win, strips, np.ones(yp.size, dtype=bool))
+            leaf_pipe = win.pipe[owner]
+        return idx, pipe, leaf_idx, leaf_pipe
+
+    def _pipes(self, v: _View, zf: np.ndarray, idx: np.ndarray, pipe: np.ndarray) -> None:
+        """The pipes: finite cylinders with end caps.
+
+        ``idx`` are the candidate pixels (flat indices, see :meth:`_pipe_candidates`) and
+        ``pipe`` the pipe of each. On those pixels the ray is intersected exactly with the
+        pipe's cylinder and the slab 0 <= x <= rail_length (so the end caps are hit when a
+        pipe is seen end-on). A pixel may be a candidate of two pipes: the nearer hit wins.
         """
 
         w = self.world
@@ -445,10 +541,10 @@ class DepthRenderer:
         dz = np.take(self._rz.reshape(-1), idx)
         dx = v.c * rx - v.s * ry
         dy = v.s * rx + v.c * ry
-        dyc = np.float32(v.oy - yp)
+        dyc = np.take((np.float32(v.oy) - self._pipe_y).astype(np.float32), pipe)
         a = dy * dy + dz * dz
         bb = dyc * dy + dzc * dz
-        cc = np.float32(float(dyc) ** 2 + float(dzc) ** 2 - float(r) ** 2)
+        cc = dyc * dyc + (dzc * dzc - r * r)
         disc = bb * bb - a * cc
         ok = disc >= 0
         sq = np.sqrt(np.maximum(disc, np.float32(0.0)))
@@ -457,72 +553,13 @@ class DepthRenderer:
         tx1 = np.float32(w.rail_length_m - v.ox) * ivx
         t_in = np.maximum((-bb - sq) / a, np.minimum(tx0, tx1))
         t_out = np.minimum((-bb + sq) / a, np.maximum(tx0, tx1))
-        hit = ok & (t_in <= t_out) & (t_in > 0)
-        hi = idx[hit]
-        zf[hi] = np.minimum(zf[hi], t_in[hit])
+        hit = np.flatnonzero(ok & (t_in <= t_out) & (t_in > 0))
+        np.minimum.at(zf, idx[hit], t_in[hit])
 
-    def _pipe_pixels(
-        self,
-        v: _View,
-        yp: float,
-        r0: int,
-        r1: int,
-        c0: int,
-        c1: int,
-        xa: float,
-        xb: float,
-        hull: float,
-    ) -> np.ndarray:
-        """Flat indices (sorted) of the pixels that may see anything within ``hull`` (m) of the
-        pipe axis at y = yp: row by row, between the two silhouette lines of that cylinder,
-        inside the window (r0, r1, c0, c1) of its visible part x = xa..xb (world, m)."""
-
-        cam = self.camera
-        w = self.world
-        width = cam.width
-        rr = hull
-        dyw, dzw = yp - v.oy, w.pipe_height_m - v.oz
-        dist = math.hypot(dyw, dzw)
-        lines = []
-        if dist > rr * 1.01:
-            base = math.atan2(dzw, dyw)
-            half = math.asin(rr / dist)
-            reach = math.sqrt(dist * dist - rr * rr)
-            c, s = float(v.c), float(v.s)
-            for sgn in (-1.0, 1.0):
-                ty = v.oy + reach * math.cos(base + sgn * half)
-                tz = v.oz + reach * math.sin(base + sgn * half)
-                pts = []
-                for xw in (xa, xb):
-                    ddx, ddy = xw - v.pose.x, ty - v.pose.y
-                    pts.append([c * ddx + s * ddy, -s * ddx + c * ddy, tz])
-                u, vv, zc = self._project(np.array(pts))
-                if np.any(zc <= 0) or abs(vv[1] - vv[0]) < 1e-6:
-                    lines = []
-                    break
-                lines.append((float(u[0]), float(vv[0]), (u[1] - u[0]) / (vv[1] - vv[0])))
-        rows = np.arange(r0, r1)
-        if len(lines) == 2:
-            ua = lines[0][0] + (rows - lines[0][1]) * lines[0][2]
-            ub = lines[1][0] + (rows - lines[1][1]) * lines[1][2]
-            lo = np.clip(np.floor(np.minimum(ua, ub)).astype(np.int64) - 1, c0, c1)
-            hi = np.clip(np.ceil(np.maximum(ua, ub)).astype(np.int64) + 2, c0, c1)
-        else:  # degenerate view: the whole bounding box
-            lo = np.full(rows.shape, c0, dtype=np.int64)
-            hi = np.full(rows.shape, c1, dtype=np.int64)
-        counts = np.maximum(hi - lo, 0)
-        total = int(counts.sum())
-        if total == 0:
-            return np.empty(0, dtype=np.int64)
-        starts = rows * width + lo - (np.cumsum(counts) - counts)
-        return np.repeat(starts, counts) + np.arange(total)
-
-    def _rail_leaves(
-        self, v: _View, zf: np.ndarray, idx: np.ndarray, yp: float, pipe_id: int
-    ) -> None:
+    def _rail_leaves(self, v: _View, zf: np.ndarray, idx: np.ndarray, pipe: np.ndarray) -> None:
         """Leaves lying on a pipe: flat patches just above its top, wider than the pipe.
 
-        ``idx``: candidate pixels within 0.07 m of the pipe axis (see :meth:`_pipe_pixels`)."""
+        ``idx``: candidate pixels, ``pipe``: the pipe of each (see :meth:`_pipe_candidates`)."""
 
         w = self.world
         lx = np.take(self._rl_x.reshape(-1), idx)
@@ -532,65 +569,20 @@ class DepthRenderer:
         g *= np.float32(1.0 / RAIL_RES_M)
         cell = g.astype(np.int32)
         cell &= np.int32(RAIL_LEN - 1)
-        half_width = np.take(self._rail_tex[pipe_id], cell)
+        cell += pipe.astype(np.int32) * np.int32(RAIL_LEN)
+        half_width = np.take(self._rail_tex.reshape(-1), cell)
         some = np.flatnonzero(half_width > 0)  # a leaf lies on this stretch of pipe
         if some.size == 0:
             return
-        g, half_width, lx, ly, idx = g[some], half_width[some], lx[some], ly[some], idx[some]
-        off = np.abs(np.float32(v.pose.y - yp) + v.s * lx + v.c * ly)
+        g, half_width, lx, ly = g[some], half_width[some], lx[some], ly[some]
+        idx, pipe = idx[some], pipe[some]
+        dyp = np.take((np.float32(v.pose.y) - self._pipe_y).astype(np.float32), pipe)
+        off = np.abs(dyp + v.s * lx + v.c * ly)
         t = np.take(self._t_rail_leaf.reshape(-1), idx)
         leaf = (off < half_width) & np.isfinite(t)
         leaf &= (g >= 0) & (g * np.float32(RAIL_RES_M) < w.rail_length_m)
-        hi = idx[leaf]
-        zf[hi] = np.minimum(zf[hi], t[leaf])
-
-    def _pipe_window(
-        self, pose: Pose2D, yp: float
-    ) -> tuple[int, int, int, int, float, float] | None:
-        """Rows/columns (r0, r1, c0, c1) that can see the pipe at y = yp, and its x range.
-
-        Returns None when no part of the pipe is in view; the x range (xa, xb) (m, world) is
-        the part of the pipe in front of the camera.
-
-        The pipe's axis is clipped to optical depths 0.2..10.5 m; the window is the bounding box
-        of the projected box around the clipped axis (half-size 0.07 m, so leaves on the pipe
-        are inside it too).
-        """
-
-        w = self.world
-        cam = self.camera
-        cy, sy = math.cos(pose.yaw), math.sin(pose.yaw)
-        zp = w.pipe_height_m
-        ex = np.array([0.0, w.rail_length_m]) - pose.x
-        ey = yp - pose.y
-        robot = np.column_stack([cy * ex + sy * ey, -sy * ex + cy * ey, [zp, zp]])
-        _, _, zs = self._project(robot)
-        za, zb = float(zs[0]), float(zs[1])
-        z_near, z_far = 0.2, 10.5
-        lo, hi = 0.0, 1.0
-        dz = zb - za
-        if abs(dz) < 1e-12:
-            if not z_near <= za <= z_far:
-                return None
-        else:
-            s1, s2 = (z_near - za) / dz, (z_far - za) / dz
-            lo, hi = max(lo, min(s1, s2)), min(hi, max(s1, s2))
-            if lo >= hi:
-                return None
-        seg = robot[0] + np.array([[lo], [hi]]) * (robot[1] - robot[0])
-        rr = _PIPE_HULL_M
-        offsets = np.array([[0.0, oy, oz] for oy in (-rr, rr) for oz in (-rr, rr)])
-        corners = (seg[:, None, :] + offsets[None, :, :]).reshape(-1, 3)
-        u, v, zc = self._project(corners)
-        if np.any(zc <= 0):
-            return 0, cam.height, 0, cam.width, lo * w.rail_length_m, hi * w.rail_length_m
-        c0 = max(int(math.floor(u.min())) - 2, 0)
-        c1 = min(int(math.ceil(u.max())) + 3, cam.width)
-        r0 = max(int(math.floor(v.min())) - 2, 0)
-        r1 = min(int(math.ceil(v.max())) + 3, cam.height)
-        if c0 >= c1 or r0 >= r1:
-            return None
-        return r0, r1, c0, c1, lo * w.rail_length_m, hi * w.rail_length_m
+        hi = np.flatnonzero(leaf)
+        np.minimum.at(zf, idx[hi], t[hi])
 
     # -- images ----------------------------------------------------------------------------
     def render_clean(self, pose: Pose2D, max_range_m: float = 10.0) -> np.ndarray:
@@ -619,44 +611,118 @@ class DepthRenderer:
         fx = float(self.camera.intrinsics.fx)
         table = self._noise
         o1, o2 = (int(v) for v in rng.integers(0, table.size - self._n, size=2))
-        blobs = None
-        if cond.blob_dropout > 0.0:
-            small = rng.random((max(h // 16, 2), max(w // 16, 2)), dtype=np.float32)
-            keep = (small > np.quantile(small, cond.blob_dropout)).astype(np.uint8) * 255
-            blobs = cv2.resize(keep, (w, h), interpolation=cv2.INTER_LINEAR) > 127
+        blobs = self._blob_mask(rng, cond.blob_dropout) if cond.blob_dropout > 0.0 else None
         drop = self._keep_table(cond.dropout) if cond.dropout > 0.0 else None
-        k = np.float32(1000.0 * cond.subpixel / (fx * BASELINE_M))
+        k = np.float32(cond.subpixel / (fx * BASELINE_M))
         fxb = np.float32(fx * BASELINE_M)
+        lo, hi = np.float32(MIN_DEPTH_M), np.float32(cond.max_range_m)
         out = np.empty((h, w), dtype=np.uint16)
+        b = self._buf
+        cols = self._cols
 
         def sensor(r0: int, r1: int, z: np.ndarray) -> None:
+            n = r1 - r0
             n0, n1 = r0 * w, r1 * w
-            valid = z >= np.float32(MIN_DEPTH_M)
-            valid &= z <= np.float32(cond.max_range_m)
+            valid, tmp = self._mask[:n], self._mask2[:n]
+            key, zn = b["a"][:n], b["b"][:n]
+            np.greater_equal(z, lo, out=valid)
+            np.less_equal(z, hi, out=tmp)
+            valid &= tmp
             # stereo occlusion: pixel u is hidden from the right imager when some u' > u has
             # disparity d(u') - d(u) >= u' - u, i.e. d(u') - u' >= d(u) - u (a nearer object
-            # just to its right); a running maximum from the right finds it for every pixel
-            key = fxb / z  # 0 where nothing is hit; objects too near still occlude
-            key -= self._cols
-            right_max = np.maximum.accumulate(key[:, ::-1], axis=1)[:, ::-1]
-            key += np.float32(0.5)
-            valid[:, :-1] &= right_max[:, 1:] < key[:, :-1]
+            # just to its right); such a u' lies within d(u') <= max d of u
+            np.divide(fxb, z, out=key)  # 0 where nothing is hit; objects too near still occlude
+            key -= cols
+            reach = fxb / max(float(z.min()), 1e-6)
+            right = self._window_max(key, min(int(math.ceil(reach)), w - 1), n)
+            np.add(key[:, :-1], np.float32(0.5), out=zn[:, :-1])
+            np.less(right[:, 1:], zn[:, :-1], out=tmp[:, :-1])
+            valid[:, :-1] &= tmp[:, :-1]
             if drop is not None:
-                valid &= drop[o2 + n0 : o2 + n1].reshape(r1 - r0, w)
+                valid &= drop[o2 + n0 : o2 + n1].reshape(n, w)
             if blobs is not None:
                 valid &= blobs[r0:r1]
-            # z + sigma(z) * N(0, 1), sigma = z^2 * subpixel / (fx * baseline), in millimetres
-            zn = np.where(valid, z, np.float32(0.0))
-            noise = zn * zn
-            noise *= k
-            noise *= table[o1 + n0 : o1 + n1].reshape(r1 - r0, w)
-            zn *= np.float32(1000.0)
-            zn += noise
-            np.rint(zn, out=zn)  # z <= 10 m and 5 sigma < 2 m there: always within 0..65535
-            out[r0:r1] = zn
+            # z + sigma(z) * N(0, 1), sigma = z^2 * subpixel / (fx * baseline), in millimetres:
+            # 1000 z (1 + k z N), k = subpixel / (fx * baseline)
+            np.copyto(zn, np.float32(0.0))
+            np.copyto(zn, z, where=valid)
+            np.multiply(zn, table[o1 + n0 : o1 + n1].reshape(n, w), out=key)
+            key *= k
+            key += np.float32(1.0)
+            key *= zn
+            key *= np.float32(1000.0)
+            np.rint(key, out=key)  # z <= 10 m and 5 sigma < 2 m there: always within 0..65535
+            out[r0:r1] = key
 
         self._trace(pose, sensor)
         return out
+
+    def _window_max(self, key: np.ndarray, reach: int, n: int) -> np.ndarray:
+        """Running maximum of ``key`` over columns u..u+reach (rows of a block), by doubling.
+
+        Returns a scratch buffer (rows ``n``): entry u is ``max(key[:, u : u + reach + 1])``.
+        """
+
+        src = key
+        a, b2 = self._buf["c"][:n], self._buf["d"][:n]
+        span = 1  # src holds maxima over windows of ``span`` columns
+        while 2 * span <= reach + 1:
+            dst = a if src is not a else b2
+            np.maximum(src[:, :-span], src[:, span:], out=dst[:, :-span])
+            dst[:, -span:] = src[:, -span:]
+            src, span = dst, 2 * span
+        rest = reach + 1 - span  # 0 <= rest < span: one more window overlapping the last
+        if rest > 0:
+            dst = a if src is not a else b2
+            np.maximum(src[:, :-rest], src[:, rest:], out=dst[:, :-rest])
+            dst[:, -rest:] = src[:, -rest:]
+            src = dst
+        return src
+
+    def _blob_mask(self, rng: np.random.Generator, share: float) -> np.ndarray:
+        """Blobs of lost depth (sunlit patches): a uint8 view as bool, True where kept.
+
+        Ellipses at random centres (uniform over the image and a margin around it, so the
+        borders lose as much as the middle), random angles, semi-axes log-uniform in
+        ``_BLOB_AXES_PX`` with an aspect ratio 0.4..1; the Poisson count is the one for which
+        overlapping random shapes cover ``share`` of the image (``1 - exp(-n * area / total)``).
+        """
+
+        h, w = self.camera.height, self.camera.width
+        a0, a1 = _BLOB_AXES_PX
+        scale = min(h, w) / 480.0  # blob sizes follow the image size (px at 848 x 480)
+        a0, a1 = a0 * scale, a1 * scale
+        margin = a1
+        lg = math.log(a1 / a0)
+        mean_a, mean_sq = (a1 - a0) / lg, (a1 * a1 - a0 * a0) / (2.0 * lg)  # log-uniform a
+        # a filled ellipse covers about pi (a + 0.5) (b + 0.5) pixels; b = a * U(0.4, 1)
+        mean_area = math.pi * (0.7 * mean_sq + 0.5 * 1.7 * mean_a + 0.25)
+        total = (w + 2 * margin) * (h + 2 * margin)
+        count = int(rng.poisson(-math.log(1.0 - share) * total / mean_area))
+        mask = self._blob
+        mask.fill(1)
+        if count:
+            cx = rng.uniform(-margin, w + margin, count)
+            cy = rng.uniform(-margin, h + margin, count)
+            a = np.exp(rng.uniform(math.log(a0), math.log(a1), count))
+            bb = a * rng.uniform(0.4, 1.0, count)
+            angle = rng.uniform(0.0, 180.0, count)
+            shift = 4  # sub-pixel centres and axes (cv2 fixed point)
+            f = float(1 << shift)
+            for i in range(count):
+                cv2.ellipse(
+                    mask,
+                    (int(cx[i] * f), int(cy[i] * f)),
+                    (int(a[i] * f), int(bb[i] * f)),
+                    float(angle[i]),
+                    0.0,
+                    360.0,
+                    0,
+                    -1,
+                    cv2.LINE_8,
+                    shift,
+                )
+        return mask.view(bool)
 
 
 def colour_preview(depth_mm: np.ndarray, near_m: float = 0.3, far_m: float = 5.0) -> np.ndarray:
