@@ -61,8 +61,8 @@ class RailPerception:
 
         Args:
             frame: the depth frame (uint16, camera.height x camera.width, 0 = invalid).
-            want: the correction asked for: ``Y`` computes the rail position and CX, ``YAW`` the
-                vanishing point and yaw, ``X`` the ground boundary and ROI depth; None computes
+            want: the correction asked for: ``Y`` computes the rail position, CX and the rail's
+                yaw (for the entry prediction), ``YAW`` the vanishing point and yaw, ``X`` the ground boundary and ROI depth; None computes
                 everything.
 
         Returns:
