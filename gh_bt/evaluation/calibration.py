@@ -17,6 +17,12 @@ simulated robot, leaving the simulator's code alone:
   perception assumes by this much more than the trial's as-built error (an extrinsic
   calibration error; the simulator's own mount error, :mod:`gh_bt.sim.mount`).
 
+* ``robot_referenced_pixels``: a proposed *perception* change, tried here: CXerror and VXerror
+  measured from where a rail aligned with the robot (parallel, centred) images through the
+  believed camera, instead of from the image centre. For a camera mounted as designed the two
+  are the same; for a calibrated camera with a yaw, only then do the pixel errors (which the
+  corrections steer on) profit from the calibration.
+
 The trials are the evaluation's (:func:`gh_bt.evaluation.trials.plan`): every robot has its
 as-built camera mount yaw error (``--mount-error-deg``, default 1 deg; 0 turns it off, as the
 simulator was before it modelled one), and ``--camera-calibration`` says whose robots are
@@ -78,6 +84,7 @@ class ModelChange(TrialModel):
     slip: float = 1.0
     mount_yaw_deg: float = 0.0
     mount_pitch_deg: float = 0.0
+    robot_referenced_pixels: bool = False
 
     @property
     def has_mount_error(self) -> bool:
@@ -113,7 +120,55 @@ class ModelChange(TrialModel):
         return robot
 
     def patch(self) -> contextlib.AbstractContextManager[Any]:
-        return _slip_scaled(self.slip)
+        stack = contextlib.ExitStack()
+        stack.enter_context(_slip_scaled(self.slip))
+        if self.robot_referenced_pixels:
+            stack.enter_context(_robot_referenced_pixels())
+        return stack
+
+
+def pixel_reference_shift(camera: Any) -> tuple[float, float]:
+    """(CXerror, VXerror) in px of a rail aligned with the robot (centred, parallel) seen
+    through ``camera``, minus the same through the camera as designed (mount yaw 0, y 0): how
+    far the image-centred errors are off for this mount. (0, 0) for a designed mount."""
+
+    from gh_bt.estimation.sensitivity import cx_error_px, vx_error_px
+
+    m = camera.mount
+    designed = camera.with_mount(dataclasses.replace(m, yaw=0.0, y=0.0))
+    return (
+        cx_error_px(camera, 0.0) - cx_error_px(designed, 0.0),
+        vx_error_px(camera, 0.0) - vx_error_px(designed, 0.0),
+    )
+
+
+@contextlib.contextmanager
+def _robot_referenced_pixels() -> Iterator[None]:
+    """Perception's CXerror and VXerror referenced to the robot's axes through the believed
+    camera (:func:`pixel_reference_shift` subtracted), for the duration."""
+
+    from gh_bt.perception.rail_perception import RailPerception
+
+    original = RailPerception.measure
+    shifts: dict[Any, tuple[float, float]] = {}
+
+    def measure(self: Any, frame: Any, want: Any = None) -> Any:
+        m = original(self, frame, want)
+        key = self.camera
+        if key not in shifts:
+            shifts[key] = pixel_reference_shift(self.camera)
+        dcx, dvx = shifts[key]
+        return dataclasses.replace(
+            m,
+            cx_error_px=None if m.cx_error_px is None else m.cx_error_px - dcx,
+            vx_error_px=None if m.vx_error_px is None else m.vx_error_px - dvx,
+        )
+
+    RailPerception.measure = measure  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        RailPerception.measure = original  # type: ignore[method-assign]
 
 
 @contextlib.contextmanager
@@ -319,6 +374,7 @@ VARIANTS: tuple[ModelChange, ...] = (
         command_latency_s=0.2,
         mount_yaw_deg=1.0,
     ),
+    ModelChange("pixel errors referenced to the robot axes", robot_referenced_pixels=True),
 )
 
 

@@ -90,8 +90,10 @@ def test_a_yaw_error_turns_the_rail_the_other_way_for_perception(world):
     assert yaw == pytest.approx(-1.0, abs=0.03)
     x_cam = robot.camera.mount.x
     assert offset == pytest.approx(x_cam * math.tan(math.radians(1.0)), abs=0.001)
-    fx = robot.camera.intrinsics.fx
-    assert vx_error == pytest.approx(exact[2] - fx * math.tan(math.radians(1.0)), abs=1.5)
+    # the vanishing point of a level direction turned by d, seen by a camera pitched down by p
+    fx, pitch = robot.camera.intrinsics.fx, robot.camera.mount.pitch
+    shift = fx * math.tan(math.radians(1.0)) / math.cos(pitch)
+    assert vx_error == pytest.approx(exact[2] - shift, abs=0.3)
 
 
 def test_a_lateral_error_shifts_the_rail_the_other_way(world):
