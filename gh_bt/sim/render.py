@@ -197,6 +197,11 @@ class DepthRenderer:
         self._ibuf = (np.empty(shape, np.int32), np.empty(shape, np.int32))
         self._u8buf = np.empty(shape, np.uint8)
         self._blob = np.ones((h, w), dtype=np.uint8)
+        self._mask3 = np.empty(shape, dtype=bool)
+        self._pad = 128  # columns of -inf right of each row for the occlusion windows
+        self._key = np.full((self._block, w + self._pad), -np.inf, dtype=np.float32)
+        self._key_b = np.empty_like(self._key)
+        self._key_c = np.empty_like(self._key)
 
     def _plane_homography(self, height: float) -> np.ndarray:
         """3x3 map from pixel (u, v, 1) to the homogeneous robot-frame point (X, Y, 1) where
@@ -613,71 +618,81 @@ class DepthRenderer:
         o1, o2 = (int(v) for v in rng.integers(0, table.size - self._n, size=2))
         blobs = self._blob_mask(rng, cond.blob_dropout) if cond.blob_dropout > 0.0 else None
         drop = self._keep_table(cond.dropout) if cond.dropout > 0.0 else None
-        k = np.float32(cond.subpixel / (fx * BASELINE_M))
+        k = np.float32(1000.0 * cond.subpixel / (fx * BASELINE_M))  # mm per m^2 of z^2
         fxb = np.float32(fx * BASELINE_M)
         lo, hi = np.float32(MIN_DEPTH_M), np.float32(cond.max_range_m)
         out = np.empty((h, w), dtype=np.uint16)
         b = self._buf
-        cols = self._cols
 
         def sensor(r0: int, r1: int, z: np.ndarray) -> None:
             n = r1 - r0
             n0, n1 = r0 * w, r1 * w
             valid, tmp = self._mask[:n], self._mask2[:n]
-            key, zn = b["a"][:n], b["b"][:n]
+            zn, t = b["a"][:n], b["b"][:n]
             np.greater_equal(z, lo, out=valid)
             np.less_equal(z, hi, out=tmp)
             valid &= tmp
-            # stereo occlusion: pixel u is hidden from the right imager when some u' > u has
-            # disparity d(u') - d(u) >= u' - u, i.e. d(u') - u' >= d(u) - u (a nearer object
-            # just to its right); such a u' lies within d(u') <= max d of u
-            np.divide(fxb, z, out=key)  # 0 where nothing is hit; objects too near still occlude
-            key -= cols
-            reach = fxb / max(float(z.min()), 1e-6)
-            right = self._window_max(key, min(int(math.ceil(reach)), w - 1), n)
-            np.add(key[:, :-1], np.float32(0.5), out=zn[:, :-1])
-            np.less(right[:, 1:], zn[:, :-1], out=tmp[:, :-1])
-            valid[:, :-1] &= tmp[:, :-1]
+            valid[:, :-1] &= self._visible_to_right_imager(z, fxb, n)
             if drop is not None:
                 valid &= drop[o2 + n0 : o2 + n1].reshape(n, w)
             if blobs is not None:
                 valid &= blobs[r0:r1]
             # z + sigma(z) * N(0, 1), sigma = z^2 * subpixel / (fx * baseline), in millimetres:
-            # 1000 z (1 + k z N), k = subpixel / (fx * baseline)
-            np.copyto(zn, np.float32(0.0))
-            np.copyto(zn, z, where=valid)
-            np.multiply(zn, table[o1 + n0 : o1 + n1].reshape(n, w), out=key)
-            key *= k
-            key += np.float32(1.0)
-            key *= zn
-            key *= np.float32(1000.0)
-            np.rint(key, out=key)  # z <= 10 m and 5 sigma < 2 m there: always within 0..65535
-            out[r0:r1] = key
+            # z (1000 + k z N), k = 1000 subpixel / (fx * baseline)
+            np.fmin(z, hi, out=zn)  # finite, so that invalid pixels become exactly 0
+            zn *= valid
+            np.multiply(zn, table[o1 + n0 : o1 + n1].reshape(n, w), out=t)
+            t *= k
+            t += np.float32(1000.0)
+            t *= zn
+            np.rint(t, out=t)  # z <= 10 m and 5 sigma < 2 m there: always within 0..65535
+            out[r0:r1] = t
 
         self._trace(pose, sensor)
         return out
 
-    def _window_max(self, key: np.ndarray, reach: int, n: int) -> np.ndarray:
-        """Running maximum of ``key`` over columns u..u+reach (rows of a block), by doubling.
+    def _visible_to_right_imager(self, z: np.ndarray, fxb: np.float32, n: int) -> np.ndarray:
+        """Stereo occlusion of a block of rows: True where column u (of 0..W-2) is seen.
 
-        Returns a scratch buffer (rows ``n``): entry u is ``max(key[:, u : u + reach + 1])``.
+        Pixel u is hidden from the right imager when some u' > u has disparity
+        ``d(u') - d(u) >= u' - u + 0.5``, i.e. ``key(u') >= key(u) + 0.5`` with
+        ``key = d - u`` and ``d = fx * baseline / z`` (0 where nothing is hit; objects too
+        near to be measured still occlude). Such a u' lies within ``reach = max d`` of u, so
+        a maximum over the ``reach`` columns to the right of each pixel decides it exactly.
+        That windowed maximum is built by doubling over the flat block, each row padded on the
+        right with ``-inf`` so that the windows stay within their row.
         """
 
-        src = key
-        a, b2 = self._buf["c"][:n], self._buf["d"][:n]
-        span = 1  # src holds maxima over windows of ``span`` columns
-        while 2 * span <= reach + 1:
-            dst = a if src is not a else b2
-            np.maximum(src[:, :-span], src[:, span:], out=dst[:, :-span])
-            dst[:, -span:] = src[:, -span:]
-            src, span = dst, 2 * span
-        rest = reach + 1 - span  # 0 <= rest < span: one more window overlapping the last
+        w = self.camera.width
+        pad = self._pad
+        a = self._key[:n]  # (n, w + pad), a[:, w:] is -inf
+        np.divide(fxb, z, out=a[:, :w])
+        a[:, :w] -= self._cols
+        reach = int(math.ceil(fxb / max(float(z.min()), 1e-9)))
+        cmp = self._buf["c"][:n]
+        if reach >= pad:  # nearer than the padding allows for: running maximum of the row
+            right = np.maximum.accumulate(a[:, w - 1 :: -1], axis=1)[:, ::-1]
+            np.add(a[:, : w - 1], np.float32(0.5), out=cmp[:, : w - 1])
+            return right[:, 1:] < cmp[:, : w - 1]
+        flat = a.reshape(-1)
+        bufs = (self._key_b[:n].reshape(-1), self._key_c[:n].reshape(-1))
+        src, span, turn = flat, 1, 0
+        while 2 * span <= reach:  # src: maxima over windows of ``span`` columns
+            dst = bufs[turn]
+            np.maximum(src[:-span], src[span:], out=dst[:-span])
+            dst[-span:] = src[-span:]
+            src, span, turn = dst, 2 * span, 1 - turn
+        rest = reach - span  # 0 <= rest < span: a second window, overlapping, ends at reach
         if rest > 0:
-            dst = a if src is not a else b2
-            np.maximum(src[:, :-rest], src[:, rest:], out=dst[:, :-rest])
-            dst[:, -rest:] = src[:, -rest:]
+            dst = bufs[turn]
+            np.maximum(src[:-rest], src[rest:], out=dst[:-rest])
+            dst[-rest:] = src[-rest:]
             src = dst
-        return src
+        right = src.reshape(n, w + pad)  # max of key over u .. u + reach - 1
+        np.add(a[:, : w - 1], np.float32(0.5), out=cmp[:, : w - 1])
+        vis = self._mask3[:n, : w - 1]
+        np.less(right[:, 1:w], cmp[:, : w - 1], out=vis)
+        return vis
 
     def _blob_mask(self, rng: np.random.Generator, share: float) -> np.ndarray:
         """Blobs of lost depth (sunlit patches): a uint8 view as bool, True where kept.
