@@ -27,7 +27,17 @@ from gh_bt.messages import Correction, DepthFrame, RailMeasurement
 from gh_bt.perception.boundary import estimate_boundary, roi_depth
 from gh_bt.perception.floor import FloorPlane, fit_floor
 from gh_bt.perception.params import PerceptionParams
-from gh_bt.perception.rails import PairFit, PairGuess, PipePixels, fit_pair_rays, search_pair
+from gh_bt.perception.rails import (
+    DX,
+    DZ,
+    SIGMA,
+    PairFit,
+    PairGuess,
+    PipePixels,
+    Z,
+    fit_pair_rays,
+    search_pair,
+)
 from gh_bt.perception.tables import CameraTables
 
 
@@ -304,29 +314,28 @@ class RailPerception:
         good = np.flatnonzero(d)
         n_l = int(np.searchsorted(good, n_l))
         flat = flat[good]
-        data = np.empty((6, good.size))
-        # floor-frame ray directions (3, n)
+        data = np.empty((13, good.size))
+        # floor-frame ray directions
         tb = self.tables
+        rays = data[DX : DZ + 1]
         if tb.separable:
             # pinhole: the optical ray of pixel (v, u) is (xn[u], yn[v], 1), no table gather
             to_floor = floor.rotation.T @ self._rot
             v, u = np.divmod(flat, k.width)
-            np.outer(to_floor[:, 0], tb.xn[u], out=data[:3])
-            data[:3] += np.outer(to_floor[:, 1], self._yn[v])
-            data[:3] += to_floor[:, 2:3]
+            np.outer(to_floor[:, 0], tb.xn[u], out=rays)
+            rays += np.outer(to_floor[:, 1], self._yn[v])
+            rays += to_floor[:, 2:3]
         else:
-            np.matmul(floor.rotation.T, np.take(tb.rays3, flat, axis=1), out=data[:3])
-        z = data[3]
+            np.matmul(floor.rotation.T, np.take(tb.rays3, flat, axis=1), out=rays)
+        z = data[Z]
         np.multiply(d[good], cam.depth_scale, out=z)
-        sigma = data[4]
+        sigma = data[SIGMA]
         np.multiply(z, z, out=sigma)
         sigma *= p.depth_rms_coeff
         np.maximum(sigma, p.depth_rms_min_m, out=sigma)
         sigma *= noise_scale
-        data[5, :n_l] = p.gauge_m / 2.0
-        data[5, n_l:] = -p.gauge_m / 2.0
         origin = floor.rotation.T @ (self.tables.t - floor.origin)
-        return PipePixels(origin, data, n_l)
+        return PipePixels.from_rays(origin, data, n_l, p.gauge_m)
 
     def _confidence(self, fit: PairFit) -> float:
         p = self.params

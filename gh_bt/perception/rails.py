@@ -154,8 +154,10 @@ def _search_grid(params: PerceptionParams) -> _SearchGrid:
     )  # fmt: skip
 
 
-#: Rows of :attr:`PipePixels.data`.
-DX, DY, DZ, Z, SIGMA, HG = range(6)
+#: Rows of :attr:`PipePixels.data`: the first ``N_MONO`` are the monomials of the ray-cylinder
+#: equations (see :func:`_ray_coefficients`), then the measured depth and its noise.
+ONE, HG, DX, DY, DZ, HGDX, HGDY, DX2, DXDY, DY2, DZ2, Z, SIGMA = range(13)
+N_MONO = 11
 
 
 @dataclass(frozen=True)
@@ -164,10 +166,11 @@ class PipePixels:
 
     Attributes:
         origin: the common origin of the pixels' rays, the camera centre (floor frame, m).
-        data: (6, n) float64, one pixel per column; rows ``DX, DY, DZ`` its ray direction per
-            unit optical depth (floor frame), ``Z`` its measured optical depth (m), ``SIGMA`` the
-            depth noise there (m), ``HG`` the signed half gauge of its pipe (+gauge/2 for the
-            left pipe, -gauge/2 for the right one, m).
+        data: (13, n) float64, one pixel per column. ``DX, DY, DZ``: its ray direction per unit
+            optical depth (floor frame); ``HG``: the signed half gauge of its pipe (+gauge/2
+            for the left pipe, -gauge/2 for the right one, m); ``ONE, HGDX, HGDY, DX2, DXDY,
+            DY2, DZ2``: 1 and the products named; ``Z``: its measured optical depth (m);
+            ``SIGMA``: the depth noise there (m).
         split: the first ``split`` columns are the left pipe's pixels, the rest the right's.
     """
 
@@ -175,11 +178,64 @@ class PipePixels:
     data: np.ndarray
     split: int
 
+    @staticmethod
+    def from_rays(origin: np.ndarray, data: np.ndarray, split: int, gauge_m: float) -> PipePixels:
+        """Complete ``data`` whose rows ``DX, DY, DZ, Z, SIGMA`` are filled (in place)."""
+
+        dx, dy, dz = data[DX], data[DY], data[DZ]
+        data[ONE] = 1.0
+        data[HG, :split] = gauge_m / 2.0
+        data[HG, split:] = -gauge_m / 2.0
+        np.multiply(data[HG], dx, out=data[HGDX])
+        np.multiply(data[HG], dy, out=data[HGDY])
+        np.multiply(dx, dx, out=data[DX2])
+        np.multiply(dx, dy, out=data[DXDY])
+        np.multiply(dy, dy, out=data[DY2])
+        np.multiply(dz, dz, out=data[DZ2])
+        return PipePixels(origin, data, split)
+
     def take(self, idx: np.ndarray) -> PipePixels:
         """The pixels at the ascending column indices ``idx`` (one gather for all rows)."""
 
         split = int(np.searchsorted(idx, self.split))
         return PipePixels(self.origin, np.take(self.data, idx, axis=1), split)
+
+
+def _ray_coefficients(
+    origin: np.ndarray,
+    c: float,
+    m: float,
+    dh: float,
+    radius_m: float,
+    params: PerceptionParams,
+) -> np.ndarray:
+    """Coefficients (5, N_MONO) that turn the monomial rows into, per pixel,
+    ``a, -b, q, u0, du``.
+
+    In the cross-section of a pipe (horizontal offset from its axis ``U``, height above it
+    ``W``) a ray from ``origin`` is ``U = u0 + lam du``, ``W = w0 + lam dz``; it meets the
+    circle of ``radius_m`` where ``a lam^2 + 2 b lam + q = 0`` with ``a = du^2 + dz^2``,
+    ``b = u0 du + w0 dz``, ``q = u0^2 + w0^2 - radius^2``. Each is linear in the monomials, so
+    all five come out of one matrix product.
+    """
+
+    ox, oy, oz = origin.tolist()
+    inv_s = 1.0 / math.sqrt(1.0 + m * m)
+    k = (oy - c - m * ox) * inv_s  # u0 = k - hg
+    w0 = oz - (params.pipe_height_m + dh)
+    hg2 = (params.gauge_m / 2.0) ** 2
+    i2 = inv_s * inv_s
+    mi = m * inv_s
+    #       ONE, HG, DX, DY, DZ, HGDX, HGDY, DX2, DXDY, DY2, DZ2
+    return np.array(
+        [
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, m * m * i2, -2.0 * m * i2, i2, 1.0],
+            [0.0, 0.0, k * mi, -k * inv_s, -w0, -mi, inv_s, 0.0, 0.0, 0.0, 0.0],
+            [k * k + hg2 + w0 * w0 - radius_m * radius_m, -2.0 * k, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+            [k, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, -mi, inv_s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        ]
+    )
 
 
 def fit_pair_rays(
@@ -215,10 +271,12 @@ def fit_pair_rays(
                                                  iterations, False)  # fmt: skip
     raised = _raised_fractions(pix, c, m, dh, params)
     sigma = pts.data[SIGMA]
-    inlier = (w > 0.0) & (np.abs(e) < 2.5 * sigma)
-    # Pixels that see *through* the model pipe contradict it; nearer depth (a leaf) does not.
-    through = ok & (e > 2.5 * sigma)
     r2 = e / sigma
+    inlier = w > 0.0
+    inlier &= np.abs(r2) < 2.5
+    # Pixels that see *through* the model pipe contradict it; nearer depth (a leaf) does not.
+    through = r2 > 2.5
+    through &= ok
     r2 *= r2
     stats = []
     for k, sl in enumerate((slice(0, pts.split), slice(pts.split, None))):
@@ -227,13 +285,15 @@ def fit_pair_rays(
         agree = 0.0
         if n >= 2:
             xs = px[sl][sel]
-            lo, hi = float(xs.min()), float(xs.max())
+            lo, hi = float(np.minimum.reduce(xs)), float(np.maximum.reduce(xs))
             extent = hi - lo
             rms = math.sqrt(float(r2[sl] @ sel) / n)
             # ... counted over the stretch where the pipe was seen (pipes start and end)
             hx = px[sl]
-            n_through = int(np.count_nonzero(through[sl] & (hx >= lo) & (hx <= hi)))
-            agree = n / (n + n_through)
+            seen = hx >= lo
+            seen &= hx <= hi
+            seen &= through[sl]
+            agree = n / (n + int(np.count_nonzero(seen)))
         else:
             extent, rms = 0.0, float("inf")
         stats.append(PipeStats(n, extent, rms, raised[k], agree))
@@ -244,24 +304,12 @@ def _near_pipes(
     pix: PipePixels, c: float, m: float, dh: float, reach_m: float, params: PerceptionParams
 ) -> np.ndarray:
     """Column indices (ascending) of the pixels whose ray passes within ``reach_m`` of its pipe's
-    axis."""
+    axis (the ray meets the circle of that radius: ``b^2 > a q``)."""
 
-    dx, dy, dz, _, _, hg = pix.data
-    ox, oy, oz = pix.origin.tolist()
-    inv_s = 1.0 / math.sqrt(1.0 + m * m)
-    u0 = (oy - c - m * ox) * inv_s - hg
-    du = dy - m * dx
-    du *= inv_s
-    w0 = oz - (params.pipe_height_m + dh)
-    a = du * du
-    a += dz * dz
-    b = u0 * du
-    b += w0 * dz
-    u0 *= u0
-    u0 += w0 * w0 - reach_m * reach_m
-    u0 *= a
-    b *= b
-    return np.flatnonzero(b > u0)
+    a, bn, q = _ray_coefficients(pix.origin, c, m, dh, reach_m, params)[:3] @ pix.data[:N_MONO]
+    a *= q
+    bn *= bn
+    return np.flatnonzero(bn > a)
 
 
 def _gauss_newton(
@@ -279,22 +327,31 @@ def _gauss_newton(
     Returns (c, m, dh, iterations run, state) with the state of the last evaluation: per pixel
     whether its ray hits its cylinder, the residual ``z - predicted`` (m), the weight, and the
     hit point's floor-frame x (m).
+
+    The predicted depth is the nearer root ``lam = (-b - sqrt(b^2 - a q)) / a`` of the
+    ray-circle equation (:func:`_ray_coefficients`). A ray that points down from the camera
+    (above the pipes) meets a pipe, if at all, in front of it; rays that do not point down are
+    never counted as hits.
     """
 
-    dx, dy, dz, z, sigma, hg = data
+    mono = data[:N_MONO]
+    dx, dz, z, sigma = data[DX], data[DZ], data[Z], data[SIGMA]
+    hg = data[HG]
     n = z.size
     r = params.pipe_radius_m
-    ox, oy, oz = origin.tolist()
+    ox = float(origin[0])
     prior_dh = 1.0 / (0.02**2)
-    # work rows, reused every iteration (no temporaries): dun = -du, bn = -b, t scratch
-    inv_var, inv_tk, dz2, dun, a, bn, sq, lam, t, u = np.empty((10, n))
+    # work rows, reused every iteration (no temporaries); t is scratch
+    inv_var, inv_tk, sq, lam, t = np.empty((5, n))
+    res = np.empty((5, n))  # a, -b, q, u0, du
+    a, bn, q, u, du = res
     gw = np.empty((3, n))
     g = np.empty((3, n))  # Jacobian rows: d lambda / d(c, m, dh)
     e = np.empty(n)
     w = np.empty(n)
     px = np.empty(n)
     ok = np.empty(n, bool)
-    ok2 = np.empty(n, bool)
+    down = dz < 0.0
     np.multiply(sigma, sigma, out=inv_var)
     np.divide(1.0, inv_var, out=inv_var)
     if wide:
@@ -303,38 +360,23 @@ def _gauss_newton(
     else:
         np.multiply(sigma, _TUKEY, out=inv_tk)
     np.divide(1.0, inv_tk, out=inv_tk)
-    np.multiply(dz, dz, out=dz2)
     graze = (0.15 * r) ** 2
     it = 0
     for it in range(1, iterations + 1):
-        s = math.sqrt(1.0 + m * m)
-        inv_s = 1.0 / s
-        w0 = oz - (params.pipe_height_m + dh)
-        # u = u0 = horizontal offset of the ray origin from the axis; dun = -du
-        np.subtract((oy - c - m * ox) * inv_s, hg, out=u)
-        np.multiply(dx, m * inv_s, out=dun)
-        np.multiply(dy, inv_s, out=t)
-        dun -= t
-        np.multiply(dun, dun, out=a)
-        a += dz2
-        # bn = -b = u0 * dun - w0 * dz
-        np.multiply(u, dun, out=bn)
-        np.multiply(dz, w0, out=t)
-        bn -= t
-        # disc = b^2 - a (u0^2 + w0^2 - r^2)
-        np.multiply(u, u, out=sq)
-        sq += w0 * w0 - r * r
-        sq *= a
+        inv_s = 1.0 / math.sqrt(1.0 + m * m)
+        w0 = origin[2] - (params.pipe_height_m + dh)
+        np.matmul(_ray_coefficients(origin, c, m, dh, r, params), mono, out=res)
+        # discriminant b^2 - a q; a hit needs it clearly positive (not grazing)
+        np.multiply(a, q, out=sq)
         np.multiply(bn, bn, out=t)
         np.subtract(t, sq, out=sq)
         np.multiply(a, graze, out=t)
         np.greater(sq, t, out=ok)
+        ok &= down
         np.maximum(sq, 1e-12, out=sq)
         np.sqrt(sq, out=sq)
         np.subtract(bn, sq, out=lam)
         lam /= a
-        np.greater(lam, 0.0, out=ok2)
-        ok &= ok2
         np.subtract(z, lam, out=e)
         np.multiply(e, inv_tk, out=w)
         np.multiply(w, w, out=w)
@@ -343,23 +385,23 @@ def _gauss_newton(
         w *= w
         w *= inv_var
         w *= ok
-        np.divide(1.0, sq, out=sq)  # 1 / sqrt(disc)
-        # U = u0 + lam du = u0 - lam dun
-        np.multiply(lam, dun, out=t)
-        u -= t
-        # us = U / sq  -> t
-        np.multiply(u, sq, out=t)
-        np.multiply(t, -inv_s, out=g[0])
+        # Jacobian (implicit differentiation of the hit): with U = u0 + lam du and
+        # W = w0 + lam dz at the hit and sqrt(b^2 - a q) = -(U du + W dz):
+        # d lam/dc = -U / (s sq), d lam/dm = d lam/dc * x_hit - U (U + hg) m / (s^2 sq),
+        # d lam/d dh = -W / sq
+        np.multiply(lam, du, out=t)
+        u += t  # U
         np.multiply(lam, dx, out=px)
         px += ox
+        np.multiply(u, -inv_s, out=g[0])
         np.multiply(g[0], px, out=g[1])
-        u += hg
-        u *= t
-        u *= m * inv_s * inv_s
-        g[1] -= u
+        np.add(u, hg, out=t)
+        t *= u
+        t *= m * inv_s * inv_s
+        g[1] -= t
         np.multiply(lam, dz, out=g[2])
         np.subtract(-w0, g[2], out=g[2])
-        g[2] *= sq
+        np.divide(g, sq, out=g)
         np.multiply(g, w, out=gw)
         mat = gw @ g.T
         rhs = gw @ e
@@ -387,21 +429,18 @@ def _raised_fractions(
     it). A wall or the canopy edge at pipe height fails this test.
     """
 
-    dx, dy, dz, z, sigma, hg = pix.data
-    ox, oy, oz = pix.origin.tolist()
     r = params.pipe_radius_m
-    inv_s = 1.0 / math.sqrt(1.0 + m * m)
-    # horizontal offset of each point from its pipe's axis: (qy - c - m qx) / s - hg
-    dhor = dy - m * dx
-    dhor *= z
-    dhor *= inv_s
-    dhor += (oy - c - m * ox) * inv_s
-    dhor -= hg
-    over = np.abs(dhor) < r
+    u0, du = _ray_coefficients(pix.origin, c, m, dh, r, params)[3:] @ pix.data[:N_MONO]
+    # horizontal offset of each measured point from its pipe's axis: u0 + z du
+    z, sigma = pix.data[Z], pix.data[SIGMA]
+    du *= z
+    du += u0
+    over = np.abs(du) < r
     # height above the axis top: h = oz + z dz > pipe_height + dh + r + max(0.04, 3 sigma)
-    top = z * dz
+    top = z * pix.data[DZ]
     top -= np.maximum(0.04, 3.0 * sigma)
-    tall = over & (top > params.pipe_height_m + dh + r - oz)
+    tall = top > params.pipe_height_m + dh + r - float(pix.origin[2])
+    tall &= over
     out = []
     for sl in (slice(0, pix.split), slice(pix.split, None)):
         n_over = int(np.count_nonzero(over[sl]))
