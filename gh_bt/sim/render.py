@@ -388,40 +388,64 @@ class DepthRenderer:
         ox, oy, oz = v.ox, v.oy, v.oz
         # the ray inside the x range [edge, wall]: t_lo..t_hi, also below the canopy top and
         # before what it already hits (floor, wall, leaves on the floor)
-        ta, tb, t_lo, t_hi = b["ta"], b["tb"], b["lo"], b["hi"]
+        ta, tb, t_hi = b["ta"], b["tb"], b["hi"]
         np.multiply(inv_dx, np.float32(w.edge_x_m - ox), out=ta)
         np.multiply(inv_dx, np.float32(w.wall_x_m - ox), out=tb)
-        np.fmin(ta, tb, out=t_lo)
-        np.fmax(t_lo, np.float32(0.0), out=t_lo)
-        np.fmax(ta, tb, out=t_hi)
+        inside = w.edge_x_m <= ox <= w.wall_x_m
+        t_lo: np.ndarray | np.float32
+        if inside:  # the camera is in the x range: every ray starts in it, leaves it once
+            t_lo = np.float32(0.0)
+            np.fmax(ta, tb, out=t_hi)
+        elif ox < w.edge_x_m:  # in the aisle: rays going +x enter at the edge, leave at the wall
+            t_lo = np.fmax(ta, np.float32(0.0), out=b["lo"])
+            np.copyto(t_hi, tb)
+        else:
+            t_lo = np.fmax(np.fmin(ta, tb, out=b["lo"]), np.float32(0.0), out=b["lo"])
+            np.fmax(ta, tb, out=t_hi)
         np.fmin(t_hi, self._t_canopy_top[rows], out=t_hi)
         np.fmin(t_hi, z, out=t_hi)
         # lateral position (along the rail index direction) where the ray enters the x range,
-        # and its offset dd from the nearest rail centreline
+        # and its offset dd from the nearest rail centreline (one number from inside)
         dyr = dy if sign > 0 else np.negative(dy, out=ta)
-        dd, tmp, iv, wi = b["dd"], b["tmp"], b["iv"], b["wi"]
-        np.multiply(t_lo, dyr, out=dd)
-        dd += np.float32(oy) * sign
-        np.multiply(dd, np.float32(1.0) / pitch, out=tmp)
-        np.rint(tmp, out=tmp)
-        np.clip(tmp, 0, w.rails - 1, out=tmp)
-        tmp *= pitch
-        dd -= tmp
-        ad = np.abs(dd, out=tmp)
+        iv, wi, front = b["iv"], b["wi"], self._cmask[:n]
+        dd: np.ndarray | np.float32
+        ad: np.ndarray | np.float32
+        if inside:
+            d0 = float(oy) * float(sign)
+            d0 -= min(max(round(d0 / float(pitch)), 0), w.rails - 1) * float(pitch)
+            dd, ad = np.float32(d0), np.float32(abs(d0))
+        else:
+            dd, tmp = b["dd"], b["tmp"]
+            np.multiply(t_lo, dyr, out=dd)
+            dd += np.float32(oy) * sign
+            np.multiply(dd, np.float32(1.0) / pitch, out=tmp)
+            np.rint(tmp, out=tmp)
+            np.clip(tmp, 0, w.rails - 1, out=tmp)
+            tmp *= pitch
+            dd -= tmp
+            ad = np.abs(dd, out=tmp)
         # a ray inside a path at t_lo leaves it sideways through |dd| = off at
         # t_lo + off / |dyr| - dd / dyr
         np.divide(np.float32(1.0), dyr, out=iv)
         np.abs(iv, out=wi)
-        np.multiply(dd, iv, out=dd)  # dd / dyr
-        front = self._cmask[:n]
+        ddiv = np.multiply(dd, iv, out=b["dd"])  # dd / dyr
+        front_all: list[bool] = [False]  # the camera itself is in the layer (from inside)
 
         def entry(off: float, out: np.ndarray) -> None:
             """Optical depth at which each ray enters the layer ``off`` from the rail
             centreline (``front``: the rays that enter it through ``x = edge``)."""
 
+            if inside:
+                front_all[0] = bool(ad >= off)
+                if front_all[0]:
+                    out.fill(0.0)
+                else:
+                    np.multiply(wi, np.float32(off), out=out)
+                    np.subtract(out, ddiv, out=out)
+                return
             np.multiply(wi, np.float32(off), out=out)
-            out -= dd
-            out += t_lo
+            np.subtract(out, ddiv, out=out)
+            np.add(out, t_lo, out=out)
             np.greater_equal(ad, np.float32(off), out=front)
             np.copyto(out, t_lo, where=front)
 
@@ -474,9 +498,12 @@ class DepthRenderer:
         np.fmin(te, t_hi, out=te)
         lookup(te, FACE_RES_M, self._dz_face[rows], FACE_SHAPE, self._clip_face_rows,
                self._face)  # fmt: skip
-        speed = b["ta"] if dyr is not b["ta"] else b["tb"]
-        np.abs(inv_dx, out=speed)
-        np.copyto(wi, speed, where=front)
+        if inside and front_all[0]:
+            np.abs(inv_dx, out=wi)
+        elif not inside:
+            speed = b["ta"] if dyr is not b["ta"] else b["tb"]
+            np.abs(inv_dx, out=speed)
+            np.copyto(wi, speed, where=front)
         np.fmin(wi, np.float32(1e4), out=wi)  # 1 / max(speed, 1e-4)
         wi *= np.float32(FACE_STEP_M)
         np.copyto(tf, u8)
