@@ -21,14 +21,29 @@ from gh_bt.perception.params import PerceptionParams
 EDGE_NOT_IN_VIEW = "aisle edge not in view"
 
 
-def roi_depth(depth: np.ndarray, roi_flat: np.ndarray, depth_scale: float) -> float | None:
-    """Median optical depth (m) of the valid pixels in the ROI; None when none is valid."""
+def roi_depth(
+    depth: np.ndarray, rows: tuple[int, int], mask: np.ndarray, depth_scale: float
+) -> float | None:
+    """Median optical depth (m) of the valid pixels in the ROI; None when none is valid.
 
-    d = depth.ravel()[roi_flat]
-    d = d[d > 0]
-    if d.size == 0:
+    The ROI is every second row ``rows[0] <= v < rows[1]`` and every second column where
+    ``mask`` (the shape of that strided view) is True (:func:`gh_bt.perception.tables.roi_pixels`).
+    """
+
+    view = depth[rows[0] : rows[1] : 2, ::2]
+    sel = view > 0
+    sel &= mask
+    d = view[sel]
+    n = d.size
+    if n == 0:
         return None
-    return float(np.median(d)) * depth_scale
+    k = n // 2
+    if n % 2:
+        med = float(np.partition(d, k)[k])
+    else:
+        part = np.partition(d, (k - 1, k))
+        med = 0.5 * (float(part[k - 1]) + float(part[k]))
+    return med * depth_scale
 
 
 def estimate_boundary(

@@ -116,7 +116,7 @@ class RailPerception:
         sigma_h = np.maximum(p.sigma(zg) * up_g, 0.001)
         floor = fit_floor(gp[0], gp[1], gp[2], sigma_h)
         if need_x:
-            fields["roi_depth_m"] = roi_depth(depth, tb.roi_flat, cam.depth_scale)
+            fields["roi_depth_m"] = roi_depth(depth, tb.roi_rows, tb.roi_mask, cam.depth_scale)
         if floor is None:
             fields["reason"] = "floor not found in view"
             return RailMeasurement(stamp=frame.stamp, rail_found=False, **fields)  # type: ignore[arg-type]
@@ -246,8 +246,10 @@ class RailPerception:
         odx, ody, odz = a00 + m * a01, a10 + m * a11, a20 + m * a21
         t_near = max(qx_min - 0.2, 0.05)
         t_far = cam.mount.x + p.max_range_m
-        rows_parts, t_parts = [], []
-        o0s = []
+        # Per row v the axis point seen has t = (yn o0z - o0y) / den with den = ody - yn odz
+        # (yn the row's normalised image y), so its optical depth is z = cz / den and its
+        # column u = fx (o0x + t odx) / z + ppx is affine in yn: the image of a line is a line.
+        spans, cz, ux0, ux1 = [], [], [], []
         for sgn in (1.0, -1.0):
             y_side = guess.c + sgn * p.gauge_m * s / 2.0
             o0x = a01 * y_side + a02 * p.pipe_height_m + b0
@@ -269,34 +271,29 @@ class RailPerception:
             v1 = min(int(math.floor(max(va, vb))), k.height - 1)
             if v1 < v0:
                 continue
-            yn = self._yn[v0 : v1 + 1]
-            t = yn * o0z
-            t -= o0y
-            t /= ody - yn * odz
-            rows_parts.append(self._rows[v0 : v1 + 1])
-            t_parts.append(t)
-            o0s.append((o0x, o0z, yn.size))
-        if len(rows_parts) < 2:
+            c_z = o0z * ody - odz * o0y
+            spans.append((v0, v1 + 1))
+            cz.append(c_z)
+            ux0.append(k.fx * (o0x * ody - odx * o0y) / c_z + k.ppx)
+            ux1.append(k.fx * (odx * o0z - o0x * odz) / c_z)
+        if len(spans) < 2:
             return None
-        n_l = o0s[0][2]
-        rows = np.concatenate(rows_parts)
-        t = np.concatenate(t_parts)
-        o0x = np.empty(rows.size)
-        o0x[:n_l], o0x[n_l:] = o0s[0][0], o0s[1][0]
-        o0z = np.empty(rows.size)
-        o0z[:n_l], o0z[n_l:] = o0s[0][1], o0s[1][1]
-        zr = t * odz
-        zr += o0z
+        (l0, l1), (r0, r1) = spans
+        n_l = l1 - l0
+        counts = (n_l, r1 - r0)
+        rows = np.concatenate((self._rows[l0:l1], self._rows[r0:r1]))
+        yn = self._yn[rows]
+        zr = np.repeat(cz, counts)
+        zr /= ody - yn * odz
         step = np.rint(p.fine_row_density_m / zr)
         np.clip(step, 1.0, 8.0, out=step)
         keep = np.flatnonzero(rows % step.astype(np.intp) == 0)
         n_l = int(np.searchsorted(keep, n_l))
-        rows, t, zr, o0x = rows[keep], t[keep], zr[keep], o0x[keep]
-        ur = t * odx
-        ur += o0x
-        ur *= k.fx
-        ur /= zr
-        ur += k.ppx
+        rows, zr, yn = rows[keep], zr[keep], yn[keep]
+        counts = (n_l, rows.size - n_l)
+        ur = np.repeat(ux1, counts)
+        ur *= yn
+        ur += np.repeat(ux0, counts)
         # columns: a fixed number per row, spread over the pipe's width plus the margin
         cstep = ((p.pipe_radius_m + p.fine_margin_m) * k.fx / self._half_k) / zr
         np.ceil(cstep, out=cstep)

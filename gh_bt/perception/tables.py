@@ -36,6 +36,9 @@ class CameraTables:
             the valid samples in range.
         ref_row: the reference row round(ppy) (px).
         roi_flat: flat pixel indices of the ROI-depth window.
+        roi_rows, roi_mask: the same window as the rows ``roi_rows[0] <= v < roi_rows[1]``
+            taken every second row and column, and which pixels of that strided view are in it
+            (a view and a mask read faster than a gather).
         separable: the camera has no distortion, so the optical ray of pixel (v, u) is
             ``(xn[u], yn[v], 1)``: rays of scattered pixels are computed from two small
             tables instead of gathered from ``rays3`` (cheaper than 3 cache misses a pixel).
@@ -50,6 +53,8 @@ class CameraTables:
     n_grid: int
     ref_row: int
     roi_flat: np.ndarray
+    roi_rows: tuple[int, int]
+    roi_mask: np.ndarray
     rays3: np.ndarray
     sample_rays3: np.ndarray
     sample_limit: np.ndarray
@@ -82,10 +87,15 @@ class CameraTables:
         crz = rz.ravel()[sample_flat]
         ref_row = int(min(max(round(camera.intrinsics.ppy), 0), camera.height - 1))
         roi_flat = roi_pixels(camera, params, ref_row, rz, ry)
+        rv, ru = np.divmod(roi_flat, w)
+        roi_v0 = max(0, ref_row - params.roi_half_height_px)
+        roi_v1 = min(h, ref_row + params.roi_half_height_px + 1)
+        roi_mask = np.zeros(((roi_v1 - roi_v0 + 1) // 2, (w + 1) // 2), bool)
+        roi_mask[(rv - roi_v0) // 2, ru // 2] = True
         k = camera.intrinsics
         return CameraTables(
             rx, ry, rz, camera.mount.translation.astype(np.float64), sample_flat,
-            int(grid.sum()), ref_row, roi_flat,
+            int(grid.sum()), ref_row, roi_flat, (roi_v0, roi_v1), roi_mask,
             np.stack([rx.ravel(), ry.ravel(), rz.ravel()]).astype(np.float32),
             np.stack([crx, cry, crz]).astype(np.float32),
             sample_limit(crx.astype(np.float64), camera.depth_scale, params.max_range_m),
