@@ -1,12 +1,15 @@
 """Depth render speed: median / p90 time of one 848x480 frame over many poses.
 
-Run: ``python benchmarks/bench_render.py [--frames 200] [--condition night]``
+Run: ``python benchmarks/bench_render.py [--frames 200] [--condition all|night|day]``
 
 Compared in the same run against a baseline: a straightforward full-image float64 ray caster
 of the same scene's main surfaces (floor, every pipe, end wall, plain canopy faces; no
 texture, no noise), i.e. what the scene costs without the renderer's blocking, culling and
 float32 work. Prints the machine, the load average (other jobs on a shared machine slow every
-figure down), wall-clock and on-CPU times, and the ratios.
+figure down), wall-clock and on-CPU times, and the ratios. On-CPU time is the process's
+(``time.process_time``: every thread, in case OpenCV uses more than one), which other jobs on
+the machine disturb much less than the wall clock. By default both conditions (night, day)
+are measured on the same poses.
 """
 
 from __future__ import annotations
@@ -97,14 +100,14 @@ class NaiveRenderer:
 
 
 def timed(fn, items: list[Pose2D]) -> tuple[list[float], list[float]]:  # type: ignore[no-untyped-def]
-    """Wall-clock and on-CPU (this thread) seconds per call."""
+    """Wall-clock and on-CPU (this process, all threads) seconds per call."""
 
     wall, cpu = [], []
     for p in items:
-        t0, c0 = time.perf_counter(), time.thread_time()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn(p)
         wall.append(time.perf_counter() - t0)
-        cpu.append(time.thread_time() - c0)
+        cpu.append(time.process_time() - c0)
     return wall, cpu
 
 
@@ -116,9 +119,10 @@ def summary(times: list[float]) -> tuple[float, float]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=200)
-    ap.add_argument("--condition", choices=("night", "day"), default="night")
+    ap.add_argument("--condition", choices=("all", "night", "day"), default="all")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
+    conditions = ("night", "day") if args.condition == "all" else (args.condition,)
 
     description = RobotDescription.load("thesis")
     world = World()
@@ -127,22 +131,22 @@ def main() -> int:
     items = poses(world, args.frames, args.seed)
     rng = np.random.default_rng(args.seed)
     for p in items[:5]:  # warm up caches and allocator
-        renderer.render(p, args.condition, rng)
+        for cond in conditions:
+            renderer.render(p, cond, rng)
         naive.render(p)
 
-    full = timed(lambda p: renderer.render(p, args.condition, rng), items)
-    clean = timed(renderer.render_clean, items)
+    rows = []
+    for cond in conditions:
+        rows.append((f"render ({cond}, noise + dropout)", timed(
+            lambda p, c=cond: renderer.render(p, c, rng), items)))  # fmt: skip
+    rows.append(("render_clean (geometry only)", timed(renderer.render_clean, items)))
     base = timed(naive.render, items[: max(20, args.frames // 4)])
+    rows.append(("baseline: naive full-image float64", base))
     k = description.camera.intrinsics
     print(f"machine: {platform.platform()}, {cpu_name()}, {os.cpu_count()} CPUs")
     if hasattr(os, "getloadavg"):
         print("load average (1/5/15 min): {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
-    print(f"frames: {len(items)} poses, {k.width}x{k.height}, condition {args.condition}")
-    rows = [
-        (f"render ({args.condition}, noise + dropout)", full),
-        ("render_clean (geometry only)", clean),
-        ("baseline: naive full-image float64", base),
-    ]
+    print(f"frames: {len(items)} poses, {k.width}x{k.height}, conditions {', '.join(conditions)}")
     for name, (wall, cpu) in rows:
         med, p90 = summary(wall)
         cmed, cp90 = summary(cpu)
@@ -150,11 +154,16 @@ def main() -> int:
             f"{name:40s} wall median {med:7.2f} ms  p90 {p90:7.2f} ms | "
             f"cpu median {cmed:7.2f} ms  p90 {cp90:7.2f} ms  ({len(wall)} frames)"
         )
-    ratio = summary(base[0])[0] / summary(full[0])[0]
-    cratio = summary(base[1])[0] / summary(full[1])[0]
-    print(f"speed-up of render over the baseline (median): wall {ratio:.2f}x, cpu {cratio:.2f}x")
-    verdict = "met" if summary(full[0])[0] <= 20.0 else "NOT met"
-    print(f"target: wall median <= 20 ms per frame: {verdict}")
+    for (_name, full), cond in zip(rows, conditions, strict=False):
+        ratio = summary(base[0])[0] / summary(full[0])[0]
+        cratio = summary(base[1])[0] / summary(full[1])[0]
+        print(
+            f"speed-up of render ({cond}) over the baseline (median): "
+            f"wall {ratio:.2f}x, cpu {cratio:.2f}x"
+        )
+    for (_name, full), cond in zip(rows, conditions, strict=False):
+        verdict = "met" if summary(full[0])[0] <= 20.0 else "NOT met"
+        print(f"target ({cond}): wall median <= 20 ms per frame: {verdict}")
     return 0
 
 

@@ -473,11 +473,10 @@ class DepthRenderer:
             np.copyto(i2, tf, casting="unsafe")
             if clip:
                 np.clip(i2, 0, shape[0] - 1, out=i2)
-            else:  # only rays that miss the canopy can be out of range: any row will do
-                np.bitwise_and(i2, np.int32(shape[0] - 1), out=i2)
             np.multiply(i2, np.int32(shape[1]), out=i2)
             np.add(i2, i1, out=i2)
-            np.take(texture, i2, out=u8)
+            # rows out of range (only rays that miss the canopy: any row will do) wrap around
+            np.take(texture, i2, out=u8, mode="wrap")
 
         # the rays that enter the outermost layer (hanging leaves, or the face when there are
         # none) before t_hi: only these change; the lookups below are clamped to t_hi, which
@@ -642,8 +641,12 @@ class DepthRenderer:
         h, w = self.camera.height, self.camera.width
         fx = float(self.camera.intrinsics.fx)
         table = self._noise
-        o1, o2 = (int(v) for v in rng.integers(0, table.size - self._n, size=2))
-        blobs = self._blob_mask(rng, cond.blob_dropout) if cond.blob_dropout > 0.0 else None
+        # the same three draws from ``rng`` in every condition: callers' later draws do not
+        # depend on the condition or on how the blobs are drawn
+        o1, o2, blob_seed = (int(v) for v in rng.integers(0, table.size - self._n, size=3))
+        blobs = None
+        if cond.blob_dropout > 0.0:
+            blobs = self._blob_mask(np.random.default_rng(blob_seed), cond.blob_dropout)
         drop = self._keep_table(cond.dropout) if cond.dropout > 0.0 else None
         k = np.float32(1000.0 * cond.subpixel / (fx * BASELINE_M))  # mm per m^2 of z^2
         fxb = np.float32(fx * BASELINE_M)
