@@ -15,6 +15,12 @@ params:
   speed_y_m_s: 0.25
   edge_distance_m: 1.5
   rail_end_distance_m: 0.7
+  x_speed_m_s: 0.15
+  pid:                       # what the PID can do that the bang-bang cannot (see thesis.yaml)
+    y_tolerance_px: 2
+    x_tolerance_m: 0.003
+    entry_speed_m_s: 0.25
+    x_speed_m_s: 0.3
 
 subtrees:
   drive_rail:
@@ -34,7 +40,7 @@ subtrees:
               name: climb onto the rail
               retries: 2
               child:
-                enter_rail: {max_distance_m: 2.5}
+                enter_rail: {max_distance_m: 2.5, guide: true}
               recover:
                 sequence:
                   - move: {axis: x, distance_m: -1.0, speed_m_s: 0.2}
@@ -50,7 +56,7 @@ subtrees:
           - recovery:
               retries: 2
               child:
-                approach_edge: {speed_m_s: 0.15, frame_rate_hz: 5}
+                approach_edge: {frame_rate_hz: 5, expect: after_escape}
               recover:
                 wait: {seconds: 1.0}
           - recovery:

@@ -33,7 +33,7 @@ params:
   x_tolerance_m: 0.02
   pid:                       # while the PID runs (gh-bt run --controller, gh-bt eval switch both)
     y_tolerance_px: 2        # it settles inside 2 px (5 mm at the reference row), not just 6
-    x_tolerance_m: 0.005     # and stops within 5 mm of the X target
+    x_tolerance_m: 0.003     # and stops within 3 mm of the X target
     entry_speed_m_s: 0.25    # lined up that well, it can climb on faster
     x_speed_m_s: 0.3         # it slows down near the target by itself
   edge_distance_m: 1.5       # stop with the aisle edge this far ahead of the robot origin

@@ -15,9 +15,16 @@ import math
 from abc import abstractmethod
 from typing import Any
 
+import numpy as np
 from py_trees.common import Status
 
-from gh_bt.behaviours.base import CORRECTION_RESULT, Action, CorrectionResult, MissionContext
+from gh_bt.behaviours.base import (
+    CAMERA_INFO,
+    CORRECTION_RESULT,
+    Action,
+    CorrectionResult,
+    MissionContext,
+)
 from gh_bt.behaviours.laws import LawSpec, error_gain, make_law
 from gh_bt.messages import Correction, RailMeasurement
 from gh_bt.perception.boundary import EDGE_NOT_IN_VIEW
@@ -324,6 +331,10 @@ class AlignY(CorrectionAction):
 class AlignYaw(CorrectionAction):
     """Yaw-correction (thesis step 6): drive wz from VXerror until square to the rail.
 
+    The error is VXerror less what a square robot sees (:func:`square_vx_offset_px`, from the
+    camera the robot believes in: 0.5 px for the thesis's camera, more for a calibrated one
+    whose mount is turned), so the robot, not just the camera, ends square.
+
     SUCCESS: |VXerror| < tolerance (and low rate with the PID) for ``hold_s``.
     FAILURE: vanishing point lost for ``lost_timeout_s``, or ``timeout_s``.
     Terminate: zero velocity, request withdrawn.
@@ -345,12 +356,39 @@ class AlignYaw(CorrectionAction):
         super().__init__(
             name, ctx, speed=speed_deg_s, tolerance=tolerance_px, accel=accel, **common
         )
+        self.read(CAMERA_INFO)
+
+        self.square_offset_px = square_vx_offset_px(ctx.description.camera)
+
+    def start(self) -> None:
+        super().start()
+        # the camera the robot believes in (calibrated at commissioning), as the executive
+        # publishes it
+        camera = self.get(CAMERA_INFO)
+        if camera is not None and hasattr(camera, "mount"):
+            self.square_offset_px = square_vx_offset_px(camera)
 
     def error_of(self, m: RailMeasurement) -> float | None:
-        return m.vx_error_px if m.rail_found else None
+        if not m.rail_found or m.vx_error_px is None:
+            return None
+        return m.vx_error_px - self.square_offset_px
 
     def output(self, u: float) -> None:
         self.drive(wz=u)
+
+
+def square_vx_offset_px(camera: Any) -> float:
+    """VXerror (width / 2 - VX, px) that a robot square to the rails sees: the image column of
+    the robot's forward direction is where the vanishing point then lies. About 0 for a camera
+    looking straight ahead (width / 2 - ppx); ``fx tan(yaw)`` for a mount turned by ``yaw`` (a
+    calibrated camera), so align_yaw squares the robot, not the camera."""
+
+    k = camera.intrinsics
+    forward = camera.mount.rotation.T @ np.array([1.0, 0.0, 0.0])
+    if forward[2] <= 1e-9:
+        return 0.0
+    column = k.fx * forward[0] / forward[2] + k.ppx
+    return camera.width / 2.0 - float(column)
 
 
 @register(

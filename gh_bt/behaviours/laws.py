@@ -4,7 +4,9 @@ A :class:`Law` turns the error of one correction (CXerror px, VXerror px, bounda
 a velocity (m/s or rad/s) and says when the robot is aligned and settled:
 
 * :class:`PidLaw` -- :class:`gh_bt.estimation.error_filter.ErrorFilter` (filterpy Kalman,
-  [error, rate], predicts through missed detections) feeding :class:`gh_bt.control.pid.PID`
+  [error, rate], predicts through missed detections and through the law's own velocity
+  commands between frames, so it knows the robot's deliberate motion) feeding
+  :class:`gh_bt.control.pid.PID`
   (derivative on the filter's rate, anti-windup, saturation at the behaviour's speed, rate limit
   at the robot's acceleration). Settled: ``|error| < T`` and ``|rate| < rate_tol``.
 * :class:`BangBangLaw` -- :class:`gh_bt.control.bangbang.BangBang` (eq. 2.9 with its slow
@@ -98,27 +100,60 @@ class PidLaw(Law):
         kf: ErrorFilter,
         threshold: float,
         rate_tolerance: float,
+        *,
+        use_command: bool = True,
     ) -> None:
         self.pid = pid
         self.kf = kf
         self.threshold = threshold
         self.rate_tolerance = rate_tolerance
+        #: feed the filter the commands (False: its constant-velocity model only)
+        self.use_command = use_command and kf.command_gain is not None
         self._last_t: float | None = None
         self._have = False
+        #: (time s, output) of every command given: each holds until the next
+        self._commands: list[tuple[float, float]] = []
 
     def reset(self, now: float, output: float = 0.0) -> None:
         self.pid.reset(output=output)
         self.kf.stamp = None
         self._last_t = None
         self._have = False
+        self._commands = [(now, float(output))]
+
+    def _predict_through_commands(self, stamp: float) -> float | None:
+        """Predict the filter up to ``stamp`` piece by piece, one piece per command given in
+        between; returns the command in force at the end (None without the command model)."""
+
+        if not self.use_command:
+            return None
+        assert self.kf.stamp is not None
+        t0 = self.kf.stamp
+        u = 0.0
+        for t, out in self._commands:
+            if t <= t0:
+                u = out
+            elif t < stamp:
+                self.kf.predict(t, u)
+                u = out
+            else:
+                break
+        # keep the command in force at ``stamp`` and the ones after it
+        keep = 0
+        for i, (t, _) in enumerate(self._commands):
+            if t <= stamp:
+                keep = i
+        del self._commands[:keep]
+        return u
 
     def update(self, error: float | None, stamp: float, now: float) -> float:
         if error is not None and math.isfinite(error):
             if not self._have:
                 self.kf.reset(error, stamp)
                 self._have = True
-            else:
-                self.kf.update(error, stamp)
+            elif self.kf.stamp is not None and stamp > self.kf.stamp:
+                command = self._predict_through_commands(stamp)
+                self.kf.update(error, stamp, command=command)
         # Between frames the filter is left at the last frame's capture time (advancing it to
         # "now" would make the next frame, captured before now, look old and be ignored); the
         # command below extrapolates the estimate to now with its rate instead.
@@ -131,7 +166,9 @@ class PidLaw(Law):
         value = self.kf.value + self.kf.rate * max(0.0, now - (self.kf.stamp or now))
         if dt <= 0.0:
             return self.pid.output
-        return self.pid.update_error(value, dt, error_rate=self.kf.rate)
+        out = self.pid.update_error(value, dt, error_rate=self.kf.rate)
+        self._commands.append((now, out))
+        return out
 
     def settled(self) -> bool:
         return (

@@ -224,6 +224,15 @@ class ErrorFilter:
             remaining -= dt
         self.stamp = float(stamp)
 
+    def predict(self, stamp: float, command: float | None = None) -> None:
+        """Move the estimate forward to ``stamp`` (s) without a measurement (not a missed one:
+        e.g. to where the velocity command changed), with ``command`` in force meanwhile.
+        Nothing happens for a stamp not newer than the filter's, or before the first
+        measurement."""
+
+        if self.stamp is not None and stamp > self.stamp:
+            self._predict_to(stamp, command)
+
     def update(self, z: float | None, stamp: float, command: float | None = None) -> ErrorEstimate:
         """Fuse one measurement taken at ``stamp`` (s), or predict to ``stamp`` if ``z`` is None.
 
