@@ -64,6 +64,8 @@ class RailPerception:
         self._yn = (self._rows - k.ppy) / k.fy  # normalised image y of each row
         self._rot = camera.mount.rotation
         self._trans = camera.mount.translation
+        self._rot_l = self._rot.tolist()
+        self._t_l = self._trans.tolist()
 
     # -- public --------------------------------------------------------------------------
     def measure(self, frame: DepthFrame, want: Correction | None = None) -> RailMeasurement:
@@ -345,47 +347,60 @@ class RailPerception:
         return float(min(vals))
 
     def _rail_fields(self, floor: FloorPlane, fit: PairFit, want: Correction | None) -> dict:
-        """Measurements derived from the fitted centreline."""
+        """Measurements derived from the fitted centreline (plain floats: 3-vectors are cheaper
+        in Python than in numpy)."""
 
-        cam = self.camera
-        k = cam.intrinsics
-        a = floor.to_robot(np.array([0.0, fit.c, 0.0]))
-        b = floor.to_robot(np.array([1.0, fit.c + fit.m, 0.0]))
-        d = b - a
+        k = self.camera.intrinsics
+        # robot frame: the centreline point a at floor x = 0 and its direction d
+        (r00, r01, _), (r10, r11, _), (r20, r21, _) = floor.rotation.tolist()
+        o0, o1, o2 = floor.origin.tolist()
+        a = (o0 + r01 * fit.c, o1 + r11 * fit.c, o2 + r21 * fit.c)
+        d = (r00 + r01 * fit.m, r10 + r11 * fit.m, r20 + r21 * fit.m)
         fields: dict[str, float | bool | None] = {
             "rail_found": True,
             "confidence": self._confidence(fit),
         }
         if want in (None, Correction.Y):
-            lateral = float(a[1] - a[0] * d[1] / d[0])
-            fields["lateral_offset_m"] = lateral
+            fields["lateral_offset_m"] = a[1] - a[0] * d[1] / d[0]
             cx = self._reference_column(a, d)
             if cx is not None:
                 fields["cx_px"] = cx
                 fields["cx_error_px"] = self._half_width - cx
-        fields["yaw_rad"] = float(math.atan2(d[1], d[0]))  # Y's entry prediction needs it too
+        fields["yaw_rad"] = math.atan2(d[1], d[0])  # Y's entry prediction needs it too
         if want in (None, Correction.YAW):
-            do = self._rot.T @ d
+            do = self._to_optical(d)
             if do[2] > 1e-6:
-                vx = float(k.fx * do[0] / do[2] + k.ppx)
+                vx = k.fx * do[0] / do[2] + k.ppx
                 fields["vx_px"] = vx
                 fields["vx_error_px"] = self._half_width - vx
         return fields
 
-    def _reference_column(self, a: np.ndarray, d: np.ndarray) -> float | None:
+    def _to_optical(self, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        """A robot-frame vector in the optical frame (rotation only)."""
+
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self._rot_l
+        x, y, z = v
+        return (
+            r00 * x + r10 * y + r20 * z,
+            r01 * x + r11 * y + r21 * z,
+            r02 * x + r12 * y + r22 * z,
+        )
+
+    def _reference_column(
+        self, a: tuple[float, float, float], d: tuple[float, float, float]
+    ) -> float | None:
         """Column where the image of the line ``a + s d`` (robot frame) crosses the reference row."""
 
-        cam = self.camera
-        k = cam.intrinsics
-        rot = self._rot
-        ao = rot.T @ (a - cam.mount.translation)
-        do = rot.T @ d
+        k = self.camera.intrinsics
+        t0, t1, t2 = self._t_l
+        ao = self._to_optical((a[0] - t0, a[1] - t1, a[2] - t2))
+        do = self._to_optical(d)
         yn = (self.tables.ref_row - k.ppy) / k.fy
         den = do[1] - yn * do[2]
         if abs(den) < 1e-12:
             return None
         s = (yn * ao[2] - ao[1]) / den
-        po = ao + s * do
-        if po[2] <= 1e-6:
+        pz = ao[2] + s * do[2]
+        if pz <= 1e-6:
             return None
-        return float(k.fx * po[0] / po[2] + k.ppx)
+        return k.fx * (ao[0] + s * do[0]) / pz + k.ppx

@@ -342,14 +342,12 @@ def _gauss_newton(
     ox = float(origin[0])
     prior_dh = 1.0 / (0.02**2)
     # work rows, reused every iteration (no temporaries); t is scratch
-    inv_var, inv_tk, sq, lam, t = np.empty((5, n))
-    res = np.empty((5, n))  # a, -b, q, u0, du
+    work = np.empty((19, n))
+    inv_var, inv_tk, sq, lam, t, e, w, px = work[:8]
+    res = work[8:13]  # a, -b, q, u0, du
     a, bn, q, u, du = res
-    gw = np.empty((3, n))
-    g = np.empty((3, n))  # Jacobian rows: d lambda / d(c, m, dh)
-    e = np.empty(n)
-    w = np.empty(n)
-    px = np.empty(n)
+    g = work[13:16]  # Jacobian rows: d lambda / d(c, m, dh)
+    gw = work[16:19]
     ok = np.empty(n, bool)
     down = dz < 0.0
     np.multiply(sigma, sigma, out=inv_var)
