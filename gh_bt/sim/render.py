@@ -57,7 +57,7 @@ _FLOOR_LEAF_RANGE_M = 3.0  # fallen leaves are drawn only this close (invisible 
 _RAIL_LEAF_HALF_WIDTH_M = 0.06
 _RAIL_LEAF_LIFT_M = 0.004
 _PIPE_HULL_M = 0.07  # radius around a pipe axis that holds the pipe and leaves on it
-_BLOB_AXES_PX = (5.0, 30.0)  # semi-axes of the day's blobs of lost depth, at 848 x 480
+_BLOB_AXES_PX = (4.0, 16.0)  # semi-axes of the day's blobs of lost depth, at 848 x 480
 _BLOCK_PIXELS = 100_000  # pixels per block of rows: keeps the temporaries in the CPU cache
 
 

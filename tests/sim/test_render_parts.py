@@ -166,10 +166,10 @@ def test_day_blobs_cover_the_share_at_random_places_and_sizes() -> None:
         areas += list(stats[1:, cv2.CC_STAT_AREA])
         centres += list(cent[1:])
     centres_a = np.array(centres)
-    # centres modulo the old 16 px lattice are spread out, sizes vary by more than 10x
+    # centres modulo the old 16 px lattice are spread out, sizes vary by more than 5x
     hist, _ = np.histogram(centres_a[:, 0] % 16, bins=8, range=(0, 16))
     assert hist.min() > 0.5 * hist.mean()
-    assert np.percentile(areas, 90) > 10 * np.percentile(areas, 10)
+    assert np.percentile(areas, 90) > 5 * np.percentile(areas, 10)
 
 
 def test_day_blobs_are_deterministic_for_a_seed_and_leave_the_callers_draws_alone() -> None:
