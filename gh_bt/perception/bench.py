@@ -8,6 +8,7 @@ benchmark script sets it, pins itself to one CPU and calls ``cv2.setNumThreads(1
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from typing import Any
@@ -36,20 +37,27 @@ def interleaved_times(
     methods: dict[str, Callable[[DepthFrame], RailMeasurement]],
     samples: list[Sample],
     repeats: int,
-) -> dict[str, list[float]]:
-    """Per-call wall times (s): every frame through every method in turn, ``repeats`` times,
-    so that both methods see the same frames under the same machine load."""
+) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
+    """Per-call wall times and on-CPU times (s): every frame through every method in turn,
+    ``repeats`` times, so that both methods see the same frames under the same machine load.
 
-    times: dict[str, list[float]] = {name: [] for name in methods}
+    On-CPU time (``time.thread_time``) leaves out the time the process waited for the CPU while
+    other processes ran, which wall time on a shared machine includes.
+    """
+
+    wall: dict[str, list[float]] = {name: [] for name in methods}
+    cpu: dict[str, list[float]] = {name: [] for name in methods}
     for f in (s.frame for s in samples):
         for fn in methods.values():
             fn(f)  # warm: the first call of a camera builds its tables
         for _ in range(repeats):
             for name, fn in methods.items():
+                c0 = time.thread_time()
                 t0 = time.perf_counter()
                 fn(f)
-                times[name].append(time.perf_counter() - t0)
-    return times
+                wall[name].append(time.perf_counter() - t0)
+                cpu[name].append(time.thread_time() - c0)
+    return wall, cpu
 
 
 def best_of(times_s: list[float], repeats: int) -> list[float]:
@@ -65,22 +73,29 @@ def bench_perception(
     """Time and score both methods on the same simulator frames (848x480).
 
     Returns a dict with ``ours`` and ``baseline`` summaries (see :meth:`Score.summary`; the
-    ``median_ms`` there is the median of all interleaved timed runs, ``median_best_ms`` the
-    median over frames of each frame's fastest run), ``ratio``/``ratio_best`` (baseline time
-    over ours) and the frame count.
+    ``median_ms`` there is the median of all interleaved timed runs (wall time),
+    ``median_best_ms`` the median over frames of each frame's fastest run, ``median_cpu_ms``
+    and ``median_best_cpu_ms`` the same in on-CPU time), ``ratio``/``ratio_best``/``ratio_cpu``
+    (baseline time over ours), the frame count and the 1-minute load average before and after
+    the timing.
     """
 
     samples = make_samples(n_frames, n_no_rail, seed=seed)
     methods = {"ours": _method(RailPerception), "baseline": _method(HoughBaseline)}
     scores: dict[str, Score] = {name: score(name, fn, samples) for name, fn in methods.items()}
-    times = interleaved_times(methods, samples, repeats)
+    load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    wall, cpu = interleaved_times(methods, samples, repeats)
     out: dict[str, Any] = {"frames": len(samples), "repeats": repeats}
     for name, sc in scores.items():
-        sc.times_s = times[name]
+        sc.times_s = wall[name]
         out[name] = sc.summary()
-        out[name]["median_best_ms"] = float(np.median(best_of(times[name], repeats)) * 1e3)
-    out["ratio"] = out["baseline"]["median_ms"] / out["ours"]["median_ms"]
-    out["ratio_best"] = out["baseline"]["median_best_ms"] / out["ours"]["median_best_ms"]
+        out[name]["median_best_ms"] = float(np.median(best_of(wall[name], repeats)) * 1e3)
+        out[name]["median_cpu_ms"] = float(np.median(cpu[name]) * 1e3)
+        out[name]["median_best_cpu_ms"] = float(np.median(best_of(cpu[name], repeats)) * 1e3)
+    for key, suffix in (("median_ms", ""), ("median_best_ms", "_best"), ("median_cpu_ms", "_cpu")):
+        out["ratio" + suffix] = out["baseline"][key] / out["ours"][key]
+    load_after = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    out["load_average"] = [load_before, load_after]
     return out
 
 
@@ -90,6 +105,8 @@ def format_report(result: dict[str, Any]) -> str:
     rows = [
         ("median step time, all runs (ms)", "median_ms", "{:.3f}"),
         ("median step time, best of runs (ms)", "median_best_ms", "{:.3f}"),
+        ("median on-CPU step time, all runs (ms)", "median_cpu_ms", "{:.3f}"),
+        ("median on-CPU time, best of runs (ms)", "median_best_cpu_ms", "{:.3f}"),
         ("rail found rate (in view)", "found_rate", "{:.3f}"),
         ("RMSE lateral offset (mm)", "rmse_lateral_mm", "{:.2f}"),
         ("RMSE yaw (deg)", "rmse_yaw_deg", "{:.3f}"),
@@ -110,8 +127,10 @@ def format_report(result: dict[str, Any]) -> str:
         lines.append(f"{label:<38} {fa:>15} {fb:>15}")
     lines.append(
         f"speed ratio (baseline / ours): {result['ratio']:.2f} all runs, "
-        f"{result['ratio_best']:.2f} best of runs"
+        f"{result['ratio_best']:.2f} best of runs, {result['ratio_cpu']:.2f} on-CPU all runs"
     )
+    lb, la = result["load_average"]
+    lines.append(f"load average (1 min) before / after timing: {lb:.2f} / {la:.2f}")
     lines.append(
         f"frames with both rails in view: {ours['frames_in_view']}, "
         f"no-rail frames: {ours['no_rail_frames']}"

@@ -170,22 +170,25 @@ def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 8) -> floa
     """
 
     # start at the first well-populated bin of a histogram from the front
-    bin_m = max(float(sigma.mean()), 0.004)
-    lo = float(a.min())
-    idx = ((a - lo) / bin_m).astype(np.intp)
+    n = a.size
+    bin_m = max(float(np.add.reduce(sigma, dtype=np.float64)) / n, 0.004)
+    lo = float(np.minimum.reduce(a))
+    idx = ((a - lo) * (1.0 / bin_m)).astype(np.intp)
     counts = np.bincount(idx)
-    first = int(np.argmax(counts >= max(3.0, FRONT_SHARE * counts.max())))
+    first = int(np.argmax(counts >= max(3.0, FRONT_SHARE * float(np.maximum.reduce(counts)))))
     est = lo + (first + 0.5) * bin_m
     # what lies far behind the front never enters the window: drop it once
-    keep = np.flatnonzero(a < est + 0.3 + 3.0 * float(sigma.max(initial=0.0)))
-    a, sigma = a[keep].astype(np.float64), sigma[keep].astype(np.float64)
-    inv = 1.0 / (sigma * sigma)
+    keep = np.flatnonzero(a < est + 0.3 + 3.0 * float(np.maximum.reduce(sigma)))
+    a, sigma = a[keep], sigma[keep]
     # sample i is in the window while a_i - sigma_i < est < a_i + 3 sigma_i
     lo_w = a - sigma
     hi_w = sigma * 3.0
     hi_w += a
-    sums = np.empty((2, a.size))  # inverse-variance weights and weighted corrected samples
-    sums[0] = inv
+    # inverse-variance weights and weighted corrected samples (float64 sums)
+    sums = np.empty((2, a.size))
+    inv = sums[0]
+    np.multiply(sigma, sigma, out=inv)
+    np.divide(1.0, inv, out=inv)
     np.multiply(sigma, -_TRUNC_MEAN, out=sums[1])
     sums[1] += a
     sums[1] *= inv

@@ -87,20 +87,22 @@ def search_pair(
     hi_h += params.pipe_height_m + r + 0.02
     sel = h < hi_h
     sel &= h > lo_h
+    sel &= np.abs(qy) < reach
     band = np.flatnonzero(sel)
-    band = band[np.abs(qy[band]) < reach]
     if band.size < 4:
         return []
     bx, by = qx[band], qy[band]
-    off = by[None, :] - g.slopes[:, None] * bx[None, :]
-    off += g.half_span
-    off *= 1.0 / _BIN_M
-    b = off.astype(np.int64)
-    ok = (off >= 0.0) & (b < g.n_bins)
+    # bin index + 1 per slope and point; 0 and n_bins + 1 collect what falls outside
+    off = g.slopes_bins[:, None] * bx[None, :]
+    np.subtract(by * np.float32(1.0 / _BIN_M), off, out=off)
+    off += np.float32(g.half_span / _BIN_M + 1.0)
+    np.clip(off, 0.0, g.n_bins + 1.0, out=off)
+    b = off.astype(np.intp)
     b += g.row_base
-    hist = np.bincount(b[ok], minlength=g.slopes.size * g.n_bins).reshape(g.slopes.size, -1)
+    n_row = g.n_bins + 2
+    hist = np.bincount(b.ravel(), minlength=g.slopes.size * n_row).reshape(g.slopes.size, n_row)
     cs = np.zeros((g.slopes.size, g.n_bins + 1), np.int64)
-    np.cumsum(hist, axis=1, out=cs[:, 1:])
+    np.cumsum(hist[:, 1:-1], axis=1, out=cs[:, 1:])
     win = cs[:, _WINDOW_BINS:] - cs[:, :-_WINDOW_BINS]  # win[k, j] = sum hist[k, j:j+W]
     left = np.take(win, g.partner_flat)  # the window a gauge to the left of each
     score = np.minimum(win, left)
@@ -126,10 +128,11 @@ class _SearchGrid:
     """The slope fan and offset bins of :func:`search_pair`, fixed for given parameters."""
 
     slopes: np.ndarray
+    slopes_bins: np.ndarray  # (K,) float32 slopes / bin width
     max_slope: float
     half_span: float
     n_bins: int
-    row_base: np.ndarray  # (K, 1) offset of each slope's histogram row
+    row_base: np.ndarray  # (K, 1) offset of each slope's histogram row (n_bins + 2 long)
     partner_flat: np.ndarray  # (K, n_win) flat index of the window a gauge to the left (clipped)
     allowed: np.ndarray  # (K, n_win) 1 where the partner exists and the centre is in range
     centre: np.ndarray  # (K, n_win) pair centre offset (m)
@@ -148,8 +151,8 @@ def _search_grid(params: PerceptionParams) -> _SearchGrid:
     centre = -half_span + (j + _WINDOW_BINS / 2.0 + gap[:, None] / 2.0) * _BIN_M
     allowed = ((jl < n_win) & (np.abs(centre) <= params.max_lateral_m)).astype(np.int64)
     return _SearchGrid(
-        slopes, float(slopes[-1]), half_span, n_bins,
-        (np.arange(n_slopes) * n_bins)[:, None],
+        slopes, (slopes / _BIN_M).astype(np.float32), float(slopes[-1]), half_span, n_bins,
+        (np.arange(n_slopes) * (n_bins + 2))[:, None],
         np.minimum(jl, n_win - 1) + (np.arange(n_slopes) * n_win)[:, None], allowed, centre,
     )  # fmt: skip
 
