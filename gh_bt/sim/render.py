@@ -12,12 +12,18 @@ Sensor model (Intel RealSense D435, active IR stereo, baseline 50 mm):
   ``subpixel`` = 0.08 at night, 0.13 by day (sunlight washes out the projected IR pattern);
 * stereo occlusion: pixels just left of a nearer object are invalid (the right imager cannot see
   them), computed exactly from the disparities;
-* random dropout (0.4 % at night, 3 % by day) and, by day, blobs of lost depth (~6 % of the area);
+* random dropout (0.4 % at night, 3 % by day) and, by day, blobs of lost depth (~6 % of the
+  area, ellipses at random places, sizes and angles);
 * invalid (0) below the minimum depth 0.1 m and beyond the maximum range (10 m at night, 8 m by
   day), and where a ray hits nothing.
 
 Speed: the rays, the floor depth and other per-camera quantities are computed once per
-renderer; per frame the work is a few dozen float32 array operations plus small gathers.
+renderer. Per frame, in blocks of rows, the work is float32 array operations over every pixel
+without masks or gathers of pixel subsets (numpy pays more for a gather, a boolean index or a
+masked operation on a ragged mask than for several plain operations), plus: one
+``cv2.warpPerspective`` for the floor texture (a plane seen through a pinhole is a
+homography), one pass over the candidate pixels of all pipes together
+(``gh_bt.sim.pipe_pixels``), and a windowed maximum by doubling for the stereo occlusion.
 The noise comes from a pre-drawn table of standard normal values read at a random offset per
 frame (drawing 400 k normals per frame would cost more than the whole geometry).
 """
@@ -162,7 +168,6 @@ class DepthRenderer:
         self._rl_x, self._rl_y = plane_points(self._t_rail_leaf)
         near_rows = np.nonzero(np.any(self._t_floor_leaf < _FLOOR_LEAF_RANGE_M, axis=1))[0]
         self._fl_row0 = int(near_rows[0]) if near_rows.size else camera.height
-        self._rz2 = rz * rz
         h, w = camera.height, camera.width
         self._cols = np.arange(w, dtype=np.float32)[None, :]
         self._block = max(8, _BLOCK_PIXELS // w)
@@ -179,6 +184,9 @@ class DepthRenderer:
         self._floor_tex = np.tile(tex.floor.astype(np.uint8), (2, 2))  # see _floor_leaf_mask
         self._fl_on = world.floor_leaf_density > 0.0
         self._fl_homography = self._plane_homography(_FLOOR_LEAF_HEIGHT_M)
+        self._fl_xy: tuple[np.ndarray, np.ndarray] | None = None
+        if camera.intrinsics.has_distortion:  # rays are not a homography of the pixels
+            self._fl_xy = plane_points(self._t_floor_leaf)
         self._fl_leaf = np.zeros((h, w), dtype=np.uint8)
         self._fl_line: tuple[np.ndarray, np.ndarray] = (self._cols, np.zeros((h, 1), np.float32))
         self._rail_tex = np.ascontiguousarray(tex.rail, dtype=np.float32)
@@ -186,7 +194,7 @@ class DepthRenderer:
         self._clip_leaf_rows = world.canopy_height_m >= (LEAF_SHAPE[0] - 1) * LEAF_RES_M
         self._clip_face_rows = world.canopy_height_m >= (FACE_SHAPE[0] - 1) * FACE_RES_M
         shape = (self._block, w)
-        names = ("dx", "dy", "inv", "t1", "t2", "a", "b", "c", "d")
+        names = ("dx", "dy", "inv", "t1", "a", "b", "c")
         self._buf = {k: np.empty(shape, np.float32) for k in names}
         self._mask = np.empty(shape, dtype=bool)
         self._mask2 = np.empty(shape, dtype=bool)
@@ -327,17 +335,25 @@ class DepthRenderer:
         off_y = math.floor(v.oy * inv / rows - 0.5) * rows
         # -0.5: nearest-cell sampling of (coordinate - 0.5) is the floor of the coordinate
         tex = np.array([[inv, 0.0, -off_x - 0.5], [0.0, inv, -off_y - 0.5], [0.0, 0.0, 1.0]])
-        shift = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, float(r0)], [0.0, 0.0, 1.0]])  # dst row 0
-        m = tex @ world @ self._fl_homography @ shift
-        cv2.warpPerspective(
-            self._floor_tex,
-            m,
-            (w, h - r0),
-            dst=self._fl_leaf[r0:],
-            flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=0,
-        )
+        if self._fl_xy is None:
+            shift = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, float(r0)], [0.0, 0.0, 1.0]])  # row 0
+            m = tex @ world @ self._fl_homography @ shift
+            cv2.warpPerspective(
+                self._floor_tex,
+                m,
+                (w, h - r0),
+                dst=self._fl_leaf[r0:],
+                flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0,
+            )
+        else:  # a camera with distortion: the same cells through the per-pixel rays
+            m = tex @ world
+            lx, ly = self._fl_xy[0][r0:], self._fl_xy[1][r0:]
+            mx = (m[0, 0] * lx + m[0, 1] * ly + m[0, 2]).astype(np.float32)
+            my = (m[1, 0] * lx + m[1, 1] * ly + m[1, 2]).astype(np.float32)
+            cv2.remap(self._floor_tex, mx, my, cv2.INTER_NEAREST, dst=self._fl_leaf[r0:],
+                      borderMode=cv2.BORDER_CONSTANT, borderValue=0)  # fmt: skip
         # the aisle (world x < edge_x) is kept clean: a half-plane of the image, linear in the
         # homogeneous coordinates; its weight (row 2) is negative on every ray that goes down
         line = (world @ self._fl_homography)[0] - self.world.edge_x_m * self._fl_homography[2]

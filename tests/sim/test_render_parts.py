@@ -202,3 +202,21 @@ def test_pipe_view_projects_world_points_like_the_camera() -> None:
     front = z0 > 0.05
     assert np.allclose(z1, z0) and np.allclose(pv.depth(pts), z0)
     assert np.allclose(u1[front], u0[front]) and np.allclose(v1[front], v0[front])
+
+
+def test_floor_leaves_of_a_camera_with_distortion_follow_its_rays() -> None:
+    pin = camera()
+    k = pin.intrinsics
+    bent = CameraModel(
+        Intrinsics(k.width, k.height, k.fx, k.fy, k.ppx, k.ppy, coeffs=(1e-7, 0, 0, 0, 0)),
+        pin.mount,
+    )
+    assert bent.intrinsics.has_distortion
+    pose = POSES[1]
+    masks = []
+    for cam in (pin, bent):
+        r = DepthRenderer(WORLD, cam)
+        r._floor_leaf_mask(view(r, pose))
+        masks.append(r._fl_leaf[r._fl_row0 :].copy())
+    assert masks[0].sum() > 100
+    assert (masks[0] == masks[1]).mean() > 0.999
