@@ -146,7 +146,7 @@ def estimate_boundary(
 #: Open floor must be seen at least this far (m) in front of the canopy face to report the edge.
 FLOOR_BEFORE_EDGE_M = 0.05
 #: ... over a strip at least this deep (m) between the nearest floor in view and the edge.
-MIN_FLOOR_STRIP_M = 0.08
+MIN_FLOOR_STRIP_M = 0.12
 #: Largest share of that strip that may be something other than floor.
 FLOOR_STRIP_CLUTTER = 0.03
 #: ... looked for this far (m) or farther from the rail centreline, clear of the working path's

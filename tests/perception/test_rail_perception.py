@@ -12,6 +12,7 @@ from gh_bt.camera import CameraModel, Mount
 from gh_bt.errors import ImageError
 from gh_bt.messages import Correction, DepthFrame
 from gh_bt.perception import RailPerception
+from gh_bt.perception.boundary import EDGE_NOT_IN_VIEW
 from tests.perception import scenes
 
 CAM = scenes.CAMERA
@@ -22,12 +23,19 @@ def perception() -> RailPerception:
     return RailPerception(CAM)
 
 
-def assert_close_to_truth(m, gt, lat_mm=8.0, yaw_deg=0.2, boundary_mm=20.0) -> None:
-    """Single-frame tolerances; the RMSE targets are measured by benchmarks/eval_perception.py."""
+def assert_close_to_truth(m, gt, lat_mm=8.0, yaw_deg=0.2, boundary_mm=20.0, edge=True) -> None:
+    """Single-frame tolerances; the RMSE targets are measured by benchmarks/eval_perception.py.
+
+    ``edge=False``: the aisle edge is too near the bottom of the view to be measured, and the
+    measurement must say so instead.
+    """
 
     assert m.rail_found, m.reason
     assert abs(m.lateral_offset_m - gt.lateral_offset_m) * 1e3 < lat_mm
     assert abs(math.degrees(m.yaw_rad - gt.yaw_rad)) < yaw_deg
+    if not edge:
+        assert m.boundary_distance_m is None and EDGE_NOT_IN_VIEW in m.reason
+        return
     assert m.boundary_distance_m is not None, m.reason
     assert abs(m.boundary_distance_m - gt.boundary_distance_m) * 1e3 < boundary_mm
 
@@ -170,7 +178,9 @@ def test_rails_cut_off_at_the_image_edge(perception) -> None:
     u, v, _ = CAM.project(np.array([[1.2, gt.lateral_offset_m - 0.275, 0.1]]))
     assert u[0] > CAM.width
     m = perception.measure(f)
-    assert_close_to_truth(m, gt)
+    # the aisle edge, 0.4 m ahead of the camera, is within MIN_FLOOR_STRIP_M of the nearest
+    # floor in view: too near the bottom of the view to tell from a gap between plants
+    assert_close_to_truth(m, gt, edge=False)
 
 
 def test_robot_rolled_two_degrees(perception) -> None:
@@ -227,7 +237,7 @@ def test_aisle_edge_nearer_than_the_floor_in_view_is_mostly_refused(perception) 
     # After a rail escape the aisle edge is 0.6-0.7 m from the robot origin, below the camera's
     # view (its nearest floor is ~1.2 m ahead). Perception must say "not in view" rather than
     # report the nearest canopy it sees. A missing plant right behind the edge leaves a clean
-    # floor strip that looks like an edge, so a few frames are still misread (see
+    # floor strip that looks like an edge, so a few frames are still misread (about 3 %, see
     # docs/perception.md); this bounds that share. Before the check, every frame was misread.
     rng = np.random.default_rng(11)
     invented = 0
@@ -240,7 +250,7 @@ def test_aisle_edge_nearer_than_the_floor_in_view_is_mostly_refused(perception) 
             invented += 1
         else:
             assert "not in view" in m.reason
-    assert invented <= 3
+    assert invented <= 2
 
 
 def test_aisle_edge_just_in_view_is_still_measured(perception) -> None:
