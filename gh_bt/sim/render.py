@@ -293,14 +293,15 @@ class DepthRenderer:
         np.multiply(ry, v.c, out=t1)
         dy += t1
         np.divide(np.float32(1.0), dx, out=inv_dx)
-        np.copyto(z, self._t_floor[rows])
-        self._end_wall(v, rows, z, inv_dx)
+        self._end_wall(v, rows, z, inv_dx)  # and the floor
         if self._fl_on and r1 > self._fl_row0:
             a = max(r0, self._fl_row0)
             self._floor_leaves(a, r1, z[a - r0 :])
         self._canopy(v, rows, z, dx, dy, inv_dx)
 
     def _end_wall(self, v: _View, rows: slice, z: np.ndarray, inv_dx: np.ndarray) -> None:
+        """``z`` := the nearer of the floor and the end wall (below its top, in front)."""
+
         n = z.shape[0]
         t, bad, tmp = self._buf["t1"][:n], self._mask[:n], self._mask2[:n]
         np.multiply(inv_dx, np.float32(self.world.wall_x_m - v.ox), out=t)
@@ -308,7 +309,7 @@ class DepthRenderer:
         np.greater(t, self._t_wall_top[rows], out=tmp)
         bad |= tmp
         np.copyto(t, np.float32(np.inf), where=bad)
-        np.minimum(z, t, out=z)
+        np.minimum(self._t_floor[rows], t, out=z)
 
     def _floor_leaf_mask(self, v: _View) -> None:
         """Fill ``self._fl_leaf`` (uint8 0/1, rows from ``_fl_row0``) with the floor texture
@@ -504,8 +505,7 @@ class DepthRenderer:
             np.fmin(te, t_hi, out=te)
             lookup(te, LEAF_RES_M, self._dz_leaf[rows], LEAF_SHAPE, self._clip_leaf_rows,
                    self._leaves)  # fmt: skip
-            np.copyto(tf, u8)
-            np.divide(te, tf, out=tf)  # te where there is a leaf, inf (or NaN) where not
+            np.divide(te, u8, out=tf)  # te where there is a leaf, inf (or NaN) where not
             np.fmin(t_hi, tf, out=t_hi)
             entry(w.canopy_offset_m, te)
         # the face, pushed back by the face texture (plant jitter, holes, missing plants):
@@ -521,8 +521,7 @@ class DepthRenderer:
             np.copyto(wi, speed, where=front)
         np.fmin(wi, np.float32(1e4), out=wi)  # 1 / max(speed, 1e-4)
         wi *= np.float32(FACE_STEP_M)
-        np.copyto(tf, u8)
-        tf *= wi
+        np.multiply(u8, wi, out=tf)
         tf += te
         np.fmin(t_hi, tf, out=t_hi)
         np.copyto(z, t_hi, where=enters)
