@@ -159,13 +159,11 @@ class DepthRenderer:
             self._t_canopy_top = np.where(down, self._t_floor, plane_t(world.canopy_height_m))
             self._t_canopy_top = self._t_canopy_top.astype(np.float32)
             self._t_floor_leaf = plane_t(_FLOOR_LEAF_HEIGHT_M)
-            self._t_rail_leaf = plane_t(world.pipe_top_m + _RAIL_LEAF_LIFT_M)
 
         def plane_points(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             tt = np.where(np.isfinite(t), t, np.float32(0.0))
             return np.float32(m.x) + tt * self._rx, np.float32(m.y) + tt * self._ry
 
-        self._rl_x, self._rl_y = plane_points(self._t_rail_leaf)
         near_rows = np.nonzero(np.any(self._t_floor_leaf < _FLOOR_LEAF_RANGE_M, axis=1))[0]
         self._fl_row0 = int(near_rows[0]) if near_rows.size else camera.height
         h, w = camera.height, camera.width
@@ -184,6 +182,11 @@ class DepthRenderer:
         self._floor_tex = np.tile(tex.floor.astype(np.uint8), (2, 2))  # see _floor_leaf_mask
         self._fl_on = world.floor_leaf_density > 0.0
         self._fl_homography = self._plane_homography(_FLOOR_LEAF_HEIGHT_M)
+        self._ray_coeffs: list[tuple[np.float32, np.float32, np.float32]] | None = None
+        if not camera.intrinsics.has_distortion:  # ray = coefficients . (u, v, 1)
+            k_inv = np.linalg.inv(self._camera_matrix())
+            lin = np.asarray(self._mount_r, dtype=np.float64) @ k_inv
+            self._ray_coeffs = [tuple(np.float32(x) for x in row) for row in lin]  # type: ignore[misc]
         self._fl_xy: tuple[np.ndarray, np.ndarray] | None = None
         if camera.intrinsics.has_distortion:  # rays are not a homography of the pixels
             self._fl_xy = plane_points(self._t_floor_leaf)
@@ -211,13 +214,18 @@ class DepthRenderer:
         self._key_b = np.empty_like(self._key)
         self._key_c = np.empty_like(self._key)
 
+    def _camera_matrix(self) -> np.ndarray:
+        """The pinhole camera matrix (px)."""
+
+        k = self.camera.intrinsics
+        return np.array([[k.fx, 0.0, k.ppx], [0.0, k.fy, k.ppy], [0.0, 0.0, 1.0]])
+
     def _plane_homography(self, height: float) -> np.ndarray:
         """3x3 map from pixel (u, v, 1) to the homogeneous robot-frame point (X, Y, 1) where
         the pixel's ray meets the plane z = ``height`` (m); the weight is the ray's z, < 0 on
         rays that go down."""
 
-        k = self.camera.intrinsics
-        k_inv = np.linalg.inv(np.array([[k.fx, 0.0, k.ppx], [0.0, k.fy, k.ppy], [0.0, 0.0, 1.0]]))
+        k_inv = np.linalg.inv(self._camera_matrix())
         mx, my, mz = self._m
         dz = height - mz
         plane = np.array([[dz, 0.0, mx], [0.0, dz, my], [0.0, 0.0, 1.0]])
@@ -583,8 +591,7 @@ class DepthRenderer:
         w = self.world
         r = np.float32(w.pipe_radius_m)
         dzc = np.float32(v.oz - w.pipe_height_m)
-        rx, ry = np.take(self._rx.reshape(-1), idx), np.take(self._ry.reshape(-1), idx)
-        dz = np.take(self._rz.reshape(-1), idx)
+        rx, ry, dz = self._rays_at(idx)
         dx = v.c * rx - v.s * ry
         dy = v.s * rx + v.c * ry
         dyc = np.take((np.float32(v.oy) - self._pipe_y).astype(np.float32), pipe)
@@ -602,14 +609,40 @@ class DepthRenderer:
         hit = np.flatnonzero(ok & (t_in <= t_out) & (t_in > 0))
         np.minimum.at(zf, idx[hit], t_in[hit])
 
+    def _rays_at(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Robot-frame rays (unit optical z) of the pixels ``idx`` (flat indices).
+
+        Without distortion a ray is a linear function of the pixel's column and row, which is
+        cheaper to evaluate than reading three full-image arrays at scattered places.
+        """
+
+        if self._ray_coeffs is None:
+            return (
+                np.take(self._rx.reshape(-1), idx),
+                np.take(self._ry.reshape(-1), idx),
+                np.take(self._rz.reshape(-1), idx),
+            )
+        row, col = np.divmod(idx, self.camera.width)
+        u, vv = col.astype(np.float32), row.astype(np.float32)
+        out = []
+        for a, b, c in self._ray_coeffs:
+            r = u * a
+            r += vv * b
+            r += c
+            out.append(r)
+        return out[0], out[1], out[2]
+
     def _rail_leaves(self, v: _View, zf: np.ndarray, idx: np.ndarray, pipe: np.ndarray) -> None:
         """Leaves lying on a pipe: flat patches just above its top, wider than the pipe.
 
         ``idx``: candidate pixels, ``pipe``: the pipe of each (see :meth:`_pipe_candidates`)."""
 
         w = self.world
-        lx = np.take(self._rl_x.reshape(-1), idx)
-        ly = np.take(self._rl_y.reshape(-1), idx)
+        rx, ry, rz = self._rays_at(idx)
+        with np.errstate(divide="ignore"):
+            t = np.float32(w.pipe_top_m + _RAIL_LEAF_LIFT_M - self._m[2]) / rz  # to the patch
+        lx = np.float32(self._m[0]) + t * rx
+        ly = np.float32(self._m[1]) + t * ry
         g = np.float32(v.pose.x) + v.c * lx
         g -= v.s * ly
         g *= np.float32(1.0 / RAIL_RES_M)
@@ -620,12 +653,11 @@ class DepthRenderer:
         some = np.flatnonzero(half_width > 0)  # a leaf lies on this stretch of pipe
         if some.size == 0:
             return
-        g, half_width, lx, ly = g[some], half_width[some], lx[some], ly[some]
+        g, half_width, lx, ly, t = g[some], half_width[some], lx[some], ly[some], t[some]
         idx, pipe = idx[some], pipe[some]
         dyp = np.take((np.float32(v.pose.y) - self._pipe_y).astype(np.float32), pipe)
         off = np.abs(dyp + v.s * lx + v.c * ly)
-        t = np.take(self._t_rail_leaf.reshape(-1), idx)
-        leaf = (off < half_width) & np.isfinite(t)
+        leaf = (off < half_width) & (t > 0) & np.isfinite(t)
         leaf &= (g >= 0) & (g * np.float32(RAIL_RES_M) < w.rail_length_m)
         hi = np.flatnonzero(leaf)
         np.minimum.at(zf, idx[hi], t[hi])
