@@ -17,11 +17,12 @@ simulated robot, leaving the simulator's code alone:
   perception assumes by this much more than the trial's as-built error (an extrinsic
   calibration error; the simulator's own mount error, :mod:`gh_bt.sim.mount`).
 
-* ``robot_referenced_pixels``: a proposed *perception* change, tried here: CXerror and VXerror
-  measured from where a rail aligned with the robot (parallel, centred) images through the
-  believed camera, instead of from the image centre. For a camera mounted as designed the two
-  are the same; for a calibrated camera with a yaw, only then do the pixel errors (which the
-  corrections steer on) profit from the calibration.
+* ``robot_referenced_cx``: a proposed *perception* change, tried here: CXerror measured from
+  where a rail centred on the robot and parallel to it images through the believed camera,
+  instead of from the image centre. For a camera mounted as designed the two are the same; for
+  a calibrated camera with a yaw, only then does CXerror (the bang-bang's Y-correction steers
+  on it) profit from the calibration. (VXerror has the same reference; ``align_yaw``
+  subtracts what a square robot sees through the believed camera itself since 3a43919.)
 
 The trials are the evaluation's (:func:`gh_bt.evaluation.trials.plan`): every robot has its
 as-built camera mount yaw error (``--mount-error-deg``, default 1 deg; 0 turns it off, as the
@@ -84,7 +85,7 @@ class ModelChange(TrialModel):
     slip: float = 1.0
     mount_yaw_deg: float = 0.0
     mount_pitch_deg: float = 0.0
-    robot_referenced_pixels: bool = False
+    robot_referenced_cx: bool = False
 
     @property
     def has_mount_error(self) -> bool:
@@ -122,8 +123,8 @@ class ModelChange(TrialModel):
     def patch(self) -> contextlib.AbstractContextManager[Any]:
         stack = contextlib.ExitStack()
         stack.enter_context(_slip_scaled(self.slip))
-        if self.robot_referenced_pixels:
-            stack.enter_context(_robot_referenced_pixels())
+        if self.robot_referenced_cx:
+            stack.enter_context(_robot_referenced_cx())
         return stack
 
 
@@ -143,9 +144,9 @@ def pixel_reference_shift(camera: Any) -> tuple[float, float]:
 
 
 @contextlib.contextmanager
-def _robot_referenced_pixels() -> Iterator[None]:
-    """Perception's CXerror and VXerror referenced to the robot's axes through the believed
-    camera (:func:`pixel_reference_shift` subtracted), for the duration."""
+def _robot_referenced_cx() -> Iterator[None]:
+    """Perception's CXerror referenced to the robot's axes through the believed camera (the
+    CX part of :func:`pixel_reference_shift` subtracted), for the duration."""
 
     from gh_bt.perception.rail_perception import RailPerception
 
@@ -157,12 +158,10 @@ def _robot_referenced_pixels() -> Iterator[None]:
         key = self.camera
         if key not in shifts:
             shifts[key] = pixel_reference_shift(self.camera)
-        dcx, dvx = shifts[key]
-        return dataclasses.replace(
-            m,
-            cx_error_px=None if m.cx_error_px is None else m.cx_error_px - dcx,
-            vx_error_px=None if m.vx_error_px is None else m.vx_error_px - dvx,
-        )
+        dcx = shifts[key][0]
+        if m.cx_error_px is None:
+            return m
+        return dataclasses.replace(m, cx_error_px=m.cx_error_px - dcx)
 
     RailPerception.measure = measure  # type: ignore[method-assign]
     try:
@@ -374,7 +373,7 @@ VARIANTS: tuple[ModelChange, ...] = (
         command_latency_s=0.2,
         mount_yaw_deg=1.0,
     ),
-    ModelChange("pixel errors referenced to the robot axes", robot_referenced_pixels=True),
+    ModelChange("CXerror referenced to the robot axes", robot_referenced_cx=True),
 )
 
 

@@ -139,7 +139,7 @@ def test_commands_take_effect_after_the_latency_but_a_stop_acts_at_once():
     assert clock.now() == 1.0
 
 
-def test_robot_referenced_pixels_make_a_calibrated_camera_steer_like_an_exact_one():
+def test_robot_referenced_cx_makes_a_calibrated_camera_line_up_like_an_exact_one():
     from gh_bt.evaluation.calibration import pixel_reference_shift
     from gh_bt.perception import RailPerception
     from gh_bt.sim import MountError, SimRobot
@@ -151,22 +151,23 @@ def test_robot_referenced_pixels_make_a_calibrated_camera_steer_like_an_exact_on
     assert dvx == pytest.approx(-426.0 * math.tan(math.radians(1.0)) / math.cos(math.radians(30)))
     assert dcx < -5.0  # the camera turned left sees the centred rail right of the centre
 
-    def vx_on_rail(believed, mount_error, referenced):
+    def errors_on_rail(believed, referenced):
         world = World.from_layout(1, 1.6, 12.0, "left")
-        robot = SimRobot(world, d, seed=1, camera=believed, mount_error=mount_error)
+        robot = SimRobot(world, d, seed=1, camera=believed)
         robot.place_on_rail(0, 3.0)
         robot.clock.advance(0.1)
         frame = robot.read(depth=True).depth
-        change = ModelChange("p", robot_referenced_pixels=referenced)
+        change = ModelChange("p", robot_referenced_cx=referenced)
         with change.patch():
             m = RailPerception(robot.camera).measure(frame)
-        return m.vx_error_px, m.cx_error_px
+        return m.cx_error_px, m.vx_error_px
 
-    exact = vx_on_rail(d.camera, MountError(), False)
-    calibrated = error.true_camera(d.camera)  # a perfect calibration
-    plain = vx_on_rail(calibrated, MountError(), False)
-    referenced = vx_on_rail(calibrated, MountError(), True)
-    assert plain[0] == pytest.approx(exact[0] + dvx, abs=0.3)
-    assert referenced == pytest.approx(exact, abs=0.3)
+    exact = errors_on_rail(d.camera, False)
+    calibrated = error.true_camera(d.camera)  # a perfect calibration of a turned camera
+    plain = errors_on_rail(calibrated, False)
+    referenced = errors_on_rail(calibrated, True)
+    assert plain[0] == pytest.approx(exact[0] + dcx, abs=0.3)
+    assert referenced[0] == pytest.approx(exact[0], abs=0.3)
+    assert referenced[1] == plain[1] == pytest.approx(exact[1] + dvx, abs=0.3)  # VX untouched
     # the patch is undone afterwards
-    assert vx_on_rail(calibrated, MountError(), False) == pytest.approx(plain)
+    assert errors_on_rail(calibrated, False) == pytest.approx(plain)
