@@ -149,12 +149,13 @@ class PipeView:
 
         ``lines``: (P, 2, 2, 3) two world segments per window (each from its window's x_range
         start to end); ``valid``: (P,) False where the lines cannot be used (the window is
-        then taken whole). Returns flat pixel indices and, for each, its position in ``win``.
+        then taken whole). Returns flat pixel indices and, for each, its position in ``win``
+        (both int32).
         """
 
         npipe = win.pipe.size
         if npipe == 0:
-            return np.empty(0, np.int64), np.empty(0, np.int64)
+            return np.empty(0, np.int32), np.empty(0, np.int32)
         u, v, zc = self.project(lines)  # (P, 2, 2)
         with np.errstate(divide="ignore", invalid="ignore"):
             dv = v[:, :, 1] - v[:, :, 0]
@@ -180,9 +181,11 @@ class PipeView:
         counts = np.maximum(hi - lo, 0)
         total = int(counts.sum())
         if total == 0:
-            return np.empty(0, np.int64), np.empty(0, np.int64)
-        starts = rows * self.width + lo - (np.cumsum(counts) - counts)
-        return np.repeat(starts, counts) + np.arange(total), np.repeat(owner, counts)
+            return np.empty(0, np.int32), np.empty(0, np.int32)
+        starts = (rows * self.width + lo - (np.cumsum(counts) - counts)).astype(np.int32)
+        idx = np.repeat(starts, counts)
+        idx += np.arange(total, dtype=np.int32)  # images have fewer than 2**31 pixels
+        return idx, np.repeat(owner.astype(np.int32), counts)
 
 
 def silhouette_lines(

@@ -547,7 +547,7 @@ class DepthRenderer:
 
         w = self.world
         k = self.camera.intrinsics
-        empty = np.empty(0, np.int64)
+        empty = np.empty(0, np.int32)
         if self._pipe_y.size == 0:
             return empty, empty, empty, empty
         view = PipeView(
