@@ -1,29 +1,13 @@
-"""Small weighted least-squares helpers with little per-call overhead.
+"""A 3x3 solve with little per-call overhead.
 
-Perception solves many 3-parameter problems per frame; ``numpy.linalg.solve`` costs tens of
-microseconds of Python overhead per call for a 3x3 system, so the normal equations are formed
-with one matrix product and solved in closed form here.
+Perception solves several 3-parameter least-squares problems per frame; ``numpy.linalg.solve``
+costs tens of microseconds of Python overhead per call for a 3x3 system, so the callers form the
+normal equations with one matrix product and solve them in closed form here.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-
-def normal_equations(g: np.ndarray, w: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(G^T W G, G^T W e)`` for a Jacobian ``g`` (N, k), weights ``w`` (N,), residuals ``e``."""
-
-    gw = g * w[:, None]
-    return gw.T @ g, gw.T @ e
-
-
-def normal_equations_rows(
-    g: np.ndarray, w: np.ndarray, e: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """The same for a Jacobian stored as rows ``g`` (k, N) (contiguous, faster to build)."""
-
-    gw = g * w
-    return gw @ g.T, gw @ e
 
 
 def solve3(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float] | None:
