@@ -186,7 +186,7 @@ class DepthRenderer:
         if not camera.intrinsics.has_distortion:  # ray = coefficients . (u, v, 1)
             k_inv = np.linalg.inv(self._camera_matrix())
             lin = np.asarray(self._mount_r, dtype=np.float64) @ k_inv
-            self._ray_coeffs = [tuple(np.float32(x) for x in row) for row in lin]  # type: ignore[misc]
+            self._ray_coeffs = [(np.float32(a), np.float32(b), np.float32(c)) for a, b, c in lin]
         self._fl_xy: tuple[np.ndarray, np.ndarray] | None = None
         if camera.intrinsics.has_distortion:  # rays are not a homography of the pixels
             self._fl_xy = plane_points(self._t_floor_leaf)
