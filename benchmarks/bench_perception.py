@@ -3,9 +3,10 @@
     python benchmarks/bench_perception.py [--frames 48] [--repeats 5] [--cpu 0] [--json]
 
 Sets single-thread BLAS/OpenMP/OpenCV and pins the process to one CPU ("one core"), renders
-848x480 simulator frames (random poses, day and night, four camera mounts), times both methods
-interleaved on the same frames and prints both medians, their ratio and both methods' accuracy
-against ground truth.
+848x480 simulator frames (random poses, day and night, four camera mounts), times the whole
+perception step of both methods interleaved on the same frames and prints both medians (wall time
+and on-CPU time, all runs and each frame's best run), their ratios, the load average and both
+methods' accuracy against ground truth. On a shared machine judge by the on-CPU figures.
 """
 
 from __future__ import annotations
