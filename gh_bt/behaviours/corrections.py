@@ -269,12 +269,24 @@ class AlignY(CorrectionAction):
         super().__init__(name, ctx, speed=speed_m_s, tolerance=tolerance_px, accel=accel, **common)
         self.front_axle_x_m = ctx.description.inner.wheelbase_m / 2.0
         self.cx_gain = error_gain(Correction.Y, ctx.description)
+        self.centre_offset_px = square_cx_offset_px(ctx.description.camera)
+        self.read(CAMERA_INFO)
+
+    def start(self) -> None:
+        super().start()
+        camera = self.get(CAMERA_INFO)  # the camera the robot believes in (calibrated)
+        if camera is not None and hasattr(camera, "mount"):
+            self.centre_offset_px = square_cx_offset_px(camera)
 
     def error_of(self, m: RailMeasurement) -> float | None:
         if not m.rail_found:
             return None
         if self.spec.controller == "bangbang" or m.lateral_offset_m is None or m.yaw_rad is None:
-            return m.cx_error_px  # the thesis's CXerror, at the reference row
+            if m.cx_error_px is None:
+                return None
+            # the thesis's CXerror at the reference row, less what a centred, square robot
+            # sees (0.5 px for a camera looking straight ahead; more for a calibrated mount)
+            return m.cx_error_px - self.centre_offset_px
         return self.cx_gain * self.entry_offset_m(m)
 
     def entry_offset_m(self, m: RailMeasurement) -> float:
@@ -375,6 +387,29 @@ class AlignYaw(CorrectionAction):
 
     def output(self, u: float) -> None:
         self.drive(wz=u)
+
+
+def square_cx_offset_px(camera: Any) -> float:
+    """CXerror (width / 2 - CX, px) that a robot centred on the rail and square to it sees: the
+    column where the robot's own centreline on the floor (y = 0) crosses perception's reference
+    row (round(ppy), docs/perception.md). About 0 for a camera mounted on the centreline looking
+    straight ahead; a calibrated mount's yaw or lateral offset moves it."""
+
+    k = camera.intrinsics
+    rot = camera.mount.rotation
+    ao = rot.T @ (np.zeros(3) - camera.mount.translation)
+    do = rot.T @ np.array([1.0, 0.0, 0.0])
+    ref_row = min(max(round(k.ppy), 0), camera.height - 1)
+    yn = (ref_row - k.ppy) / k.fy
+    den = do[1] - yn * do[2]
+    if abs(den) < 1e-12:
+        return 0.0
+    s = (yn * ao[2] - ao[1]) / den
+    po = ao + s * do
+    if po[2] <= 1e-9:
+        return 0.0
+    column = k.fx * po[0] / po[2] + k.ppx
+    return camera.width / 2.0 - float(column)
 
 
 def square_vx_offset_px(camera: Any) -> float:

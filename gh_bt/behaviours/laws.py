@@ -33,6 +33,8 @@ from gh_bt.messages import Correction
 
 #: Camera-to-command latency the bang-bang slow zone allows for, besides the drive lag (s).
 PERCEPTION_LATENCY_S = 0.1
+#: The PID integrates only while |error| is within this many tolerances of the target.
+INTEGRAL_BAND_TOLERANCES = 5.0
 
 
 def load_gains(name_or_path: str, mission_file: str | Path | None = None) -> Any:
@@ -263,5 +265,8 @@ def make_law(spec: LawSpec, desc: RobotDescription, gains: Any) -> Law:
         kf = boundary_filter(desc.camera, desc)
     pid_gains, rate_limit = axis_gains(gains, spec.correction)
     rate = spec.accel if rate_limit is None else min(rate_limit, spec.accel)
-    pid = PID(pid_gains, output_limit=spec.speed, rate_limit=rate)
+    # integral separation: the integral acts near the target only (a long approach from far
+    # away would otherwise charge it and carry the robot through a tight tolerance)
+    band = INTEGRAL_BAND_TOLERANCES * spec.threshold
+    pid = PID(pid_gains, output_limit=spec.speed, rate_limit=rate, integral_band=band)
     return PidLaw(pid, kf, spec.threshold, spec.rate_tolerance)

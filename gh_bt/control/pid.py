@@ -16,6 +16,9 @@ implemented for a real actuator:
   u_unsaturated)``, so it stops growing while the output is saturated or rate-limited; the
   back-calculation only unwinds the integrator toward zero and never drives it past zero (so a
   rate-limited start leaves no opposite integral that would stall the approach);
+* optional integral separation (``integral_band``): the integrator only integrates while
+  ``|error| <= integral_band``, so a long approach from far away (unsaturated but with a large
+  error for many seconds) charges no integral that would then carry the robot past the target;
 * the time step is given on every update (no hidden clock);
 * :meth:`PID.reset` is bumpless: the output continues from the value you pass (for example the
   velocity the robot is already driving at) within the rate limit, with no derivative kick.
@@ -94,6 +97,7 @@ class PID:
         rate_limit: float | None = None,
         kaw: float | None = None,
         setpoint: float = 0.0,
+        integral_band: float | None = None,
     ) -> None:
         if not output_limit > 0.0:
             raise ValueError(f"output_limit must be > 0, got {output_limit}")
@@ -104,6 +108,9 @@ class PID:
         self.rate_limit = rate_limit
         self.kaw = self._default_kaw(gains) if kaw is None else float(kaw)
         self.setpoint = float(setpoint)
+        if integral_band is not None and not integral_band > 0.0:
+            raise ValueError(f"integral_band must be > 0 or None, got {integral_band}")
+        self.integral_band = integral_band
         self._integral = 0.0
         self._d = 0.0
         self._last_measurement: float | None = None
@@ -205,14 +212,16 @@ class PID:
             out = max(self._last_output - step, min(self._last_output + step, out))
         saturated = out != unsat
         i_now = self._integral
-        integral = self._integral + dt * g.ki * error
+        integrating = self.integral_band is None or abs(error) <= self.integral_band
+        integral = self._integral + (dt * g.ki * error if integrating else 0.0)
         if saturated:
             # Back-calculation unwinds the integrator toward zero but never charges it the
             # other way: a rate-limited start must not leave a negative integral behind.
+            # (clamped between 0 and the integral: an integrator at 0, e.g. outside the
+            # integral band, is not charged by the saturation either)
             tracked = integral + dt * self.kaw * (out - unsat)
-            if integral * tracked < 0.0:
-                tracked = 0.0
-            integral = tracked
+            lo, hi = min(0.0, integral), max(0.0, integral)
+            integral = min(max(tracked, lo), hi)
         self._integral = integral
         self._last_output = out
         self.last = PIDTerms(p, i_now, self._d, unsat, out, saturated)

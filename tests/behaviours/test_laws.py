@@ -87,3 +87,22 @@ def test_align_yaw_squares_the_robot_with_the_camera_it_believes_in(gains_file):
     expected_yaw = -target / vx_gain_px_per_rad(cam)
     assert math.degrees(expected_yaw) > 0.8
     assert abs(robot.yaw - expected_yaw) < math.radians(0.15)
+
+
+def test_bang_bang_align_y_centres_the_robot_with_the_camera_it_believes_in(gains_file):
+    from gh_bt.behaviours.corrections import square_cx_offset_px
+    from gh_bt.estimation.sensitivity import cx_gain_px_per_m
+
+    params = MissionParams(controller="bangbang", gains=str(gains_file), y_tolerance_px=1.0)
+    cam = DESC.camera
+    shifted = dataclasses.replace(cam, mount=dataclasses.replace(cam.mount, y=0.02))
+    robot = FakeRobot(lateral_offset_m=0.0)
+    h = Harness("align_y", robot=robot, params=params)
+    h.executive.bb.set(CAMERA_INFO, shifted)
+    assert h.tick(900, until="done")[-1] is Status.SUCCESS
+    # the fake's CXerror (cx_gain * lateral) knows no mount, so aiming at the shifted camera's
+    # centred CXerror instead of the straight one's moves the robot by the difference / gain
+    target = square_cx_offset_px(shifted) - square_cx_offset_px(cam)
+    expected = target / cx_gain_px_per_m(cam)
+    assert expected < -0.005
+    assert abs(robot.lateral_offset_m - expected) < 0.004

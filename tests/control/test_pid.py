@@ -130,3 +130,25 @@ def test_output_respects_limit_and_rate_for_any_error_sequence(errors, dt, limit
         assert abs(out) <= limit + 1e-12
         assert abs(out - previous) <= rate * dt + 1e-12
         previous = out
+
+
+def test_integral_band_integrates_only_near_the_target():
+    pid = PID(PIDGains(kp=0.5, ki=0.1, kd=0.0, tf=0.05), output_limit=10.0, integral_band=0.02)
+    for _ in range(100):  # 10 s at an error of 0.5: far outside the band
+        pid.update_error(0.5, 0.1)
+    assert pid.integral == 0.0
+    pid.update_error(0.01, 0.1)
+    assert pid.integral == pytest.approx(0.1 * 0.1 * 0.01)
+
+
+def test_saturation_does_not_charge_an_empty_integrator():
+    # outside the band the integrator is 0; saturation must not push it the other way (it would
+    # then carry the robot past the target once the error is small)
+    pid = PID(PIDGains(kp=1.0, ki=0.1, kd=0.0, tf=0.05), output_limit=0.3, integral_band=0.01)
+    for _ in range(50):
+        assert pid.update_error(-1.0, 0.1) == pytest.approx(-0.3)
+    assert pid.integral == 0.0
+    without_band = PID(PIDGains(kp=1.0, ki=0.1, kd=0.0, tf=0.05), output_limit=0.3)
+    for _ in range(50):
+        without_band.update_error(-1.0, 0.1)
+    assert without_band.integral <= 0.0  # unwound toward zero at most, never charged positive
