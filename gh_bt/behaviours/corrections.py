@@ -15,7 +15,6 @@ import math
 from abc import abstractmethod
 from typing import Any
 
-import numpy as np
 from py_trees.common import Status
 
 from gh_bt.behaviours.base import (
@@ -26,6 +25,7 @@ from gh_bt.behaviours.base import (
     MissionContext,
 )
 from gh_bt.behaviours.laws import LawSpec, error_gain, make_law
+from gh_bt.estimation.sensitivity import cx_error_px, vx_error_px
 from gh_bt.messages import Correction, RailMeasurement
 from gh_bt.perception.boundary import EDGE_NOT_IN_VIEW
 from gh_bt.trees.schema import DEG, Param, register, seconds, speed
@@ -390,40 +390,22 @@ class AlignYaw(CorrectionAction):
 
 
 def square_cx_offset_px(camera: Any) -> float:
-    """CXerror (width / 2 - CX, px) that a robot centred on the rail and square to it sees: the
-    column where the robot's own centreline on the floor (y = 0) crosses perception's reference
-    row (round(ppy), docs/perception.md). About 0 for a camera mounted on the centreline looking
-    straight ahead; a calibrated mount's yaw or lateral offset moves it."""
+    """CXerror (width / 2 - CX, px) that a robot centred on the rail and square to it sees
+    through ``camera`` (:func:`gh_bt.estimation.sensitivity.cx_error_px` at offset 0): about 0
+    for a camera mounted on the centreline looking straight ahead (width / 2 - ppx); a
+    calibrated mount's yaw or lateral offset moves it."""
 
-    k = camera.intrinsics
-    rot = camera.mount.rotation
-    ao = rot.T @ (np.zeros(3) - camera.mount.translation)
-    do = rot.T @ np.array([1.0, 0.0, 0.0])
-    ref_row = min(max(round(k.ppy), 0), camera.height - 1)
-    yn = (ref_row - k.ppy) / k.fy
-    den = do[1] - yn * do[2]
-    if abs(den) < 1e-12:
-        return 0.0
-    s = (yn * ao[2] - ao[1]) / den
-    po = ao + s * do
-    if po[2] <= 1e-9:
-        return 0.0
-    column = k.fx * po[0] / po[2] + k.ppx
-    return camera.width / 2.0 - float(column)
+    return cx_error_px(camera, 0.0)
 
 
 def square_vx_offset_px(camera: Any) -> float:
-    """VXerror (width / 2 - VX, px) that a robot square to the rails sees: the image column of
-    the robot's forward direction is where the vanishing point then lies. About 0 for a camera
-    looking straight ahead (width / 2 - ppx); ``fx tan(yaw)`` for a mount turned by ``yaw`` (a
+    """VXerror (width / 2 - VX, px) that a robot square to the rails sees
+    (:func:`gh_bt.estimation.sensitivity.vx_error_px` at yaw 0): the vanishing point then lies
+    at the image column of the robot's forward direction. About 0 for a camera looking straight
+    ahead (width / 2 - ppx); ``fx tan(yaw) / cos(pitch)`` for a mount turned by ``yaw`` (a
     calibrated camera), so align_yaw squares the robot, not the camera."""
 
-    k = camera.intrinsics
-    forward = camera.mount.rotation.T @ np.array([1.0, 0.0, 0.0])
-    if forward[2] <= 1e-9:
-        return 0.0
-    column = k.fx * forward[0] / forward[2] + k.ppx
-    return camera.width / 2.0 - float(column)
+    return vx_error_px(camera, 0.0)
 
 
 @register(

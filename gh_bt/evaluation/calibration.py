@@ -17,13 +17,6 @@ simulated robot, leaving the simulator's code alone:
   perception assumes by this much more than the trial's as-built error (an extrinsic
   calibration error; the simulator's own mount error, :mod:`gh_bt.sim.mount`).
 
-* ``robot_referenced_cx``: a proposed *perception* change, tried here: CXerror measured from
-  where a rail centred on the robot and parallel to it images through the believed camera,
-  instead of from the image centre. For a camera mounted as designed the two are the same; for
-  a calibrated camera with a yaw, only then does CXerror (the bang-bang's Y-correction steers
-  on it) profit from the calibration. (VXerror has the same reference; ``align_yaw``
-  subtracts what a square robot sees through the believed camera itself since 3a43919.)
-
 The trials are the evaluation's (:func:`gh_bt.evaluation.trials.plan`): every robot has its
 as-built camera mount yaw error (``--mount-error-deg``, default 1 deg; 0 turns it off, as the
 simulator was before it modelled one), and ``--camera-calibration`` says whose robots are
@@ -85,7 +78,6 @@ class ModelChange(TrialModel):
     slip: float = 1.0
     mount_yaw_deg: float = 0.0
     mount_pitch_deg: float = 0.0
-    robot_referenced_cx: bool = False
 
     @property
     def has_mount_error(self) -> bool:
@@ -123,51 +115,7 @@ class ModelChange(TrialModel):
     def patch(self) -> contextlib.AbstractContextManager[Any]:
         stack = contextlib.ExitStack()
         stack.enter_context(_slip_scaled(self.slip))
-        if self.robot_referenced_cx:
-            stack.enter_context(_robot_referenced_cx())
         return stack
-
-
-def pixel_reference_shift(camera: Any) -> tuple[float, float]:
-    """(CXerror, VXerror) in px of a rail aligned with the robot (centred, parallel) seen
-    through ``camera``, minus the same through the camera as designed (mount yaw 0, y 0): how
-    far the image-centred errors are off for this mount. (0, 0) for a designed mount."""
-
-    from gh_bt.estimation.sensitivity import cx_error_px, vx_error_px
-
-    m = camera.mount
-    designed = camera.with_mount(dataclasses.replace(m, yaw=0.0, y=0.0))
-    return (
-        cx_error_px(camera, 0.0) - cx_error_px(designed, 0.0),
-        vx_error_px(camera, 0.0) - vx_error_px(designed, 0.0),
-    )
-
-
-@contextlib.contextmanager
-def _robot_referenced_cx() -> Iterator[None]:
-    """Perception's CXerror referenced to the robot's axes through the believed camera (the
-    CX part of :func:`pixel_reference_shift` subtracted), for the duration."""
-
-    from gh_bt.perception.rail_perception import RailPerception
-
-    original = RailPerception.measure
-    shifts: dict[Any, tuple[float, float]] = {}
-
-    def measure(self: Any, frame: Any, want: Any = None) -> Any:
-        m = original(self, frame, want)
-        key = self.camera
-        if key not in shifts:
-            shifts[key] = pixel_reference_shift(self.camera)
-        dcx = shifts[key][0]
-        if m.cx_error_px is None:
-            return m
-        return dataclasses.replace(m, cx_error_px=m.cx_error_px - dcx)
-
-    RailPerception.measure = measure  # type: ignore[method-assign]
-    try:
-        yield
-    finally:
-        RailPerception.measure = original  # type: ignore[method-assign]
 
 
 @contextlib.contextmanager
@@ -373,7 +321,6 @@ VARIANTS: tuple[ModelChange, ...] = (
         command_latency_s=0.2,
         mount_yaw_deg=1.0,
     ),
-    ModelChange("CXerror referenced to the robot axes", robot_referenced_cx=True),
 )
 
 

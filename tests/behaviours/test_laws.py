@@ -7,6 +7,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 from py_trees.common import Status
 
 from gh_bt.behaviours.base import CAMERA_INFO
@@ -106,3 +107,31 @@ def test_bang_bang_align_y_centres_the_robot_with_the_camera_it_believes_in(gain
     expected = target / cx_gain_px_per_m(cam)
     assert expected < -0.005
     assert abs(robot.lateral_offset_m - expected) < 0.004
+
+
+def test_with_a_perfectly_calibrated_turned_camera_the_corrections_see_what_an_exact_one_sees():
+    # a robot on the rail (centred, square): perception through a camera truly turned 1 deg
+    # and known to be (calibrated) gives other image errors, but the same errors once they
+    # are referenced to the robot as align_y and align_yaw do
+    from gh_bt.behaviours.corrections import square_cx_offset_px
+    from gh_bt.perception import RailPerception
+    from gh_bt.sim import MountError, SimRobot, World
+
+    world = World.from_layout(1, 1.6, 12.0, "left")
+    calibrated = MountError(yaw_deg=1.0).true_camera(DESC.camera)
+
+    def referenced(camera):
+        robot = SimRobot(world, DESC, seed=1, camera=camera)
+        robot.place_on_rail(0, 3.0)
+        robot.clock.advance(0.1)
+        m = RailPerception(robot.camera).measure(robot.read(depth=True).depth)
+        return (
+            m.cx_error_px - square_cx_offset_px(camera),
+            m.vx_error_px - square_vx_offset_px(camera),
+            m.cx_error_px,
+        )
+
+    exact, turned = referenced(DESC.camera), referenced(calibrated)
+    assert abs(turned[2] - exact[2]) > 4.0  # the image errors differ
+    assert turned[0] == pytest.approx(exact[0], abs=0.3)
+    assert turned[1] == pytest.approx(exact[1], abs=0.3)

@@ -137,37 +137,3 @@ def test_commands_take_effect_after_the_latency_but_a_stop_acts_at_once():
     robot.clock.sleep_until(1.0)
     assert applied[-1] == (pytest.approx(0.3), 0.0)  # the stop, and the 0.3 m/s never came
     assert clock.now() == 1.0
-
-
-def test_robot_referenced_cx_makes_a_calibrated_camera_line_up_like_an_exact_one():
-    from gh_bt.evaluation.calibration import pixel_reference_shift
-    from gh_bt.perception import RailPerception
-    from gh_bt.sim import MountError, SimRobot
-
-    d = RobotDescription.load("thesis")
-    assert pixel_reference_shift(d.camera) == (0.0, 0.0)
-    error = MountError(yaw_deg=1.0)
-    dcx, dvx = pixel_reference_shift(error.true_camera(d.camera))
-    assert dvx == pytest.approx(-426.0 * math.tan(math.radians(1.0)) / math.cos(math.radians(30)))
-    assert dcx < -5.0  # the camera turned left sees the centred rail right of the centre
-
-    def errors_on_rail(believed, referenced):
-        world = World.from_layout(1, 1.6, 12.0, "left")
-        robot = SimRobot(world, d, seed=1, camera=believed)
-        robot.place_on_rail(0, 3.0)
-        robot.clock.advance(0.1)
-        frame = robot.read(depth=True).depth
-        change = ModelChange("p", robot_referenced_cx=referenced)
-        with change.patch():
-            m = RailPerception(robot.camera).measure(frame)
-        return m.cx_error_px, m.vx_error_px
-
-    exact = errors_on_rail(d.camera, False)
-    calibrated = error.true_camera(d.camera)  # a perfect calibration of a turned camera
-    plain = errors_on_rail(calibrated, False)
-    referenced = errors_on_rail(calibrated, True)
-    assert plain[0] == pytest.approx(exact[0] + dcx, abs=0.3)
-    assert referenced[0] == pytest.approx(exact[0], abs=0.3)
-    assert referenced[1] == plain[1] == pytest.approx(exact[1] + dvx, abs=0.3)  # VX untouched
-    # the patch is undone afterwards
-    assert errors_on_rail(calibrated, False) == pytest.approx(plain)
