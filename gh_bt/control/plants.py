@@ -84,17 +84,21 @@ class CorrectionLimits:
     Attributes:
         y_speed_m_s: sideways speed of the Y-correction (m/s).
         yaw_rate_rad_s: turn rate of the Yaw-correction (rad/s).
-        x_speed_m_s: approach speed of the PID X-correction (m/s).
-        y_step_m, yaw_step_rad, x_step_m: the initial errors that occur (0.15 m, 5 deg, 0.5 m).
+        x_speed_m_s: approach speed of the PID X-correction (m/s): the missions' ``pid:``
+            ``x_speed_m_s``.
+        y_step_m, yaw_step_rad, x_step_m: the initial errors that occur (0.15 m, 5 deg, 0.3 m).
+            X: after a rail escape the X-correction backs up at its speed while the aisle edge
+            is below the camera's view (nearer than ~1.2 m), so the PID takes over ~0.3 m
+            before the 1.5 m target.
         slip_fraction: wheel slip as an input disturbance, a fraction of the speed limit.
     """
 
     y_speed_m_s: float = 0.25
     yaw_rate_rad_s: float = math.radians(10.0)
-    x_speed_m_s: float = 0.25
+    x_speed_m_s: float = 0.3
     y_step_m: float = 0.15
     yaw_step_rad: float = math.radians(5.0)
-    x_step_m: float = 0.5
+    x_step_m: float = 0.3
     slip_fraction: float = 0.1
 
 

@@ -28,13 +28,13 @@ yaw:
     den: [0.2, 1.0, 0.0]
     delay_s: 0.0883333
 x:
-  kp: 0.4974
-  ki: 0.005401
-  kd: 0.02537
-  tf: 0.07582
+  kp: 0.9936
+  ki: 0.02113
+  kd: 0.002863
+  tf: 0.3497
   error_unit: m
   output_unit: m/s
-  output_limit: 0.25
+  output_limit: 0.3
   rate_limit: 0.6
   plant:
     num: [1.0]
