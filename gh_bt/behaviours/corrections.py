@@ -102,6 +102,7 @@ class CorrectionAction(Action):
             rate_tolerance if rate_tolerance is not None else 2.0 * tolerance,
         )
         self.law = make_law(self.spec, ctx.description, ctx.gains)
+        self.read(CAMERA_INFO)
         self.last_seq = -1
         self.last_seen = 0.0
         self.settled_since: float | None = None
@@ -129,6 +130,13 @@ class CorrectionAction(Action):
     @abstractmethod
     def output(self, u: float) -> None:
         """Drive the law's output ``u`` on this correction's axis."""
+
+    def believed_camera(self) -> Any:
+        """The camera the robot believes in (calibrated at commissioning), as the executive
+        publishes it on ``/camera_info``; the robot description's when none is published."""
+
+        camera = self.get(CAMERA_INFO)
+        return camera if hasattr(camera, "mount") else self.ctx.description.camera
 
     def start(self) -> None:
         self.request(self.correction)
@@ -269,14 +277,11 @@ class AlignY(CorrectionAction):
         super().__init__(name, ctx, speed=speed_m_s, tolerance=tolerance_px, accel=accel, **common)
         self.front_axle_x_m = ctx.description.inner.wheelbase_m / 2.0
         self.cx_gain = error_gain(Correction.Y, ctx.description)
-        self.centre_offset_px = square_cx_offset_px(ctx.description.camera)
-        self.read(CAMERA_INFO)
+        self.centre_offset_px = 0.0
 
     def start(self) -> None:
         super().start()
-        camera = self.get(CAMERA_INFO)  # the camera the robot believes in (calibrated)
-        if camera is not None and hasattr(camera, "mount"):
-            self.centre_offset_px = square_cx_offset_px(camera)
+        self.centre_offset_px = square_cx_offset_px(self.believed_camera())
 
     def error_of(self, m: RailMeasurement) -> float | None:
         if not m.rail_found:
@@ -302,9 +307,7 @@ class AlignY(CorrectionAction):
         edge = m.boundary_distance_m
         if edge is None or not math.isfinite(edge):
             edge = self.ctx.params.edge_distance_m
-        reach = min(max(edge - self.front_axle_x_m, 0.0), 3.0)
-        assert m.lateral_offset_m is not None and m.yaw_rad is not None
-        return m.lateral_offset_m + reach * math.tan(m.yaw_rad)
+        return entry_offset_m(m, min(edge - self.front_axle_x_m, 3.0))
 
     def output(self, u: float) -> None:
         self.drive(vy=u)
@@ -368,17 +371,11 @@ class AlignYaw(CorrectionAction):
         super().__init__(
             name, ctx, speed=speed_deg_s, tolerance=tolerance_px, accel=accel, **common
         )
-        self.read(CAMERA_INFO)
-
-        self.square_offset_px = square_vx_offset_px(ctx.description.camera)
+        self.square_offset_px = 0.0
 
     def start(self) -> None:
         super().start()
-        # the camera the robot believes in (calibrated at commissioning), as the executive
-        # publishes it
-        camera = self.get(CAMERA_INFO)
-        if camera is not None and hasattr(camera, "mount"):
-            self.square_offset_px = square_vx_offset_px(camera)
+        self.square_offset_px = square_vx_offset_px(self.believed_camera())
 
     def error_of(self, m: RailMeasurement) -> float | None:
         if not m.rail_found or m.vx_error_px is None:
@@ -387,6 +384,16 @@ class AlignYaw(CorrectionAction):
 
     def output(self, u: float) -> None:
         self.drive(wz=u)
+
+
+def entry_offset_m(m: RailMeasurement, reach_m: float) -> float:
+    """The rail centreline's offset from the robot origin (m, +left) after the robot drives
+    ``reach_m`` straight ahead (its front rail wheels then at the pipe ends): perception's
+    lateral offset plus ``reach * tan(yaw)``. ``m`` must have ``lateral_offset_m`` and
+    ``yaw_rad``; a negative reach counts as 0."""
+
+    assert m.lateral_offset_m is not None and m.yaw_rad is not None
+    return m.lateral_offset_m + max(reach_m, 0.0) * math.tan(m.yaw_rad)
 
 
 def square_cx_offset_px(camera: Any) -> float:

@@ -29,6 +29,7 @@ from gh_bt.behaviours.base import (
     MissionContext,
     finite_or_none,
 )
+from gh_bt.behaviours.corrections import entry_offset_m
 from gh_bt.governor import stopping_speed
 from gh_bt.messages import Correction, WheelSet
 from gh_bt.trees.schema import Param, register, seconds, speed
@@ -208,7 +209,7 @@ class _EntryGuide:
             m = result.measurement
             stamp = m.stamp
             if m.rail_found and m.lateral_offset_m is not None and m.yaw_rad is not None:
-                error = self.gain * (m.lateral_offset_m + max(reach, 0.0) * math.tan(m.yaw_rad))
+                error = self.gain * entry_offset_m(m, reach)
         return self.law.update(error, stamp, now)
 
 
