@@ -7,13 +7,13 @@ Importing this package registers every built-in behaviour type in
   Condition bases and their terminate contract.
 * :mod:`gh_bt.behaviours.laws` -- PID + Kalman or bang-bang, as the mission configures.
 * :mod:`gh_bt.behaviours.corrections` -- align_y, align_yaw, approach_edge.
-* :mod:`gh_bt.behaviours.motion` -- enter_rail, traverse_rail, escape_rail, set_wheels,
-  shift_to_next_rail, move, wait.
+* :mod:`gh_bt.behaviours.rail` -- enter_rail (optionally guided), traverse_rail, escape_rail.
+* :mod:`gh_bt.behaviours.motion` -- set_wheels, shift_to_next_rail, move, wait.
 * :mod:`gh_bt.behaviours.conditions` -- on_rail, off_rail, rail_end_within, is_last_rail,
   wheels_are, aligned_within, rail_detected.
 """
 
-from gh_bt.behaviours import conditions, corrections, motion  # noqa: F401  (registration)
+from gh_bt.behaviours import conditions, corrections, motion, rail  # noqa: F401  (registration)
 from gh_bt.behaviours.base import (
     ALL_KEYS,
     Action,

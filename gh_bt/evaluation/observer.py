@@ -47,7 +47,7 @@ from typing import Any
 from py_trees.common import Status
 
 from gh_bt.behaviours.corrections import AlignY, AlignYaw, ApproachEdge
-from gh_bt.behaviours.motion import EnterRail, EscapeRail
+from gh_bt.behaviours.rail import EnterRail, EscapeRail
 from gh_bt.evaluation.metrics import RailSample
 from gh_bt.messages import WheelSet
 from gh_bt.sim.pose import Pose2D

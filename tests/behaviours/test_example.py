@@ -37,7 +37,7 @@ def test_a_tree_built_by_hand():
     import py_trees
 
     from gh_bt.behaviours.conditions import OnRail
-    from gh_bt.behaviours.motion import EnterRail
+    from gh_bt.behaviours.rail import EnterRail
 
     robot = FakeRobot(x=-1.0)
     ctx = context(robot)

@@ -1,0 +1,378 @@
+"""Rail behaviours of the flowchart: the rail entry (optionally guided by the Y-correction's
+PID), the run along the rail to its end, and the escape off it.
+
+Terminate contract (every action here): on SUCCESS, FAILURE or halt the robot is told to stop
+(zero ``/velocity_command``); the guided entry also withdraws its correction request.
+
+Distances without a sensor (the escape's slow-down point, where the guided entry stops moving
+sideways) are dead reckoning: :class:`gh_bt.behaviours.motion._Ramp`, the integral of the
+commanded speed.
+"""
+
+from __future__ import annotations
+
+import statistics
+from collections import deque
+
+from py_trees.common import Status
+
+from gh_bt.behaviours.base import (
+    CORRECTION_RESULT,
+    FRONT_RANGE,
+    ON_RAIL,
+    WHEEL_SET,
+    Action,
+    CorrectionResult,
+    MissionContext,
+    finite_or_none,
+)
+from gh_bt.behaviours.corrections import entry_offset_m
+from gh_bt.behaviours.motion import RANGE_NOISE_ALLOWANCE_M, RESPONSE_LATENCY_S, _Ramp
+from gh_bt.governor import stopping_speed
+from gh_bt.messages import Correction, WheelSet
+from gh_bt.trees.schema import Param, register, seconds, speed
+
+
+@register(
+    "enter_rail",
+    "action",
+    "Rail entry: forward slowly on the outer wheels until the proximity sensor says on-rail.",
+    params=(
+        Param(
+            "speed_m_s", "number", unit="m/s", min=0.0, exclusive_min=True, optional=True,
+            derived="entry_speed_m_s, else slow_factor x speed_x_m_s", description="entry speed (the thesis's 0.1 x speed_x)",
+        ),
+        seconds("debounce_s", 0.1, "the sensor must say on-rail this long"),
+        Param("max_distance_m", "number", 4.0, unit="m", min=0.0, exclusive_min=True, description="fail when no rail was found within this distance"),
+        seconds("timeout_s", 90.0, "fail when not on the rail within this time"),
+        Param("guide", "boolean", False, description="with the PID: keep lining up (vy) on the predicted entry offset while approaching the pipe ends"),
+        Param("guide_stop_m", "number", 0.15, unit="m", min=0.0, description="stop guiding when the front axle is this far (dead-reckoned) from the pipe ends"),
+    ),
+    needs=("on_rail",),
+    thesis="Fig. 2-22 step 2",
+)  # fmt: skip
+class EnterRail(Action):
+    """Drive forward at the entry speed until ``/on_rail`` is True for ``debounce_s``.
+
+    With ``guide`` and the PID controller it also keeps lining up while it approaches: the
+    Y-correction's Kalman filter and PID (the same gains) act on the offset the robot will have
+    when its front rail wheels reach the pipe ends (as ``align_y`` does), so that wheel slip on
+    the way in is corrected too; sideways motion stops ``guide_stop_m`` before the pipe ends (by
+    dead reckoning from ``edge_distance_m``), so the robot meets the pipes driving straight. The
+    thesis (and the bang-bang law) drives straight in.
+    SUCCESS: on the rail (debounced); emits ``rail_entered``.
+    FAILURE: on the inner wheels already, no rail within ``max_distance_m``, or ``timeout_s``.
+    Terminate: zero velocity.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        ctx: MissionContext,
+        *,
+        speed_m_s,
+        debounce_s,
+        max_distance_m,
+        timeout_s,
+        guide=False,
+        guide_stop_m=0.15,
+    ):  # type: ignore[no-untyped-def]
+        super().__init__(name, ctx, timeout_s)
+        self.speed = speed_m_s if speed_m_s is not None else ctx.params.entry_speed
+        self.debounce_s = debounce_s
+        self.max_distance_m = max_distance_m
+        self.ramp = _Ramp(ctx.description.limits.accel_m_s2)
+        self.on_since: float | None = None
+        self.guide = (
+            _EntryGuide(ctx, guide_stop_m) if guide and ctx.params.controller == "pid" else None
+        )
+        if self.guide is not None:
+            self.needs = frozenset({"on_rail", "depth"})
+
+    def start(self) -> None:
+        self.ramp.reset(self.started)
+        self.on_since = None
+        if self.guide is not None:
+            self.guide.start(self)
+
+    def step(self, now: float) -> Status:
+        if self.get(WHEEL_SET) is WheelSet.INNER:
+            return self.fail("already on the inner wheels; enter_rail drives on the outer wheels")
+        if self.get(ON_RAIL) is True:
+            self.on_since = now if self.on_since is None else self.on_since
+            if now - self.on_since >= self.debounce_s:
+                self.ctx.emit(
+                    "rail_entered", node=self.name, distance_m=round(self.ramp.travelled, 3)
+                )
+                return self.succeed(f"on the rail after {self.ramp.travelled:.2f} m")
+        else:
+            self.on_since = None
+        if self.ramp.travelled > self.max_distance_m:
+            return self.fail(
+                f"no rail under the proximity sensor after {self.ramp.travelled:.2f} m"
+            )
+        v = self.ramp.step(now, self.speed)
+        vy = self.guide.step(self, now, self.ramp.travelled) if self.guide is not None else 0.0
+        self.drive(vx=v, vy=vy)
+        self.feedback_message = f"entering, {self.ramp.travelled:.2f} m"
+        return Status.RUNNING
+
+
+class _EntryGuide:
+    """``enter_rail``'s guidance: the Y-correction's PID on the predicted entry offset."""
+
+    def __init__(self, ctx: MissionContext, stop_m: float):
+        from gh_bt.behaviours.laws import LawSpec, error_gain, make_law
+
+        p = ctx.params
+        self.ctx = ctx
+        self.stop_m = stop_m
+        self.front_axle_x_m = ctx.description.inner.wheelbase_m / 2.0
+        self.gain = error_gain(Correction.Y, ctx.description)
+        spec = LawSpec(
+            Correction.Y,
+            "pid",
+            p.speed_y_m_s,
+            p.y_tolerance_px,
+            p.slow_factor,
+            ctx.description.limits.accel_m_s2,
+            2.0 * p.y_tolerance_px,
+        )
+        self.law = make_law(spec, ctx.description, ctx.gains)
+        self.last_seq = -1
+        self.guiding = True
+
+    def start(self, action: Action) -> None:
+        action.request(Correction.Y)
+        self.law.reset(action.now())
+        self.guiding = True
+        result = action.get(CORRECTION_RESULT)
+        self.last_seq = result.seq if isinstance(result, CorrectionResult) else -1
+
+    def step(self, action: Action, now: float, travelled: float) -> float:
+        """The sideways command (m/s) for this tick."""
+
+        reach = self.ctx.params.edge_distance_m - self.front_axle_x_m - travelled
+        if not self.guiding or reach <= self.stop_m:
+            if self.guiding:  # from here on straight ahead, without perception
+                self.guiding = False
+                action.request(None)
+                action.needs = type(action).needs
+            return 0.0
+        error = None
+        stamp = now
+        result = action.get(CORRECTION_RESULT)
+        if (
+            isinstance(result, CorrectionResult)
+            and result.seq > self.last_seq
+            and result.correction is Correction.Y
+        ):
+            self.last_seq = result.seq
+            m = result.measurement
+            stamp = m.stamp
+            if m.rail_found and m.lateral_offset_m is not None and m.yaw_rad is not None:
+                error = self.gain * entry_offset_m(m, reach)
+        return self.law.update(error, stamp, now)
+
+
+@register(
+    "traverse_rail",
+    "action",
+    "On the rail: forward on the inner wheels until the 1D LiDAR says the rail end is within end_distance_m.",
+    params=(
+        speed("speed_m_s", "speed_x_m_s", "rail speed (the thesis's speed_x)", max=1.45),
+        Param("end_distance_m", "number", unit="m", min=0.0, exclusive_min=True, inherit="rail_end_distance_m", description="stop when the front range is at most this (LiDAR to the rail-end wall)"),
+        Param("decel_fraction", "number", 0.6, min=0.05, max=1.0, description="slow down for the end at this fraction of the robot's decel limit"),
+        Param("creep_m_s", "number", 0.05, unit="m/s", min=0.0, exclusive_min=True, description="slowest approach speed near the end"),
+        seconds("off_rail_s", 0.3, "fail when the proximity sensor says off-rail this long"),
+        seconds("lost_timeout_s", None, "fail when the LiDAR gives no range this long", inherit="lost_timeout_s"),
+        Param("timeout_s", "number", unit="s", min=0.0, exclusive_min=True, optional=True, derived="3 x rail_length / speed + 30 s", description="fail when the end is not reached within this time"),
+    ),
+    needs=("on_rail", "front_range"),
+    thesis="Fig. 2-22 step 3",
+)  # fmt: skip
+class TraverseRail(Action):
+    """Drive along the rail, slowing so it stops at ``end_distance_m`` from the end.
+
+    Speed: ``min(speed, stopping_speed(range - end_distance), ramp)``, at least ``creep_m_s``.
+    Plausibility, so that a wrong LiDAR reading cannot send it into the rail end: the range it
+    slows for is never more than the layout allows (rail length + 1 m, minus 97 % of the
+    dead-reckoned distance driven; a rail longer than the layout says is then finished at creep
+    speed), and after every 0.5 m driven the range must have shrunk by at least half of that
+    (less what the drive lag keeps it behind, less 10 cm of noise), else it fails (a stuck or
+    wrong reading). Speed and that check use the median of the last five ranges, so a stray
+    garbage reading changes neither. SUCCESS: front range <= ``end_distance_m`` on two
+    ticks in a row (one stray short reading does not end the rail); emits ``rail_end``.
+    FAILURE: not on the inner wheels; off the rail for ``off_rail_s`` (derailed); no LiDAR range
+    for ``lost_timeout_s``; a range that does not follow the motion; ``timeout_s``.
+    Terminate: zero velocity.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        ctx: MissionContext,
+        *,
+        speed_m_s,
+        end_distance_m,
+        decel_fraction,
+        creep_m_s,
+        off_rail_s,
+        lost_timeout_s,
+        timeout_s,
+    ):  # type: ignore[no-untyped-def]
+        if timeout_s is None:
+            timeout_s = 3.0 * ctx.layout.rail_length_m / speed_m_s + 30.0
+        super().__init__(name, ctx, timeout_s)
+        self.speed = speed_m_s
+        self.end_distance_m = end_distance_m
+        lim = ctx.description.limits
+        self.decel = decel_fraction * lim.decel_m_s2
+        self.creep = min(creep_m_s, speed_m_s)
+        self.off_rail_s = off_rail_s
+        self.lost_timeout_s = lost_timeout_s
+        self.ramp = _Ramp(lim.accel_m_s2)
+        self.off_since: float | None = None
+        self.last_range_t = 0.0
+        self.at_end = 0
+        self.layout_range_m = ctx.layout.rail_length_m + 1.0
+        self.recent: deque[float] = deque(maxlen=5)  # the last ranges, for the median
+        # (travelled, range, speed) at the last plausibility check
+        self.check: tuple[float, float, float] | None = None
+
+    def start(self) -> None:
+        self.ramp.reset(self.started)
+        self.off_since = None
+        self.last_range_t = self.started
+        self.at_end = 0
+        self.check = None
+        self.recent.clear()
+
+    def step(self, now: float) -> Status:
+        if self.get(WHEEL_SET) is not WheelSet.INNER:
+            return self.fail("not on the inner (rail) wheels; run set_wheels inner first")
+        if self.get(ON_RAIL) is False:
+            self.off_since = now if self.off_since is None else self.off_since
+            if now - self.off_since >= self.off_rail_s:
+                return self.fail("the proximity sensor says off the rail (derailed?)")
+        else:
+            self.off_since = None
+        rng = finite_or_none(self.get(FRONT_RANGE))
+        if rng is None:
+            if now - self.last_range_t > self.lost_timeout_s:
+                return self.fail(f"no LiDAR range for {now - self.last_range_t:.1f} s")
+            self.ramp.step(now, 0.0)
+            self.ramp.v = 0.0
+            self.feedback_message = "waiting for a LiDAR range"
+            return Status.RUNNING
+        self.last_range_t = now
+        self.recent.append(rng)
+        self.at_end = self.at_end + 1 if rng <= self.end_distance_m else 0
+        if self.at_end >= 2:
+            self.ctx.emit(
+                "rail_end",
+                node=self.name,
+                front_range_m=round(rng, 3),
+                distance_m=round(self.ramp.travelled, 3),
+            )
+            return self.succeed(f"rail end at {rng:.2f} m")
+        # a stray reading (garbage on the wire, a leaf in the beam) does not move the median of
+        # the last five (the governor still brakes on every short raw reading)
+        med = statistics.median(self.recent)
+        travelled = self.ramp.travelled
+        lag = self.ctx.description.drive_lag_s
+        if self.check is None:
+            self.check = (travelled, med, self.ramp.v)
+        elif travelled - self.check[0] >= 0.5:
+            driven, shrunk = travelled - self.check[0], self.check[1] - med
+            # the robot follows the commanded speed through the drive lag (and a tick or two of
+            # latency): speeding up it lags (v1 - v0) * lag behind the commanded distance
+            behind = (self.ramp.v - self.check[2]) * (lag + RESPONSE_LATENCY_S)
+            if shrunk < 0.5 * (driven - behind) - RANGE_NOISE_ALLOWANCE_M:
+                return self.fail(
+                    f"the LiDAR range does not follow the motion ({shrunk:+.2f} m over "
+                    f"{driven:.2f} m driven): stuck or wrong reading"
+                )
+            self.check = (travelled, med, self.ramp.v)
+        plausible = min(med, self.layout_range_m - 0.97 * travelled)
+        v_end = max(self.creep, stopping_speed(plausible - self.end_distance_m, self.decel, lag))
+        v = self.ramp.step(now, min(self.speed, v_end))
+        self.drive(vx=v)
+        self.feedback_message = f"range {rng:.2f} m, {v:.2f} m/s"
+        return Status.RUNNING
+
+
+@register(
+    "escape_rail",
+    "action",
+    "Rail escape: backward on the inner wheels until the proximity sensor says off-rail.",
+    params=(
+        speed("speed_m_s", "speed_x_m_s", "backward speed (the thesis's speed_x)", max=1.45),
+        Param("slow_speed_m_s", "number", unit="m/s", min=0.0, exclusive_min=True, optional=True, derived="0.3 x speed_m_s", description="speed for the last metres before the rail start"),
+        Param("slow_after_m", "number", unit="m", min=0.0, optional=True, derived="rail_length_m - 3 m", description="dead-reckoned distance after which it slows down"),
+        seconds("debounce_s", 0.1, "the sensor must say off-rail this long"),
+        Param("timeout_s", "number", unit="s", min=0.0, exclusive_min=True, optional=True, derived="3 x rail_length / speed + 30 s", description="fail when not off the rail within this time"),
+    ),
+    needs=("on_rail",),
+    thesis="Fig. 2-22 step 4",
+)  # fmt: skip
+class EscapeRail(Action):
+    """Drive backward along the rail until ``/on_rail`` is False for ``debounce_s``.
+
+    SUCCESS: off the rail (debounced); emits ``rail_escaped``.
+    FAILURE: ``timeout_s``.
+    Terminate: zero velocity.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        ctx: MissionContext,
+        *,
+        speed_m_s,
+        slow_speed_m_s,
+        slow_after_m,
+        debounce_s,
+        timeout_s,
+    ):  # type: ignore[no-untyped-def]
+        if timeout_s is None:
+            timeout_s = 3.0 * ctx.layout.rail_length_m / speed_m_s + 30.0
+        super().__init__(name, ctx, timeout_s)
+        self.speed = speed_m_s
+        self.slow_speed = min(
+            speed_m_s, slow_speed_m_s if slow_speed_m_s is not None else 0.3 * speed_m_s
+        )
+        self.slow_after = (
+            slow_after_m if slow_after_m is not None else max(0.0, ctx.layout.rail_length_m - 3.0)
+        )
+        self.debounce_s = debounce_s
+        lim = ctx.description.limits
+        self.ramp = _Ramp(min(lim.accel_m_s2, lim.decel_m_s2))
+        self.off_since: float | None = None
+
+    def start(self) -> None:
+        self.ramp.reset(self.started)
+        self.off_since = None
+
+    def step(self, now: float) -> Status:
+        if self.get(ON_RAIL) is False:
+            self.off_since = now if self.off_since is None else self.off_since
+            if now - self.off_since >= self.debounce_s:
+                self.ctx.emit(
+                    "rail_escaped", node=self.name, distance_m=round(self.ramp.travelled, 3)
+                )
+                self.ctx.marks["rail_escaped"] = now
+                return self.succeed(f"off the rail after {self.ramp.travelled:.2f} m")
+        else:
+            self.off_since = None
+        target = self.speed if self.ramp.travelled < self.slow_after else self.slow_speed
+        if self.ramp.v > target:  # slowing down: at the deceleration the ramp allows
+            dt = 0.0 if self.ramp.last_t is None else now - self.ramp.last_t
+            self.ramp.step(now, self.ramp.v)
+            self.ramp.v = max(target, self.ramp.v - self.ramp.accel * dt)
+            v = self.ramp.v
+        else:
+            v = self.ramp.step(now, target)
+        self.drive(vx=-v)
+        self.feedback_message = f"escaping, {self.ramp.travelled:.2f} m"
+        return Status.RUNNING
