@@ -197,6 +197,25 @@ class Action(MissionBehaviour):
         """Called once when the action ends or is halted, after the robot was told to stop."""
 
     # -- helpers -----------------------------------------------------------------------------
+    def result_seq(self) -> int:
+        """Sequence number of the correction result on the blackboard now (-1: none yet), to
+        tell the results that come after it from it (:meth:`fresh_result`)."""
+
+        result = self.get(CORRECTION_RESULT)
+        return result.seq if isinstance(result, CorrectionResult) else -1
+
+    def fresh_result(self, correction: Correction, after_seq: int) -> CorrectionResult | None:
+        """The correction result for ``correction`` if it is newer than ``after_seq``, else None."""
+
+        result = self.get(CORRECTION_RESULT)
+        if (
+            isinstance(result, CorrectionResult)
+            and result.seq > after_seq
+            and result.correction is correction
+        ):
+            return result
+        return None
+
     def now(self) -> float:
         return self.ctx.clock.now()
 

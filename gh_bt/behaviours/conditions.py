@@ -13,7 +13,6 @@ from abc import abstractmethod
 from py_trees.common import Status
 
 from gh_bt.behaviours.base import (
-    CORRECTION_RESULT,
     FRONT_RANGE,
     ON_RAIL,
     RAIL_INDEX,
@@ -116,8 +115,7 @@ class _Measured(Action):
 
     def start(self) -> None:
         self.request(self.correction)
-        result = self.get(CORRECTION_RESULT)
-        self.last_seq = result.seq if isinstance(result, CorrectionResult) else -1
+        self.last_seq = self.result_seq()
 
     @abstractmethod
     def judge(self, result: CorrectionResult) -> tuple[bool, str]:
@@ -125,12 +123,8 @@ class _Measured(Action):
 
     def step(self, now: float) -> Status:
         self.drive()
-        result = self.get(CORRECTION_RESULT)
-        if (
-            isinstance(result, CorrectionResult)
-            and result.seq > self.last_seq
-            and result.correction is self.correction
-        ):
+        result = self.fresh_result(self.correction, self.last_seq)
+        if result is not None:
             ok, message = self.judge(result)
             return self.succeed(message) if ok else self.fail(message)
         self.feedback_message = "waiting for a measurement"

@@ -19,9 +19,7 @@ from py_trees.common import Status
 
 from gh_bt.behaviours.base import (
     CAMERA_INFO,
-    CORRECTION_RESULT,
     Action,
-    CorrectionResult,
     MissionContext,
 )
 from gh_bt.behaviours.laws import LawSpec, error_gain, make_law
@@ -145,18 +143,13 @@ class CorrectionAction(Action):
         self.settled_since = None
         self.measurements = 0
         self.searching = False
-        result = self.get(CORRECTION_RESULT)
-        self.last_seq = result.seq if isinstance(result, CorrectionResult) else -1
+        self.last_seq = self.result_seq()
 
     def step(self, now: float) -> Status:
-        result = self.get(CORRECTION_RESULT)
+        result = self.fresh_result(self.correction, self.last_seq)
         error: float | None = None
         stamp = now
-        if (
-            isinstance(result, CorrectionResult)
-            and result.seq > self.last_seq
-            and result.correction is self.correction
-        ):
+        if result is not None:
             self.last_seq = result.seq
             self.last_measurement = result.measurement
             error = self.error_of(result.measurement)

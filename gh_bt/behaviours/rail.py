@@ -17,12 +17,10 @@ from collections import deque
 from py_trees.common import Status
 
 from gh_bt.behaviours.base import (
-    CORRECTION_RESULT,
     FRONT_RANGE,
     ON_RAIL,
     WHEEL_SET,
     Action,
-    CorrectionResult,
     MissionContext,
     finite_or_none,
 )
@@ -146,8 +144,7 @@ class _EntryGuide:
         action.request(Correction.Y)
         self.law.reset(action.now())
         self.guiding = True
-        result = action.get(CORRECTION_RESULT)
-        self.last_seq = result.seq if isinstance(result, CorrectionResult) else -1
+        self.last_seq = action.result_seq()
 
     def step(self, action: Action, now: float, travelled: float) -> float:
         """The sideways command (m/s) for this tick."""
@@ -161,12 +158,8 @@ class _EntryGuide:
             return 0.0
         error = None
         stamp = now
-        result = action.get(CORRECTION_RESULT)
-        if (
-            isinstance(result, CorrectionResult)
-            and result.seq > self.last_seq
-            and result.correction is Correction.Y
-        ):
+        result = action.fresh_result(Correction.Y, self.last_seq)
+        if result is not None:
             self.last_seq = result.seq
             m = result.measurement
             stamp = m.stamp
