@@ -253,7 +253,8 @@ def test_camera_recording_gives_depth_frames(tmp_path):
     images = [np.full((480, 848), 1500 + i, np.uint16) for i in range(3)]
     bag = tmp_path / "rec.db3"
     realsense.record_synthetic(bag, images, desc.camera)
-    r = Rig(tmp_path, camera=f"camera: {{recording: {bag}}}\n")
+    # played as fast as it is read: no frame dropped, so the first read is the first frame
+    r = Rig(tmp_path, camera=f"camera: {{recording: {bag}, real_time: false}}\n")
     try:
         frame = r.robot.read(depth=True).depth
         assert frame is not None and int(frame.depth[0, 0]) == 1500
