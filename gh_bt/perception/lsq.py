@@ -7,14 +7,23 @@ normal equations with one matrix product and solve them in closed form here.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 
-def solve3(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float] | None:
-    """Solve the 3x3 system ``a x = b`` by Cramer's rule; None when it is singular."""
+def solve3(
+    a: np.ndarray | Sequence[Sequence[float]], b: np.ndarray | Sequence[float]
+) -> tuple[float, float, float] | None:
+    """Solve the 3x3 system ``a x = b`` by Cramer's rule; None when it is singular.
 
-    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a.tolist()
-    b0, b1, b2 = b.tolist()
+    ``a`` and ``b`` are arrays or nested sequences of floats (callers that assemble the system
+    from scalars pass tuples and skip the array round trip)."""
+
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = (
+        a.tolist() if isinstance(a, np.ndarray) else a
+    )
+    b0, b1, b2 = b.tolist() if isinstance(b, np.ndarray) else b
     c00 = a11 * a22 - a12 * a21
     c01 = a12 * a20 - a10 * a22
     c02 = a10 * a21 - a11 * a20

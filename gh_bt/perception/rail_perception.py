@@ -28,8 +28,10 @@ from gh_bt.perception.boundary import estimate_boundary, roi_depth
 from gh_bt.perception.floor import FloorPlane, fit_floor
 from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rails import (
+    DTYPE,
     DX,
     DZ,
+    N_ROWS,
     SIGMA,
     PairFit,
     PairGuess,
@@ -313,7 +315,7 @@ class RailPerception:
         good = np.flatnonzero(d)
         n_l = int(np.searchsorted(good, n_l))
         flat = flat[good]
-        data = np.empty((13, good.size))
+        data = np.empty((N_ROWS, good.size), DTYPE)
         # floor-frame ray directions
         tb = self.tables
         rays = data[DX : DZ + 1]

@@ -165,9 +165,34 @@ def _search_grid(params: PerceptionParams) -> _SearchGrid:
 
 
 #: Rows of :attr:`PipePixels.data`: the first ``N_MONO`` are the monomials of the ray-cylinder
-#: equations (see :func:`_ray_coefficients`), then the measured depth and its noise.
-ONE, HG, DX, DY, DZ, HGDX, HGDY, DX2, DXDY, DY2, DZ2, Z, SIGMA = range(13)
-N_MONO = 11
+#: equations (see :func:`_ray_coefficients`), then the measured depth, its noise, the inverse
+#: noise variance and the inverse Tukey scale of a fine step.
+ONE, HG, DX, DY, DZ, HGDX, HGDY, HGDZ, DX2, DXDY, DY2, DZ2, Z, SIGMA, INV_VAR, INV_TK = range(16)
+N_MONO = 12
+N_ROWS = 16
+#: Pixel data are single precision: the fit's quantities are formed without cancellation (see
+#: :func:`_ray_coefficients`), so float32 keeps them to well under a micrometre, and every
+#: array operation of the fit moves half the bytes.
+DTYPE = np.float32
+
+#: Rows of :func:`_ray_coefficients`' matrix: per pixel ``a``, ``a (r^2 - graze^2)``,
+#: ``a r^2``, the cross term ``cr``, ``-b``, ``dt``, ``du`` and ``u0`` (see there).
+A, ARG, AR2, CR, BN, DT, DU, U0 = range(8)
+_COEF_IDX = np.array(
+    [
+        A * N_MONO + DX2, A * N_MONO + DXDY, A * N_MONO + DY2, A * N_MONO + DZ2,
+        ARG * N_MONO + DX2, ARG * N_MONO + DXDY, ARG * N_MONO + DY2, ARG * N_MONO + DZ2,
+        AR2 * N_MONO + DX2, AR2 * N_MONO + DXDY, AR2 * N_MONO + DY2, AR2 * N_MONO + DZ2,
+        CR * N_MONO + DX, CR * N_MONO + DY, CR * N_MONO + DZ, CR * N_MONO + HGDZ,
+        BN * N_MONO + DX, BN * N_MONO + DY, BN * N_MONO + DZ, BN * N_MONO + HGDX,
+        BN * N_MONO + HGDY,
+        DT * N_MONO + DX, DT * N_MONO + DY,
+        DU * N_MONO + DX, DU * N_MONO + DY,
+        U0 * N_MONO + ONE, U0 * N_MONO + HG,
+    ]
+)  # fmt: skip
+#: Share of the pipe radius within which a ray counts as grazing the pipe (no hit).
+_GRAZE = 0.15
 
 
 @dataclass(frozen=True)
@@ -176,11 +201,12 @@ class PipePixels:
 
     Attributes:
         origin: the common origin of the pixels' rays, the camera centre (floor frame, m).
-        data: (13, n) float64, one pixel per column. ``DX, DY, DZ``: its ray direction per unit
-            optical depth (floor frame); ``HG``: the signed half gauge of its pipe (+gauge/2
-            for the left pipe, -gauge/2 for the right one, m); ``ONE, HGDX, HGDY, DX2, DXDY,
-            DY2, DZ2``: 1 and the products named; ``Z``: its measured optical depth (m);
-            ``SIGMA``: the depth noise there (m).
+        data: (N_ROWS, n) ``DTYPE``, one pixel per column. ``DX, DY, DZ``: its ray direction
+            per unit optical depth (floor frame); ``HG``: the signed half gauge of its pipe
+            (+gauge/2 for the left pipe, -gauge/2 for the right one, m); ``ONE, HGDX, HGDY,
+            HGDZ, DX2, DXDY, DY2, DZ2``: 1 and the products named; ``Z``: its measured optical
+            depth (m); ``SIGMA``: the depth noise there (m); ``INV_VAR``: 1 / SIGMA^2;
+            ``INV_TK``: 1 / (4.685 SIGMA), the inverse scale of the Tukey weight.
         split: the first ``split`` columns are the left pipe's pixels, the rest the right's.
     """
 
@@ -192,16 +218,16 @@ class PipePixels:
     def from_rays(origin: np.ndarray, data: np.ndarray, split: int, gauge_m: float) -> PipePixels:
         """Complete ``data`` whose rows ``DX, DY, DZ, Z, SIGMA`` are filled (in place)."""
 
-        dx, dy, dz = data[DX], data[DY], data[DZ]
         data[ONE] = 1.0
         data[HG, :split] = gauge_m / 2.0
         data[HG, split:] = -gauge_m / 2.0
-        np.multiply(data[HG], dx, out=data[HGDX])
-        np.multiply(data[HG], dy, out=data[HGDY])
-        np.multiply(dx, dx, out=data[DX2])
-        np.multiply(dx, dy, out=data[DXDY])
-        np.multiply(dy, dy, out=data[DY2])
-        np.multiply(dz, dz, out=data[DZ2])
+        np.multiply(data[DX : DZ + 1], data[HG], out=data[HGDX : HGDZ + 1])
+        np.multiply(data[DX : DY + 1], data[DX], out=data[DX2 : DXDY + 1])  # dx^2, dx dy
+        np.multiply(data[DY : DZ + 1], data[DY : DZ + 1], out=data[DY2 : DZ2 + 1])
+        sigma = data[SIGMA]
+        np.multiply(sigma, sigma, out=data[INV_VAR])
+        np.divide(1.0, data[INV_VAR], out=data[INV_VAR])
+        np.divide(1.0 / _TUKEY, sigma, out=data[INV_TK])
         return PipePixels(origin, data, split)
 
     def take(self, idx: np.ndarray) -> PipePixels:
@@ -219,33 +245,42 @@ def _ray_coefficients(
     radius_m: float,
     params: PerceptionParams,
 ) -> np.ndarray:
-    """Coefficients (5, N_MONO) that turn the monomial rows into, per pixel,
-    ``a, -b, q, u0, du``.
+    """Coefficients (8, N_MONO) that turn the monomial rows into, per pixel, the rows ``A`` to
+    ``U0``: ``a, a (r^2 - graze^2), a r^2, cr, -b, dt, du, u0``.
 
     In the cross-section of a pipe (horizontal offset from its axis ``U``, height above it
     ``W``) a ray from ``origin`` is ``U = u0 + lam du``, ``W = w0 + lam dz``; it meets the
-    circle of ``radius_m`` where ``a lam^2 + 2 b lam + q = 0`` with ``a = du^2 + dz^2``,
-    ``b = u0 du + w0 dz``, ``q = u0^2 + w0^2 - radius^2``. Each is linear in the monomials, so
-    all five come out of one matrix product.
+    circle of radius ``r = radius_m`` where ``a lam^2 + 2 b lam + q = 0`` with
+    ``a = du^2 + dz^2``, ``b = u0 du + w0 dz``, ``q = u0^2 + w0^2 - r^2``. Its discriminant
+    ``b^2 - a q`` equals ``a r^2 - cr^2`` with the cross term ``cr = u0 dz - w0 du``
+    (Lagrange's identity): both terms are of the size of ``r^2``, so unlike ``b^2 - a q`` it
+    suffers no cancellation far away. A ray hits (does not graze) while the discriminant
+    exceeds ``a graze^2``, ``graze = 0.15 r``. ``dt = dx + m du / s`` enters the Jacobian (see
+    :func:`_gauss_newton`). Each is linear in the monomials, so all eight come out of one
+    matrix product.
     """
 
     ox, oy, oz = origin.tolist()
     inv_s = 1.0 / math.sqrt(1.0 + m * m)
     k = (oy - c - m * ox) * inv_s  # u0 = k - hg
     w0 = oz - (params.pipe_height_m + dh)
-    hg2 = (params.gauge_m / 2.0) ** 2
     i2 = inv_s * inv_s
     mi = m * inv_s
-    #       ONE, HG, DX, DY, DZ, HGDX, HGDY, DX2, DXDY, DY2, DZ2
-    return np.array(
-        [
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, m * m * i2, -2.0 * m * i2, i2, 1.0],
-            [0.0, 0.0, k * mi, -k * inv_s, -w0, -mi, inv_s, 0.0, 0.0, 0.0, 0.0],
-            [k * k + hg2 + w0 * w0 - radius_m * radius_m, -2.0 * k, 0, 0, 0, 0, 0, 0, 0, 0, 0],
-            [k, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, -mi, inv_s, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        ]
-    )
+    r2 = radius_m * radius_m
+    rg = r2 * (1.0 - _GRAZE * _GRAZE)
+    a_x2, a_xy = m * m * i2, -2.0 * m * i2
+    coef = np.zeros((8, N_MONO), DTYPE)
+    coef.flat[_COEF_IDX] = [
+        a_x2, a_xy, i2, 1.0,
+        a_x2 * rg, a_xy * rg, i2 * rg, rg,
+        a_x2 * r2, a_xy * r2, i2 * r2, r2,
+        w0 * mi, -w0 * inv_s, k, -1.0,
+        k * mi, -k * inv_s, -w0, -mi, inv_s,
+        i2, m * i2,
+        -mi, inv_s,
+        k, -1.0,
+    ]  # fmt: skip
+    return coef
 
 
 def fit_pair_rays(
@@ -274,6 +309,9 @@ def fit_pair_rays(
     dh = start.dh if isinstance(start, PairFit) else 0.0
     if isinstance(start, PairGuess):
         half = np.ascontiguousarray(pix.data[:, ::2])  # (strided rows are slow to compute on)
+        inv_tk = half[INV_TK]
+        np.maximum(half[SIGMA], 0.02, out=inv_tk)
+        np.divide(1.0 / _TUKEY, inv_tk, out=inv_tk)
         c, m, dh, _, _ = _gauss_newton(pix.origin, half, c, m, dh, params, 1, True)
     near = _near_pipes(pix, c, m, dh, params.pipe_radius_m + margin_m, params)
     pts = pix.take(near)
@@ -314,12 +352,12 @@ def _near_pipes(
     pix: PipePixels, c: float, m: float, dh: float, reach_m: float, params: PerceptionParams
 ) -> np.ndarray:
     """Column indices (ascending) of the pixels whose ray passes within ``reach_m`` of its pipe's
-    axis (the ray meets the circle of that radius: ``b^2 > a q``)."""
+    axis (the ray meets the circle of that radius: ``cr^2 < a reach^2``)."""
 
-    a, bn, q = _ray_coefficients(pix.origin, c, m, dh, reach_m, params)[:3] @ pix.data[:N_MONO]
-    a *= q
-    bn *= bn
-    return np.flatnonzero(bn > a)
+    coef = _ray_coefficients(pix.origin, c, m, dh, reach_m, params)
+    ar2, cr = coef[AR2 : CR + 1] @ pix.data[:N_MONO]
+    cr *= cr
+    return np.flatnonzero(cr < ar2)
 
 
 def _gauss_newton(
@@ -336,54 +374,54 @@ def _gauss_newton(
 
     Returns (c, m, dh, iterations run, state) with the state of the last evaluation: per pixel
     whether its ray hits its cylinder, the residual ``z - predicted`` (m), the weight, and the
-    hit point's floor-frame x (m).
+    hit point's floor-frame x (m). The Tukey scale is the data's ``INV_TK`` row.
 
-    The predicted depth is the nearer root ``lam = (-b - sqrt(b^2 - a q)) / a`` of the
+    The predicted depth is the nearer root ``lam = (-b - sqrt(a r^2 - cr^2)) / a`` of the
     ray-circle equation (:func:`_ray_coefficients`). Fine steps after the first are scaled by
     ``_OVER_RELAX``. A ray that points down from the camera
     (above the pipes) meets a pipe, if at all, in front of it; rays that do not point down are
     never counted as hits.
+
+    The Jacobian of ``lam`` comes from implicit differentiation at the hit, where
+    ``U = u0 + lam du``, ``W = w0 + lam dz`` and ``sqrt(disc) = -(U du + W dz)``:
+    ``d lam/dc = -U / (s sq)``, ``d lam/dm = -U T / (s sq)`` with
+    ``T = x_hit + (U + hg) m / s = lam dt + ox + m k / s``, and ``d lam/d dh = -W / sq``. The
+    normal equations are formed from ``(U, T U, W)`` and ``e sq`` with weights ``w / sq^2``
+    in one product, and the constant factors ``(-1/s, -1/s, -1)`` applied to the 3x3 result.
     """
 
     mono = data[:N_MONO]
-    dx, dz, z, sigma = data[DX], data[DZ], data[Z], data[SIGMA]
-    hg = data[HG]
+    dx, dz, z = data[DX], data[DZ], data[Z]
+    inv_var, inv_tk = data[INV_VAR], data[INV_TK]
     n = z.size
     r = params.pipe_radius_m
-    ox = float(origin[0])
+    ox, oy, oz = origin.tolist()
     prior_dh = 1.0 / (0.02**2)
     # work rows, reused every iteration (no temporaries); t is scratch
-    work = np.empty((19, n))
-    inv_var, inv_tk, sq, lam, t, e, w, px = work[:8]
-    res = work[8:13]  # a, -b, q, u0, du
-    a, bn, q, u, du = res
-    g = work[13:16]  # Jacobian rows: d lambda / d(c, m, dh)
-    gw = work[16:19]
+    work = np.empty((21, n), DTYPE)
+    disc, sq, lam, t, e, w, px = work[:7]
+    res = work[7:15]  # the rows A..U0 of _ray_coefficients; u0 becomes U in place
+    a, arg, ar2, cr, bn, dt, du, u = res
+    ge = work[14:18]  # U, T U, W, e sq: the Jacobian's rows (up to constant factors), e sq
+    tu, wz, es = work[15:18]
+    gw = work[18:21]
     ok = np.empty(n, bool)
     down = dz < 0.0
-    np.multiply(sigma, sigma, out=inv_var)
-    np.divide(1.0, inv_var, out=inv_var)
-    if wide:
-        np.maximum(sigma, 0.02, out=inv_tk)
-        inv_tk *= _TUKEY
-    else:
-        np.multiply(sigma, _TUKEY, out=inv_tk)
-    np.divide(1.0, inv_tk, out=inv_tk)
-    graze = (0.15 * r) ** 2
+    need_down = not bool(down.all())  # window pixels lie below the horizon: all, as a rule
     it = 0
     for it in range(1, iterations + 1):
         inv_s = 1.0 / math.sqrt(1.0 + m * m)
-        w0 = origin[2] - (params.pipe_height_m + dh)
+        k = (oy - c - m * ox) * inv_s
+        w0 = oz - (params.pipe_height_m + dh)
         np.matmul(_ray_coefficients(origin, c, m, dh, r, params), mono, out=res)
-        # discriminant b^2 - a q; a hit needs it clearly positive (not grazing)
-        np.multiply(a, q, out=sq)
-        np.multiply(bn, bn, out=t)
-        np.subtract(t, sq, out=sq)
-        np.multiply(a, graze, out=t)
-        np.greater(sq, t, out=ok)
-        ok &= down
-        np.maximum(sq, 1e-12, out=sq)
-        np.sqrt(sq, out=sq)
+        # a hit needs the discriminant a r^2 - cr^2 clearly positive (not grazing)
+        np.multiply(cr, cr, out=t)
+        np.less(t, arg, out=ok)
+        if need_down:
+            ok &= down
+        np.subtract(ar2, t, out=disc)
+        np.maximum(disc, 1e-12, out=disc)
+        np.sqrt(disc, out=sq)
         np.subtract(bn, sq, out=lam)
         lam /= a
         np.subtract(z, lam, out=e)
@@ -394,31 +432,28 @@ def _gauss_newton(
         w *= w
         w *= inv_var
         w *= ok
-        # Jacobian (implicit differentiation of the hit): with U = u0 + lam du and
-        # W = w0 + lam dz at the hit and sqrt(b^2 - a q) = -(U du + W dz):
-        # d lam/dc = -U / (s sq), d lam/dm = d lam/dc * x_hit - U (U + hg) m / (s^2 sq),
-        # d lam/d dh = -W / sq
+        # Jacobian rows U, T U, W (see the docstring)
         np.multiply(lam, du, out=t)
-        u += t  # U
-        np.multiply(lam, dx, out=px)
-        px += ox
-        np.multiply(u, -inv_s, out=g[0])
-        np.multiply(g[0], px, out=g[1])
-        np.add(u, hg, out=t)
-        t *= u
-        t *= m * inv_s * inv_s
-        g[1] -= t
-        np.multiply(lam, dz, out=g[2])
-        np.subtract(-w0, g[2], out=g[2])
-        np.divide(g, sq, out=g)
-        np.multiply(g, w, out=gw)
-        mat = gw @ g.T
-        rhs = gw @ e
-        if mat[0, 0] <= 0.0:
+        u += t
+        np.multiply(lam, dt, out=t)
+        t += ox + m * inv_s * k
+        np.multiply(u, t, out=tu)
+        np.multiply(lam, dz, out=wz)
+        wz += w0
+        np.divide(w, disc, out=t)
+        np.multiply(e, sq, out=es)
+        np.multiply(ge[:3], t, out=gw)
+        (m00, m01, m02, r0), (_, m11, m12, r1), (_, _, m22, r2) = (gw @ ge.T).tolist()
+        if m00 <= 0.0:
             break
-        mat[2, 2] += prior_dh
-        rhs[2] -= prior_dh * dh
-        step = solve3(mat, rhs)
+        i2 = inv_s * inv_s
+        m01 *= i2
+        m02 *= inv_s
+        m12 *= inv_s
+        step = solve3(
+            ((m00 * i2, m01, m02), (m01, m11 * i2, m12), (m02, m12, m22 + prior_dh)),
+            (-inv_s * r0, -inv_s * r1, -r2 - prior_dh * dh),
+        )
         if step is None:
             break
         om = _OVER_RELAX if (not wide and it >= 2) else 1.0
@@ -427,6 +462,8 @@ def _gauss_newton(
         dh = min(max(dh + om * step[2], -_DH_MAX), _DH_MAX)
         if it >= 2 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
             break
+    np.multiply(lam, dx, out=px)
+    px += ox
     return c, m, dh, it, (ok, e, w, px)
 
 
@@ -440,7 +477,8 @@ def _raised_fractions(
     """
 
     r = params.pipe_radius_m
-    u0, du = _ray_coefficients(pix.origin, c, m, dh, r, params)[3:] @ pix.data[:N_MONO]
+    coef = _ray_coefficients(pix.origin, c, m, dh, r, params)
+    du, u0 = coef[DU : U0 + 1] @ pix.data[:N_MONO]
     # horizontal offset of each measured point from its pipe's axis: u0 + z du
     z, sigma = pix.data[Z], pix.data[SIGMA]
     du *= z

@@ -11,15 +11,20 @@ from gh_bt.perception import PerceptionParams, RailPerception
 from gh_bt.perception.boundary import roi_depth
 from gh_bt.perception.floor import FloorPlane
 from gh_bt.perception.rails import (
+    DTYPE,
     DX,
     DY,
     DZ,
     HG,
+    INV_TK,
+    INV_VAR,
     N_MONO,
+    N_ROWS,
     SIGMA,
     PairGuess,
     PipePixels,
     Z,
+    _gauss_newton,
     _ray_coefficients,
 )
 from gh_bt.perception.tables import CameraTables, sample_limit
@@ -50,12 +55,13 @@ def test_separable_rays_equal_the_ray_table() -> None:
 
 
 def test_ray_coefficients_match_the_ray_circle_equation() -> None:
-    """a, b, q, u0, du from the monomial product equal the cross-section formulas."""
+    """a, cr, -b, u0, du, dt from the monomial product equal the cross-section formulas, and the
+    discriminant a r^2 - cr^2 equals b^2 - a q."""
 
     p = PerceptionParams()
     rng = np.random.default_rng(3)
     n = 300
-    data = np.zeros((13, n))
+    data = np.zeros((N_ROWS, n), DTYPE)
     data[DX] = rng.uniform(0.5, 1.0, n)
     data[DY] = rng.uniform(-0.5, 0.5, n)
     data[DZ] = rng.uniform(-0.6, -0.1, n)
@@ -63,19 +69,89 @@ def test_ray_coefficients_match_the_ray_circle_equation() -> None:
     data[SIGMA] = 0.01
     pix = PipePixels.from_rays(np.array([0.9, 0.02, 0.5]), data, n // 2, p.gauge_m)
     c, m, dh, radius = 0.03, 0.05, 0.004, 0.04
-    a, bn, q, u0, du = _ray_coefficients(pix.origin, c, m, dh, radius, p) @ pix.data[:N_MONO]
+    coef = _ray_coefficients(pix.origin, c, m, dh, radius, p)
+    a, arg, ar2, cr, bn, dt, du, u0 = coef.astype(np.float64) @ pix.data[:N_MONO].astype(np.float64)
     ox, oy, oz = pix.origin
     s = math.sqrt(1.0 + m * m)
     hg = pix.data[HG]
     assert np.all(hg[: n // 2] == p.gauge_m / 2) and np.all(hg[n // 2 :] == -p.gauge_m / 2)
+    d = data.astype(np.float64)
     u0_ref = (oy - c - m * ox) / s - hg
-    du_ref = (data[DY] - m * data[DX]) / s
+    du_ref = (d[DY] - m * d[DX]) / s
     w0 = oz - (p.pipe_height_m + dh)
-    assert np.allclose(u0, u0_ref, atol=1e-12)
-    assert np.allclose(du, du_ref, atol=1e-12)
-    assert np.allclose(a, du_ref**2 + data[DZ] ** 2, atol=1e-12)
-    assert np.allclose(-bn, u0_ref * du_ref + w0 * data[DZ], atol=1e-12)
-    assert np.allclose(q, u0_ref**2 + w0**2 - radius**2, atol=1e-12)
+    a_ref = du_ref**2 + d[DZ] ** 2
+    b_ref = u0_ref * du_ref + w0 * d[DZ]
+    q_ref = u0_ref**2 + w0**2 - radius**2
+    tol = 1e-6  # float32 coefficients and monomials
+    assert np.allclose(u0, u0_ref, atol=tol)
+    assert np.allclose(du, du_ref, atol=tol)
+    assert np.allclose(a, a_ref, atol=tol)
+    assert np.allclose(ar2, a_ref * radius**2, atol=tol)
+    assert np.allclose(arg, a_ref * (radius**2) * (1 - 0.15**2), atol=tol)
+    assert np.allclose(-bn, b_ref, atol=tol)
+    assert np.allclose(cr, u0_ref * d[DZ] - w0 * du_ref, atol=tol)
+    assert np.allclose(ar2 - cr**2, b_ref**2 - a_ref * q_ref, atol=1e-5)
+    assert np.allclose(dt, d[DX] + m * du_ref / s, atol=tol)
+    assert np.allclose(pix.data[INV_VAR], 1.0 / d[SIGMA] ** 2, rtol=1e-6)
+    assert np.allclose(pix.data[INV_TK], 1.0 / (4.685 * d[SIGMA]), rtol=1e-6)
+
+
+def test_gauss_newton_step_equals_the_plain_normal_equations() -> None:
+    """One fit step with the scaled, stacked normal equations equals the textbook step: the
+    Jacobian of the predicted depth by finite differences, Tukey weights, dh prior."""
+
+    p = PerceptionParams()
+    rng = np.random.default_rng(5)
+    n = 400
+    origin = np.array([0.915, 0.01, 0.5])
+    c0, m0 = 0.02, 0.03
+    # rays aimed at points on the two pipes' top halves, 0.8-3 m ahead
+    x = rng.uniform(1.2, 3.5, n)
+    side = np.where(np.arange(n) < n // 2, 1.0, -1.0)
+    ang = rng.uniform(0.2, np.pi - 0.2, n)
+    y = c0 + m0 * x + side * p.gauge_m * math.sqrt(1 + m0**2) / 2 + p.pipe_radius_m * np.cos(ang)
+    h = p.pipe_height_m + p.pipe_radius_m * np.sin(ang)
+    vec = np.stack([x, y, h]) - origin[:, None]
+    vec[:2] += rng.normal(0.0, 0.005, (2, n))  # some rays pass beside the pipe
+    zopt = rng.uniform(0.8, 1.2, n) * np.linalg.norm(vec, axis=0)  # any optical depth scale
+    data = np.zeros((N_ROWS, n), DTYPE)
+    data[DX : DZ + 1] = vec / zopt
+    data[Z] = zopt + rng.normal(0.0, 0.002, n)
+    data[SIGMA] = 0.004
+    pix = PipePixels.from_rays(origin, data, n // 2, p.gauge_m)
+    c, m, dh = c0 + 0.004, m0 - 0.002, 0.003
+
+    d = pix.data.astype(np.float64)
+    hg = d[HG]
+
+    def predicted(c_: float, m_: float, dh_: float) -> tuple[np.ndarray, np.ndarray]:
+        """Nearer ray-circle root (plain cross-section formulas, float64) and the hit mask."""
+        s_ = math.sqrt(1.0 + m_ * m_)
+        u0 = (origin[1] - c_ - m_ * origin[0]) / s_ - hg
+        du = (d[DY] - m_ * d[DX]) / s_
+        w0 = origin[2] - (p.pipe_height_m + dh_)
+        a = du**2 + d[DZ] ** 2
+        b = u0 * du + w0 * d[DZ]
+        disc = b**2 - a * (u0**2 + w0**2 - p.pipe_radius_m**2)
+        hit = disc > a * (0.15 * p.pipe_radius_m) ** 2
+        return (-b - np.sqrt(np.maximum(disc, 1e-12))) / a, hit
+
+    lam, hit = predicted(c, m, dh)
+    assert 0.6 * n < np.count_nonzero(hit) < n  # some rays graze and take no part
+    e = d[Z] - lam
+    w = np.maximum(1 - (e / (4.685 * d[SIGMA])) ** 2, 0.0) ** 2 / d[SIGMA] ** 2 * hit
+    eps = 1e-7
+    jac = np.stack([(predicted(c + eps, m, dh)[0] - lam) / eps,
+                    (predicted(c, m + eps, dh)[0] - lam) / eps,
+                    (predicted(c, m, dh + eps)[0] - lam) / eps])  # fmt: skip
+    mat = (jac * w) @ jac.T
+    rhs = (jac * w) @ e
+    prior = 1.0 / 0.02**2
+    mat[2, 2] += prior
+    rhs[2] -= prior * dh
+    ref = np.array([c, m, dh]) + np.linalg.solve(mat, rhs)
+    got = _gauss_newton(origin, pix.data, c, m, dh, p, 1, False)
+    assert np.allclose(got[:3], ref, atol=2e-6), (got[:3], ref)
 
 
 def test_pipe_windows_follow_the_projected_pipe_axes() -> None:
