@@ -49,7 +49,7 @@ class FloorPlane:
             n[2] * ex[0] - n[0] * ex[2],
             n[0] * ex[1] - n[1] * ex[0],
         )
-        rot = np.array([ex, ey, n]).T
+        rot = np.array([ex[0], ey[0], n[0], ex[1], ey[1], n[1], ex[2], ey[2], n[2]]).reshape(3, 3)
         return FloorPlane((a, b, c), rot, np.array([0.0, 0.0, c]), inliers, noise_scale)
 
     def to_floor(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -93,21 +93,23 @@ def fit_floor(
         return None
     inv_sh = 1.0 / sigma_h
     inv_var = inv_sh * inv_sh
-    design = np.empty((3, z.size))  # rows x, y, 1
+    design = np.empty((4, z.size))  # rows x, y, 1, z: normal equations and residuals by products
     design[0] = x
     design[1] = y
     design[2] = 1.0
-    gw = np.empty_like(design)
+    design[3] = z
+    gw = np.empty((3, z.size))
     scale = 1.0
     coeffs = (0.0, 0.0, 0.0)
     for it in range(iterations):
         w *= inv_var
-        np.multiply(design, w, out=gw)
-        sol = solve3(gw @ design.T, gw @ z)
+        np.multiply(design[:3], w, out=gw)
+        (m00, m01, m02, r0), (m10, m11, m12, r1), (m20, m21, m22, r2) = (gw @ design.T).tolist()
+        sol = solve3(((m00, m01, m02), (m10, m11, m12), (m20, m21, m22)), (r0, r1, r2))
         if sol is None:
             return None
         coeffs = sol
-        rn = z - np.asarray(sol) @ design
+        rn = np.array([-sol[0], -sol[1], -sol[2], 1.0]) @ design  # z - (a x + b y + c)
         if it == 0:
             u = rn / (4.685 * np.maximum(sigma_h, 0.01))
         else:
