@@ -30,6 +30,8 @@ from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rails import (
     DTYPE,
     DX,
+    DX2,
+    DY2,
     DZ,
     N_ROWS,
     SIGMA,
@@ -64,6 +66,7 @@ class RailPerception:
         self._k = np.arange(-self._half_k, self._half_k + 1.0)
         self._rows = np.arange(k.height)
         self._yn = (self._rows - k.ppy) / k.fy  # normalised image y of each row
+        self._xn32 = self.tables.xn.astype(DTYPE)  # ... and image x of each column
         self._rot = camera.mount.rotation
         self._trans = camera.mount.translation
         self._rot_l = self._rot.tolist()
@@ -284,50 +287,50 @@ class RailPerception:
             return None
         (l0, l1), (r0, r1) = spans
         n_l = l1 - l0
-        counts = (n_l, r1 - r0)
         rows = np.concatenate((self._rows[l0:l1], self._rows[r0:r1]))
         yn = self._yn[rows]
-        zr = np.repeat(cz, counts)
+        zr = np.empty(rows.size)
+        zr[:n_l] = cz[0]
+        zr[n_l:] = cz[1]
         zr /= ody - yn * odz
         step = np.rint(p.fine_row_density_m / zr)
         np.clip(step, 1.0, 8.0, out=step)
         keep = np.flatnonzero(rows % step.astype(np.intp) == 0)
         n_l = int(np.searchsorted(keep, n_l))
         rows, zr, yn = rows[keep], zr[keep], yn[keep]
-        counts = (n_l, rows.size - n_l)
-        ur = np.repeat(ux1, counts)
-        ur *= yn
-        ur += np.repeat(ux0, counts)
+        # the axis' column in each row, affine in yn on each side
+        ur = np.empty(rows.size)
+        np.multiply(yn[:n_l], ux1[0], out=ur[:n_l])
+        ur[:n_l] += ux0[0]
+        np.multiply(yn[n_l:], ux1[1], out=ur[n_l:])
+        ur[n_l:] += ux0[1]
         # columns: a fixed number per row, spread over the pipe's width plus the margin
         cstep = ((p.pipe_radius_m + p.fine_margin_m) * k.fx / self._half_k) / zr
         np.ceil(cstep, out=cstep)
         np.maximum(cstep, 1.0, out=cstep)
-        cols = np.rint(ur)[:, None] + self._k[None, :] * cstep[:, None]
-        n_l *= self._k.size
-        cols = cols.ravel()
-        flat = np.repeat(rows * k.width, self._k.size)
-        if cols.min() < 0.0 or cols.max() >= k.width:
-            inside = np.flatnonzero((cols >= 0.0) & (cols < k.width))
-            n_l = int(np.searchsorted(inside, n_l))
-            cols, flat = cols[inside], flat[inside]
-        flat += cols.astype(np.intp)
-        d = depth.ravel()[flat]
-        good = np.flatnonzero(d)
-        n_l = int(np.searchsorted(good, n_l))
-        flat = flat[good]
+        cols = np.multiply.outer(cstep, self._k)
+        cols += np.rint(ur)[:, None]
+        ci = cols.astype(np.intp).ravel()
+        flat = (rows * k.width)[:, None] + ci.reshape(cols.shape)
+        # columns outside the image read some other pixel (clipped at the ends): dropped below
+        d = np.take(depth.ravel(), flat.ravel(), mode="clip")
+        good = d != 0
+        good &= ci.view(np.uintp) < k.width  # (negative columns wrap to huge values)
+        good = np.flatnonzero(good)
+        n_l = int(np.searchsorted(good, n_l * self._k.size))
         data = np.empty((N_ROWS, good.size), DTYPE)
-        # floor-frame ray directions
         tb = self.tables
         rays = data[DX : DZ + 1]
         if tb.separable:
             # pinhole: the optical ray of pixel (v, u) is (xn[u], yn[v], 1), no table gather
-            to_floor = floor.rotation.T @ self._rot
-            v, u = np.divmod(flat, k.width)
-            np.outer(to_floor[:, 0], tb.xn[u], out=rays)
-            rays += np.outer(to_floor[:, 1], self._yn[v])
-            rays += to_floor[:, 2:3]
+            opt = data[DX2 : DY2 + 1]  # scratch rows, filled by from_rays below
+            np.take(self._xn32, ci[good], out=opt[0])
+            np.take(yn.astype(DTYPE), good // self._k.size, out=opt[1])
+            opt[2] = 1.0
+            np.matmul((floor.rotation.T @ self._rot).astype(DTYPE), opt, out=rays)
         else:
-            np.matmul(floor.rotation.T, np.take(tb.rays3, flat, axis=1), out=rays)
+            flat = flat.ravel()[good]
+            np.matmul(floor.rotation.T.astype(DTYPE), np.take(tb.rays3, flat, axis=1), out=rays)
         z = data[Z]
         np.multiply(d[good], cam.depth_scale, out=z)
         sigma = data[SIGMA]

@@ -216,6 +216,20 @@ def test_other_camera_mount(perception) -> None:
     assert_close_to_truth(RailPerception(cam).measure(f), gt)
 
 
+def test_camera_with_lens_distortion() -> None:
+    """A distorted camera takes the per-pixel ray table instead of the pinhole shortcut, and
+    still measures the rail (frames rendered through the same distortion)."""
+
+    k = dataclasses.replace(CAM.intrinsics, coeffs=(0.08, -0.05, 0.001, -0.001, 0.0))
+    cam = dataclasses.replace(CAM, intrinsics=k)
+    rp = RailPerception(cam)
+    assert not rp.tables.separable
+    for lateral, yaw, ahead, condition in ((0.06, -2.0, 1.2, "night"), (-0.1, 3.5, 1.7, "day")):
+        pose = scenes.pose_for(lateral, yaw, ahead, camera=cam)
+        f, gt = scenes.frame(pose, condition, seed=5, camera=cam)
+        assert_close_to_truth(rp.measure(f), gt)
+
+
 def test_wrong_frame_size_or_type_is_an_image_error(perception) -> None:
     with pytest.raises(ImageError, match="expected uint16"):
         perception.measure(DepthFrame(np.zeros((10, 10), np.uint16), CAM, 0.0))
