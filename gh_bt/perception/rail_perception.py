@@ -103,7 +103,7 @@ class RailPerception:
         tb = self.tables
         fields: dict[str, float | bool | str | None] = {}
 
-        sub = depth.ravel()[tb.sample_flat]
+        sub = np.concatenate((depth[tb.grid_view], depth[tb.block_view]), axis=None)
         frac = np.count_nonzero(sub[: tb.n_grid]) / tb.n_grid
         if frac < p.min_valid_fraction:
             reason = f"too few valid depth pixels ({100 * frac:.1f} %)"

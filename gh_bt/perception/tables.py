@@ -26,7 +26,9 @@ class CameraTables:
         sample_flat: flat pixel indices of the sparse sample set: first the coarse grid
             (``n_grid`` pixels, used for the floor fit), then a denser grid where the nominal
             floor is far away (``far_floor_m`` .. ``max_range_m``), where distant pipes are only
-            a few pixels wide.
+            a few pixels wide. The set is read as ``depth[grid_view]`` then
+            ``depth[block_view]`` (both raveled); the block's samples outside the far region
+            have a ``sample_limit`` of 0, which drops them.
         rays3: all rays as one (3, H*W) float32 table (one gather for many pixels; used for
             cameras with distortion).
         sample_rays3: the sample set's rays, (3, N) float32.
@@ -58,6 +60,8 @@ class CameraTables:
     rays3: np.ndarray
     sample_rays3: np.ndarray
     sample_limit: np.ndarray
+    grid_view: tuple[slice, slice]
+    block_view: tuple[slice, slice]
     separable: bool
     xn: np.ndarray
     yn: np.ndarray
@@ -81,10 +85,27 @@ class CameraTables:
         dense = np.zeros((h, w), bool)
         dense[fy // 2 :: fy, fx // 2 :: fx] = True
         extra = far & dense & ~grid
-        sample_flat = np.concatenate([np.flatnonzero(grid), np.flatnonzero(extra)])
+        # The sample set is read as two strided views (faster than a gather): the coarse grid,
+        # then the dense grid over the rows that hold any far sample; the block's samples that
+        # are not far (or lie on the coarse grid) get a limit that never keeps them.
+        grid_view = (slice(sy // 2, None, sy), slice(sx // 2, None, sx))
+        far_rows = np.flatnonzero(extra.any(axis=1))
+        if far_rows.size:
+            block_view = (
+                slice(int(far_rows[0]), int(far_rows[-1]) + 1, fy),
+                slice(fx // 2, None, fx),
+            )
+        else:
+            block_view = (slice(0, 0), slice(0, 0))
+        index = np.arange(h * w).reshape(h, w)
+        block = index[block_view].ravel()
+        sample_flat = np.concatenate([index[grid_view].ravel(), block])
+        in_set = np.concatenate([np.ones(int(grid.sum()), bool), extra.ravel()[block]])
         crx = rx.ravel()[sample_flat]
         cry = ry.ravel()[sample_flat]
         crz = rz.ravel()[sample_flat]
+        limit = sample_limit(crx.astype(np.float64), camera.depth_scale, params.max_range_m)
+        limit[~in_set] = 0  # (d - 1) < 0 never holds in uint16
         ref_row = int(min(max(round(camera.intrinsics.ppy), 0), camera.height - 1))
         roi_flat = roi_pixels(camera, params, ref_row, rz, ry)
         rv, ru = np.divmod(roi_flat, w)
@@ -98,7 +119,7 @@ class CameraTables:
             int(grid.sum()), ref_row, roi_flat, (roi_v0, roi_v1), roi_mask,
             np.stack([rx.ravel(), ry.ravel(), rz.ravel()]).astype(np.float32),
             np.stack([crx, cry, crz]).astype(np.float32),
-            sample_limit(crx.astype(np.float64), camera.depth_scale, params.max_range_m),
+            limit, grid_view, block_view,
             not k.has_distortion,
             (np.arange(w) - k.ppx) / k.fx,
             (np.arange(h) - k.ppy) / k.fy,

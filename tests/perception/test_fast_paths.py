@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -188,3 +189,26 @@ def test_roi_depth_is_the_median_of_the_valid_roi_pixels() -> None:
     assert roi_depth(depth, tb.roi_rows, tb.roi_mask, CAM.depth_scale) == expected
     depth[:] = 0
     assert roi_depth(depth, tb.roi_rows, tb.roi_mask, CAM.depth_scale) is None
+
+
+def test_strided_sample_views_read_the_sample_set() -> None:
+    """The two strided views read exactly the pixels of ``sample_flat``, and the samples the
+    limit can keep are the coarse grid plus the far-region dense grid, each pixel once."""
+
+    p = PerceptionParams()
+    for cam in (CAM, CAM.with_mount(dataclasses.replace(CAM.mount, pitch=math.radians(40.0)))):
+        tb = CameraTables.build(cam, p)
+        depth = np.arange(cam.height * cam.width, dtype=np.int64).reshape(cam.height, cam.width)
+        sub = np.concatenate((depth[tb.grid_view], depth[tb.block_view]), axis=None)
+        assert np.array_equal(sub, tb.sample_flat)
+        keepable = tb.sample_flat[tb.sample_limit > 0]
+        assert np.unique(keepable).size == keepable.size
+        assert np.array_equal(keepable[: tb.n_grid], tb.sample_flat[: tb.n_grid])
+        far_part = keepable[tb.n_grid :]
+        assert far_part.size > 0
+        v, u = np.divmod(far_part, cam.width)
+        fy, fx = p.far_stride
+        assert np.all(v % fy == fy // 2) and np.all(u % fx == fx // 2)
+        rz = tb.rz.ravel()[far_part]
+        floor_depth = np.where(rz < -1e-6, -cam.mount.z / np.minimum(rz, -1e-6), np.inf)
+        assert np.all(floor_depth > p.far_floor_m)
