@@ -144,28 +144,31 @@ class RailPerception:
         reasons: list[str] = []
         pair: PairFit | None = None
         pair_ok = False
-        guesses = search_pair(qx, qy, h, sigma_up, p)
-        if not guesses:
+        # Candidates best first; a confident pair ends the search, otherwise the most
+        # confident one that passes the checks wins (a pair shifted by one gauge, made of
+        # one pipe and a canopy edge, passes weakly).
+        tried = False
+        first_why = ""
+        best_conf = -1.0
+        qx_min = 0.0
+        for guess in search_pair(qx, qy, h, sigma_up, p):
+            if not tried:
+                tried = True
+                qx_min = float(qx.min())
+            fit, why = self._fit(depth, floor, guess, qx_min, ns)
+            if why:
+                first_why = first_why or why
+                continue
+            assert fit is not None
+            conf = self._confidence(fit)
+            if conf > best_conf:
+                pair, best_conf, pair_ok = fit, conf, True
+            if conf >= p.accept_confidence:
+                break
+        if not tried:
             if need_rail:
                 reasons.append("no rail pair in view")
         else:
-            # Candidates best first; a confident pair ends the search, otherwise the most
-            # confident one that passes the checks wins (a pair shifted by one gauge, made of
-            # one pipe and a canopy edge, passes weakly).
-            first_why = ""
-            best_conf = -1.0
-            qx_min = float(qx.min())
-            for guess in guesses:
-                fit, why = self._fit(depth, floor, guess, qx_min, ns)
-                if why:
-                    first_why = first_why or why
-                    continue
-                assert fit is not None
-                conf = self._confidence(fit)
-                if conf > best_conf:
-                    pair, best_conf, pair_ok = fit, conf, True
-                if conf >= p.accept_confidence:
-                    break
             if pair_ok and best_conf < p.min_confidence:
                 pair_ok = False
                 first_why = f"rail pair too uncertain (confidence {best_conf:.2f})"

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,14 +77,15 @@ def search_pair(
     sigma: np.ndarray,
     params: PerceptionParams,
     max_candidates: int = 3,
-) -> list[PairGuess]:
+) -> Iterator[PairGuess]:
     """Coarse search for rail pairs among raised floor-frame points, best first.
 
     ``sigma`` is each point's height noise (m). Points at pipe height are binned by
     ``qy - m * qx`` for a fan of slopes ``m``; a pair shows
     as two peaks ``gauge`` apart, scored by the smaller of the two peaks' support. Returns up to
     ``max_candidates`` distinct peaks of that score within ``max_lateral_m`` (each is verified by
-    the fine fit; a false one is rejected there), or an empty list.
+    the fine fit; a false one is rejected there), possibly none. The histogram is built at once;
+    each further peak is only looked for when the caller asks for it (most frames need one).
     """
 
     r = params.pipe_radius_m
@@ -97,7 +99,7 @@ def search_pair(
     sel &= np.abs(qy) < reach
     band = np.flatnonzero(sel)
     if band.size < 4:
-        return []
+        return iter(())
     bx, by = qx[band], qy[band]
     # bin index + 1 per slope and point; 0 and n_bins + 1 collect what falls outside
     off = g.slopes_bins[:, None] * bx[None, :]
@@ -114,20 +116,24 @@ def search_pair(
     left = np.take(win, g.partner_flat)  # the window a gauge to the left of each
     score = np.minimum(win, left)
     score *= g.allowed
-    out: list[PairGuess] = []
+    return _peaks(score, g, max_candidates)
+
+
+def _peaks(score: np.ndarray, g: _SearchGrid, max_candidates: int) -> Iterator[PairGuess]:
+    """The best peaks of the pair score, each suppressing its neighbourhood (modifies score)."""
+
     best = int(score.max())
     for _ in range(max_candidates):
         flat = int(np.argmax(score))
         kk, jj = divmod(flat, score.shape[1])
         sc = int(score[kk, jj])
         if sc < max(3, best // 4):
-            break
+            return
         c = float(g.centre[kk, jj])
-        out.append(PairGuess(c, float(g.slopes[kk]), sc))
+        yield PairGuess(c, float(g.slopes[kk]), sc)
         k0, k1 = max(kk - 3, 0), kk + 4
         rows = score[k0:k1]
         rows[np.abs(g.centre[k0:k1] - c) < 0.10] = 0
-    return out
 
 
 @dataclass(frozen=True)
