@@ -47,9 +47,7 @@ def roi_depth(
 
 
 def estimate_boundary(
-    qx: np.ndarray,
-    qy: np.ndarray,
-    h: np.ndarray,
+    q: np.ndarray,
     sigma: np.ndarray,
     c: float,
     m: float,
@@ -59,7 +57,7 @@ def estimate_boundary(
     """Distance (m) along robot x from the robot origin to the aisle edge, or (None, reason).
 
     Args:
-        qx, qy, h: floor-frame points (m); sigma: their depth noise (m).
+        q: floor-frame points (3, n): rows qx, qy, height (m); sigma: their depth noise (m).
         c, m: rail centreline ``qy = c + m qx`` in the floor frame (the direction the edge is
             perpendicular to).
         aligned: True when (c, m) come from the fitted rail. False means the rail was not
@@ -70,10 +68,13 @@ def estimate_boundary(
 
     inv_s = 1.0 / math.sqrt(1.0 + m * m)
     s = 1.0 / inv_s
-    # lateral distance of every point from the centreline; the band beside the working path
-    lat_all = qy - m * qx
-    lat_all -= c
-    lat_all *= inv_s
+    # every point's position along the centreline, (qx + m (qy - c)) / s, and its lateral
+    # distance from it, (qy - c - m qx) / s, by one product
+    rot = np.array([inv_s, m * inv_s, -m * inv_s, inv_s], np.float32).reshape(2, 2)
+    along_all, lat_all = rot @ q[:2]
+    along_all -= np.float32(m * c * inv_s)
+    lat_all -= np.float32(c * inv_s)
+    h = q[2]
     alat = np.abs(lat_all)
     band = alat >= params.canopy_clearance_m
     band &= alat <= params.canopy_outer_m
@@ -83,12 +84,7 @@ def estimate_boundary(
     zone = np.flatnonzero(high)
     if zone.size < params.min_boundary_points:
         return None, "no crop canopy beside the working path in view"
-    qxz, la, sg = qx[zone], lat_all[zone], sigma[zone]
-    # position along the rail direction: (qx + m (qy - c)) / s
-    a = qy[zone] - c
-    a *= m
-    a += qxz
-    a *= inv_s
+    a, la, sg = along_all[zone], lat_all[zone], sigma[zone]
     # Without the rail the edge is not perpendicular to the axes used, and a pooled estimate
     # would find the nearer end of a slanted edge: take the front on each side separately and
     # the edge line through both.
@@ -102,10 +98,7 @@ def estimate_boundary(
     band &= alat >= FLOOR_CHECK_LAT_M
     near = np.flatnonzero(band)
     if near.size:
-        along = qy[near] - c
-        along *= m
-        along += qx[near]
-        along *= inv_s
+        along = along_all[near]
         depth_of_strip = front - float(along.min())
         strip = along < front - FLOOR_BEFORE_EDGE_M
         hn, sn = h[near], sigma[near]
@@ -169,32 +162,36 @@ def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 8) -> floa
     quantile. Points behind the front barely enter the window, so they do not pull it back.
     """
 
-    # start at the first well-populated bin of a histogram from the front
+    # start at the first well-populated bin of a histogram from the front; positions are taken
+    # relative to the front-most sample (float32 sums keep sub-micrometre precision there)
     n = a.size
     bin_m = max(float(np.add.reduce(sigma, dtype=np.float64)) / n, 0.004)
     lo = float(np.minimum.reduce(a))
-    idx = ((a - lo) * (1.0 / bin_m)).astype(np.intp)
-    counts = np.bincount(idx)
+    a = a - np.float32(lo)
+    counts = np.bincount((a * np.float32(1.0 / bin_m)).astype(np.intp))
     first = int(np.argmax(counts >= max(3.0, FRONT_SHARE * float(np.maximum.reduce(counts)))))
-    est = lo + (first + 0.5) * bin_m
+    est = (first + 0.5) * bin_m
     # what lies far behind the front never enters the window: drop it once
     keep = np.flatnonzero(a < est + 0.3 + 3.0 * float(np.maximum.reduce(sigma)))
     a, sigma = a[keep], sigma[keep]
     # sample i is in the window while a_i - sigma_i < est < a_i + 3 sigma_i
     lo_w = a - sigma
-    hi_w = sigma * 3.0
+    hi_w = sigma * np.float32(3.0)
     hi_w += a
-    # inverse-variance weights and weighted corrected samples (float64 sums)
-    sums = np.empty((2, a.size))
+    # inverse-variance weights and weighted corrected samples, summed by one product a step
+    sums = np.empty((2, a.size), np.float32)
     inv = sums[0]
     np.multiply(sigma, sigma, out=inv)
     np.divide(1.0, inv, out=inv)
     np.multiply(sigma, -_TRUNC_MEAN, out=sums[1])
     sums[1] += a
     sums[1] *= inv
+    win = np.empty(a.size, bool)
+    in_hi = np.empty(a.size, bool)
     for _ in range(iterations):
-        win = lo_w < est
-        win &= hi_w > est
+        np.less(lo_w, est, out=win)
+        np.greater(hi_w, est, out=in_hi)
+        win &= in_hi
         wsum, wa = (sums @ win).tolist()
         if wsum <= 0.0:
             break
@@ -203,4 +200,4 @@ def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 8) -> floa
             est = new
             break
         est = new
-    return est
+    return lo + est

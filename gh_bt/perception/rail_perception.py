@@ -182,7 +182,7 @@ class RailPerception:
             fields.update(rail_found=True, confidence=self._confidence(pair))
         if need_x:
             c, m = (pair.c, pair.m) if pair_ok and pair is not None else (0.0, 0.0)
-            bd, why = estimate_boundary(qx, qy, h, sigma, c, m, p, aligned=pair_ok)
+            bd, why = estimate_boundary(q, sigma, c, m, p, aligned=pair_ok)
             if why:
                 reasons.append(why if pair_ok else f"{why} (rail not found: robot axes used)")
             else:
