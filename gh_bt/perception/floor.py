@@ -88,17 +88,17 @@ def fit_floor(
     which means the floor is not in view.
     """
 
-    w = (np.abs(z) < np.maximum(start_tolerance_m, 3.0 * sigma_h)).astype(np.float64)
+    w = (np.abs(z) < np.maximum(start_tolerance_m, 3.0 * sigma_h)).astype(z.dtype)
     if np.count_nonzero(w) < min_points:
         return None
     inv_sh = 1.0 / sigma_h
     inv_var = inv_sh * inv_sh
-    design = np.empty((4, z.size))  # rows x, y, 1, z: normal equations and residuals by products
+    design = np.empty((4, z.size), z.dtype)  # rows x, y, 1, z: normal equations, residuals
     design[0] = x
     design[1] = y
     design[2] = 1.0
     design[3] = z
-    gw = np.empty((3, z.size))
+    gw = np.empty((3, z.size), z.dtype)
     scale = 1.0
     coeffs = (0.0, 0.0, 0.0)
     for it in range(iterations):
@@ -109,7 +109,7 @@ def fit_floor(
         if sol is None:
             return None
         coeffs = sol
-        rn = np.array([-sol[0], -sol[1], -sol[2], 1.0]) @ design  # z - (a x + b y + c)
+        rn = np.array([-sol[0], -sol[1], -sol[2], 1.0], z.dtype) @ design  # z - (a x + b y + c)
         if it == 0:
             u = rn / (4.685 * np.maximum(sigma_h, 0.01))
         else:

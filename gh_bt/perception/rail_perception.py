@@ -113,14 +113,17 @@ class RailPerception:
         z = sub[idx].astype(np.float32)
         z *= np.float32(cam.depth_scale)
         rays = np.take(tb.sample_rays3, idx, axis=1)  # (3, N) float32, robot frame
-        # the floor fit, in float64, on every n-th point of the coarse grid (a prefix of idx)
+        # the floor fit on every n-th point of the coarse grid (a prefix of idx)
         n_g = int(np.searchsorted(idx, tb.n_grid))
-        zg = z[: n_g : p.floor_subsample].astype(np.float64)
-        gp = rays[:, : n_g : p.floor_subsample].astype(np.float64)
-        up_g = np.abs(gp[2])
-        gp *= zg
-        gp += tb.t[:, None]
-        sigma_h = np.maximum(p.sigma(zg) * up_g, 0.001)
+        zg = z[: n_g : p.floor_subsample]
+        rg = rays[:, : n_g : p.floor_subsample]
+        gp = rg * zg
+        gp += tb.t32
+        sigma_h = zg * zg
+        sigma_h *= np.float32(p.depth_rms_coeff)
+        np.maximum(sigma_h, np.float32(p.depth_rms_min_m), out=sigma_h)
+        sigma_h *= np.abs(rg[2])
+        np.maximum(sigma_h, np.float32(0.001), out=sigma_h)
         floor = fit_floor(gp[0], gp[1], gp[2], sigma_h)
         if need_x:
             fields["roi_depth_m"] = roi_depth(depth, tb.roi_rows, tb.roi_mask, cam.depth_scale)

@@ -66,6 +66,12 @@ class CameraTables:
     xn: np.ndarray
     yn: np.ndarray
 
+    @property
+    def t32(self) -> np.ndarray:
+        """The camera position as a float32 column (3, 1)."""
+
+        return self.t.astype(np.float32)[:, None]
+
     @staticmethod
     def build(camera: CameraModel, params: PerceptionParams) -> CameraTables:
         rays = camera.robot_rays
