@@ -182,8 +182,11 @@ N_ROWS = 16
 DTYPE = np.float32
 
 #: Rows of :func:`_ray_coefficients`' matrix: per pixel ``a``, ``a (r^2 - graze^2)``,
-#: ``a r^2``, the cross term ``cr``, ``-b``, ``dt``, ``du`` and ``u0`` (see there).
-A, ARG, AR2, CR, BN, DT, DU, U0 = range(8)
+#: ``a r^2``, the cross term ``cr``, ``-b``; then the directions ``dt, du, dz`` and the offsets
+#: ``tc, u0, w0`` (constant, per pixel, constant) such that ``(T, U, W) = offsets + lam *
+#: directions`` at the hit (see :func:`_gauss_newton`).
+A, ARG, AR2, CR, BN, DT, DU, DZR, TC, U0, W0 = range(11)
+N_COEF = 11
 _COEF_IDX = np.array(
     [
         A * N_MONO + DX2, A * N_MONO + DXDY, A * N_MONO + DY2, A * N_MONO + DZ2,
@@ -194,7 +197,10 @@ _COEF_IDX = np.array(
         BN * N_MONO + HGDY,
         DT * N_MONO + DX, DT * N_MONO + DY,
         DU * N_MONO + DX, DU * N_MONO + DY,
+        DZR * N_MONO + DZ,
+        TC * N_MONO + ONE,
         U0 * N_MONO + ONE, U0 * N_MONO + HG,
+        W0 * N_MONO + ONE,
     ]
 )  # fmt: skip
 #: Share of the pipe radius within which a ray counts as grazing the pipe (no hit).
@@ -251,8 +257,8 @@ def _ray_coefficients(
     radius_m: float,
     params: PerceptionParams,
 ) -> np.ndarray:
-    """Coefficients (8, N_MONO) that turn the monomial rows into, per pixel, the rows ``A`` to
-    ``U0``: ``a, a (r^2 - graze^2), a r^2, cr, -b, dt, du, u0``.
+    """Coefficients (N_COEF, N_MONO) that turn the monomial rows into, per pixel, the rows
+    ``A`` to ``W0``: ``a, a (r^2 - graze^2), a r^2, cr, -b, dt, du, dz, tc, u0, w0``.
 
     In the cross-section of a pipe (horizontal offset from its axis ``U``, height above it
     ``W``) a ray from ``origin`` is ``U = u0 + lam du``, ``W = w0 + lam dz``; it meets the
@@ -261,9 +267,9 @@ def _ray_coefficients(
     ``b^2 - a q`` equals ``a r^2 - cr^2`` with the cross term ``cr = u0 dz - w0 du``
     (Lagrange's identity): both terms are of the size of ``r^2``, so unlike ``b^2 - a q`` it
     suffers no cancellation far away. A ray hits (does not graze) while the discriminant
-    exceeds ``a graze^2``, ``graze = 0.15 r``. ``dt = dx + m du / s`` enters the Jacobian (see
-    :func:`_gauss_newton`). Each is linear in the monomials, so all eight come out of one
-    matrix product.
+    exceeds ``a graze^2``, ``graze = 0.15 r``. ``T = tc + lam dt`` with ``dt = dx + m du / s``
+    and ``tc = ox + m k / s`` enters the Jacobian (see :func:`_gauss_newton`). Each is linear
+    in the monomials, so all of them come out of one matrix product.
     """
 
     ox, oy, oz = origin.tolist()
@@ -275,7 +281,7 @@ def _ray_coefficients(
     r2 = radius_m * radius_m
     rg = r2 * (1.0 - _GRAZE * _GRAZE)
     a_x2, a_xy = m * m * i2, -2.0 * m * i2
-    coef = np.zeros((8, N_MONO), DTYPE)
+    coef = np.zeros((N_COEF, N_MONO), DTYPE)
     coef.flat[_COEF_IDX] = [
         a_x2, a_xy, i2, 1.0,
         a_x2 * rg, a_xy * rg, i2 * rg, rg,
@@ -284,7 +290,10 @@ def _ray_coefficients(
         k * mi, -k * inv_s, -w0, -mi, inv_s,
         i2, m * i2,
         -mi, inv_s,
+        1.0,
+        ox + mi * k,
         k, -1.0,
+        w0,
     ]  # fmt: skip
     return coef
 
@@ -391,38 +400,40 @@ def _gauss_newton(
     The Jacobian of ``lam`` comes from implicit differentiation at the hit, where
     ``U = u0 + lam du``, ``W = w0 + lam dz`` and ``sqrt(disc) = -(U du + W dz)``:
     ``d lam/dc = -U / (s sq)``, ``d lam/dm = -U T / (s sq)`` with
-    ``T = x_hit + (U + hg) m / s = lam dt + ox + m k / s``, and ``d lam/d dh = -W / sq``. The
-    normal equations are formed from ``(U, T U, W)`` and ``e sq`` with weights ``w / sq^2``
-    in one product, and the constant factors ``(-1/s, -1/s, -1)`` applied to the 3x3 result.
+    ``T = x_hit + (U + hg) m / s = tc + lam dt``, and ``d lam/d dh = -W / sq``. ``T, U, W``
+    come from two array operations (:func:`_ray_coefficients`); the normal equations are
+    formed from ``(U, W, T U) / sq`` and the residual ``e`` with weights ``w`` in one product,
+    and the constant factors ``(-1/s, -1, -1/s)`` applied to the 3x3 result.
     """
 
     mono = data[:N_MONO]
-    dx, dz, z = data[DX], data[DZ], data[Z]
+    dx, z = data[DX], data[Z]
     inv_var, inv_tk = data[INV_VAR], data[INV_TK]
     n = z.size
     r = params.pipe_radius_m
-    ox, oy, oz = origin.tolist()
+    ox = float(origin[0])
     prior_dh = 1.0 / (0.02**2)
     # work rows, reused every iteration (no temporaries); t is scratch
-    work = np.empty((21, n), DTYPE)
-    disc, sq, lam, t, e, w, px = work[:7]
-    res = work[7:15]  # the rows A..U0 of _ray_coefficients; u0 becomes U in place
-    a, arg, ar2, cr, bn, dt, du, u = res
-    ge = work[14:18]  # U, T U, W, e sq: the Jacobian's rows (up to constant factors), e sq
-    tu, wz, es = work[15:18]
-    gw = work[18:21]
+    work = np.empty((N_COEF + 13, n), DTYPE)
+    res = work[:N_COEF]  # the rows A..W0 of _ray_coefficients
+    a, arg, ar2, cr, bn = res[:DT]
+    dirs, offs = res[DT : DZR + 1], res[TC : W0 + 1]
+    disc, sq, lam, t, w = work[N_COEF : N_COEF + 5]
+    jac = work[N_COEF + 5 : N_COEF + 10]  # T, U, W, T U, e
+    tt, uu, tu, e = jac[0], jac[1], jac[3], jac[4]
+    gw = work[N_COEF + 10 :]
     ok = np.empty(n, bool)
-    down = dz < 0.0
-    need_down = not bool(down.all())  # window pixels lie below the horizon: all, as a rule
+    need_down = None
     it = 0
     for it in range(1, iterations + 1):
         inv_s = 1.0 / math.sqrt(1.0 + m * m)
-        k = (oy - c - m * ox) * inv_s
-        w0 = oz - (params.pipe_height_m + dh)
         np.matmul(_ray_coefficients(origin, c, m, dh, r, params), mono, out=res)
         # a hit needs the discriminant a r^2 - cr^2 clearly positive (not grazing)
         np.multiply(cr, cr, out=t)
         np.less(t, arg, out=ok)
+        if need_down is None:  # window pixels lie below the horizon: all, as a rule
+            down = res[DZR] < 0.0
+            need_down = not bool(down.all())
         if need_down:
             ok &= down
         np.subtract(ar2, t, out=disc)
@@ -438,27 +449,23 @@ def _gauss_newton(
         w *= w
         w *= inv_var
         w *= ok
-        # Jacobian rows U, T U, W (see the docstring)
-        np.multiply(lam, du, out=t)
-        u += t
-        np.multiply(lam, dt, out=t)
-        t += ox + m * inv_s * k
-        np.multiply(u, t, out=tu)
-        np.multiply(lam, dz, out=wz)
-        wz += w0
-        np.divide(w, disc, out=t)
-        np.multiply(e, sq, out=es)
-        np.multiply(ge[:3], t, out=gw)
-        (m00, m01, m02, r0), (_, m11, m12, r1), (_, _, m22, r2) = (gw @ ge.T).tolist()
+        # Jacobian rows (up to constant factors) scaled by 1 / sq, then the normal equations
+        np.multiply(dirs, lam, out=jac[:3])
+        jac[:3] += offs
+        np.multiply(uu, tt, out=tu)
+        jac[1:4] /= sq
+        np.multiply(jac[1:4], w, out=gw)
+        (m00, m01, m02, r0), (_, m11, m12, r1), (_, _, m22, r2) = (gw @ jac[1:].T).tolist()
+        i2 = inv_s * inv_s
+        m00 *= i2
         if m00 <= 0.0:
             break
-        i2 = inv_s * inv_s
-        m01 *= i2
-        m02 *= inv_s
+        m01 *= inv_s
+        m02 *= i2
         m12 *= inv_s
         step = solve3(
-            ((m00 * i2, m01, m02), (m01, m11 * i2, m12), (m02, m12, m22 + prior_dh)),
-            (-inv_s * r0, -inv_s * r1, -r2 - prior_dh * dh),
+            ((m00, m02, m01), (m02, m22 * i2, m12), (m01, m12, m11 + prior_dh)),
+            (-inv_s * r0, -inv_s * r2, -r1 - prior_dh * dh),
         )
         if step is None:
             break
@@ -468,7 +475,7 @@ def _gauss_newton(
         dh = min(max(dh + om * step[2], -_DH_MAX), _DH_MAX)
         if it >= 2 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
             break
-    np.multiply(lam, dx, out=px)
+    px = lam * dx
     px += ox
     return c, m, dh, it, (ok, e, w, px)
 
@@ -484,7 +491,7 @@ def _raised_fractions(
 
     r = params.pipe_radius_m
     coef = _ray_coefficients(pix.origin, c, m, dh, r, params)
-    du, u0 = coef[DU : U0 + 1] @ pix.data[:N_MONO]
+    du, u0 = coef[DU : U0 + 1 : U0 - DU] @ pix.data[:N_MONO]
     # horizontal offset of each measured point from its pipe's axis: u0 + z du
     z, sigma = pix.data[Z], pix.data[SIGMA]
     du *= z

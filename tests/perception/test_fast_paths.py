@@ -71,7 +71,8 @@ def test_ray_coefficients_match_the_ray_circle_equation() -> None:
     pix = PipePixels.from_rays(np.array([0.9, 0.02, 0.5]), data, n // 2, p.gauge_m)
     c, m, dh, radius = 0.03, 0.05, 0.004, 0.04
     coef = _ray_coefficients(pix.origin, c, m, dh, radius, p)
-    a, arg, ar2, cr, bn, dt, du, u0 = coef.astype(np.float64) @ pix.data[:N_MONO].astype(np.float64)
+    rows = coef.astype(np.float64) @ pix.data[:N_MONO].astype(np.float64)
+    a, arg, ar2, cr, bn, dt, du, dz, tc, u0, w0_row = rows
     ox, oy, oz = pix.origin
     s = math.sqrt(1.0 + m * m)
     hg = pix.data[HG]
@@ -93,6 +94,10 @@ def test_ray_coefficients_match_the_ray_circle_equation() -> None:
     assert np.allclose(cr, u0_ref * d[DZ] - w0 * du_ref, atol=tol)
     assert np.allclose(ar2 - cr**2, b_ref**2 - a_ref * q_ref, atol=1e-5)
     assert np.allclose(dt, d[DX] + m * du_ref / s, atol=tol)
+    assert np.allclose(dz, d[DZ], atol=tol)
+    assert np.allclose(w0_row, w0, atol=tol)
+    k = (oy - c - m * ox) / s
+    assert np.allclose(tc, ox + m * k / s, atol=tol)
     assert np.allclose(pix.data[INV_VAR], 1.0 / d[SIGMA] ** 2, rtol=1e-6)
     assert np.allclose(pix.data[INV_TK], 1.0 / (4.685 * d[SIGMA]), rtol=1e-6)
 
