@@ -69,8 +69,8 @@ class PerceptionParams:
     coarse_stride: tuple[int, int] = (10, 10)
     far_stride: tuple[int, int] = (4, 3)
     far_floor_m: float = 1.8
-    floor_subsample: int = 2
-    fine_row_density_m: float = 1.2
+    floor_subsample: int = 3
+    fine_row_density_m: float = 2.0
     fine_samples_per_row: int = 7
     fine_margin_m: float = 0.035
 
