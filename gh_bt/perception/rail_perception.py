@@ -17,6 +17,7 @@ Pipeline (all in numpy, no Python loop over pixels):
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -40,6 +41,7 @@ from gh_bt.perception.rails import (
     PipePixels,
     Z,
     fit_pair_rays,
+    search_grid,
     search_pair,
 )
 from gh_bt.perception.tables import CameraTables
@@ -67,6 +69,9 @@ class RailPerception:
         self._rows = np.arange(k.height)
         self._yn = (self._rows - k.ppy) / k.fy  # normalised image y of each row
         self._xn32 = self.tables.xn.astype(DTYPE)  # ... and image x of each column
+        self._win_rows = window_rows(camera, self.params)
+        self._grid = search_grid(self.params)
+        self._win_rows_list = self._win_rows.tolist()
         self._rot = camera.mount.rotation
         self._trans = camera.mount.translation
         self._rot_l = self._rot.tolist()
@@ -154,7 +159,7 @@ class RailPerception:
         first_why = ""
         best_conf = -1.0
         qx_min = 0.0
-        for guess in search_pair(qx, qy, h, sigma_up, p):
+        for guess in search_pair(qx, qy, h, sigma_up, p, grid=self._grid):
             if not tried:
                 tried = True
                 qx_min = float(qx.min())
@@ -179,10 +184,10 @@ class RailPerception:
                 reasons.append(first_why)
         if pair_ok and need_rail:
             assert pair is not None
-            fields.update(self._rail_fields(floor, pair, want))
+            fields.update(self._rail_fields(floor, pair, want, best_conf))
         elif pair_ok:
             assert pair is not None
-            fields.update(rail_found=True, confidence=self._confidence(pair))
+            fields.update(rail_found=True, confidence=best_conf)
         if need_x:
             c, m = (pair.c, pair.m) if pair_ok and pair is not None else (0.0, 0.0)
             bd, why = estimate_boundary(q, sigma, c, m, p, aligned=pair_ok)
@@ -292,18 +297,16 @@ class RailPerception:
         if len(spans) < 2:
             return None
         (l0, l1), (r0, r1) = spans
-        n_l = l1 - l0
-        rows = np.concatenate((self._rows[l0:l1], self._rows[r0:r1]))
+        wr, wl = self._win_rows, self._win_rows_list
+        i0, i1 = bisect.bisect_left(wl, l0), bisect.bisect_left(wl, l1)
+        j0, j1 = bisect.bisect_left(wl, r0), bisect.bisect_left(wl, r1)
+        n_l = i1 - i0
+        rows = np.concatenate((wr[i0:i1], wr[j0:j1]))
         yn = self._yn[rows]
-        zr = np.empty(rows.size)
+        zr = np.empty(rows.size)  # optical depth of the axis point each row sees
         zr[:n_l] = cz[0]
         zr[n_l:] = cz[1]
         zr /= ody - yn * odz
-        step = np.rint(p.fine_row_density_m / zr)
-        np.clip(step, 1.0, 8.0, out=step)
-        keep = np.flatnonzero(rows % step.astype(np.intp) == 0)
-        n_l = int(np.searchsorted(keep, n_l))
-        rows, zr, yn = rows[keep], zr[keep], yn[keep]
         # the axis' column in each row, affine in yn on each side
         ur = np.empty(rows.size)
         np.multiply(yn[:n_l], ux1[0], out=ur[:n_l])
@@ -357,7 +360,9 @@ class RailPerception:
             vals.append(support * extent * quality * (1.0 - st.raised_fraction))
         return float(min(vals))
 
-    def _rail_fields(self, floor: FloorPlane, fit: PairFit, want: Correction | None) -> dict:
+    def _rail_fields(
+        self, floor: FloorPlane, fit: PairFit, want: Correction | None, confidence: float
+    ) -> dict:
         """Measurements derived from the fitted centreline (plain floats: 3-vectors are cheaper
         in Python than in numpy)."""
 
@@ -369,7 +374,7 @@ class RailPerception:
         d = (r00 + r01 * fit.m, r10 + r11 * fit.m, r20 + r21 * fit.m)
         fields: dict[str, float | bool | None] = {
             "rail_found": True,
-            "confidence": self._confidence(fit),
+            "confidence": confidence,
         }
         if want in (None, Correction.Y):
             fields["lateral_offset_m"] = a[1] - a[0] * d[1] / d[0]
@@ -415,3 +420,22 @@ class RailPerception:
         if pz <= 1e-6:
             return None
         return k.fx * (ao[0] + s * do[0]) / pz + k.ppx
+
+
+def window_rows(camera: CameraModel, params: PerceptionParams) -> np.ndarray:
+    """Image rows the pipe windows sample (ascending): row ``v`` is taken when
+    ``v % round(fine_row_density_m / z)`` is 0 (the step clipped to 1..8), ``z`` the optical
+    depth at which the row's centre pixel sees the level floor plane at pipe height: dense far
+    away, where each pixel carries less, sparse near. Rows that see no floor at that height
+    (above the horizon) are all taken; no pipe is seen there anyway.
+    """
+
+    k = camera.intrinsics
+    yn = (np.arange(k.height) - k.ppy) / k.fy
+    optical = np.stack([np.zeros_like(yn), yn, np.ones_like(yn)])
+    rz = (camera.mount.rotation @ optical)[2]
+    drop = float(camera.mount.z) - params.pipe_height_m
+    with np.errstate(divide="ignore"):
+        z = np.where(rz < -1e-9, drop / -rz, np.inf)
+    step = np.clip(np.rint(params.fine_row_density_m / z), 1.0, 8.0).astype(np.intp)
+    return np.flatnonzero(np.arange(k.height) % step == 0)

@@ -80,6 +80,7 @@ def search_pair(
     sigma: np.ndarray,
     params: PerceptionParams,
     max_candidates: int = 3,
+    grid: _SearchGrid | None = None,
 ) -> Iterator[PairGuess]:
     """Coarse search for rail pairs among raised floor-frame points, best first.
 
@@ -92,7 +93,7 @@ def search_pair(
     """
 
     r = params.pipe_radius_m
-    g = _search_grid(params)
+    g = grid or _search_grid(params)
     lo_h = params.pipe_height_m - r - 0.01
     reach = g.half_span + g.max_slope * float(qx.max(initial=0.0))
     hi_h = sigma * 2.0
@@ -152,6 +153,12 @@ class _SearchGrid:
     partner_flat: np.ndarray  # (K, n_win) flat index of the window a gauge to the left (clipped)
     allowed: np.ndarray  # (K, n_win) 1 where the partner exists and the centre is in range
     centre: np.ndarray  # (K, n_win) pair centre offset (m)
+
+
+def search_grid(params: PerceptionParams) -> _SearchGrid:
+    """The slope fan and bins :func:`search_pair` uses for ``params`` (build once, pass in)."""
+
+    return _search_grid(params)
 
 
 @functools.lru_cache(maxsize=16)
