@@ -27,16 +27,21 @@ from gh_bt.perception.params import PerceptionParams
 
 _BIN_M = 0.01
 _WINDOW_BINS = 6
+#: Slope step of the pair search's fan (deg). The wide first step of the fit corrects the guess
+#: by up to half a step easily (its Tukey scale is at least 9 cm); a 1-degree fan gave no better
+#: fit (lateral RMSE 1.51 / 1.68 mm against 1.38 / 1.63 mm, seeds 7 / 11) for twice the histogram.
+_SLOPE_STEP_DEG = 2.0
 _TUKEY = 4.685
 #: Largest correction of the pipe height relative to the fitted floor (m).
 _DH_MAX = 0.025
-#: Over-relaxation of the fine Gauss-Newton step after the first. The Tukey weights change with
+#: Over-relaxation of the fine Gauss-Newton steps after the first. The Tukey weights change with
 #: the fit, so the iteration approaches its fixed point linearly: each step about 0.3-0.4 times
-#: the previous one (measured on the evaluation frames), and a step scaled by 1 / (1 - 0.35)
-#: would land on the fixed point. With two fine steps, the second scaled by 1.6, the evaluation
-#: frames (seeds 7 and 11) gave lateral RMSE 1.60 / 1.71 mm; three steps (the second and third
-#: scaled by 1.3) gave 1.52 / 1.68 mm for one more step's time (about 4 % of the frame).
-_OVER_RELAX = 1.6
+#: the previous one (measured on the evaluation frames). A step scaled by 1.3 (below the
+#: 1 / (1 - 0.35) that would land on the fixed point) gets as close in three steps as four
+#: plain ones. Two steps are not enough from the 2-degree search grid: the result then depends
+#: on the scale (lateral RMSE 2.0-2.6 mm for scales 1.3-1.75 on the evaluation frames, against
+#: 1.4-1.6 mm with three).
+_OVER_RELAX = 1.3
 #: The wide step works on every third window pixel: the coarse guess needs no more (every
 #: second pixel gave the same RMSE on the evaluation frames, within 0.03 mm).
 _WIDE_STRIDE = 3
@@ -163,7 +168,7 @@ def search_grid(params: PerceptionParams) -> _SearchGrid:
 
 @functools.lru_cache(maxsize=16)
 def _search_grid(params: PerceptionParams) -> _SearchGrid:
-    n_slopes = 2 * int(math.ceil(math.degrees(params.max_yaw))) + 1
+    n_slopes = 2 * int(math.ceil(math.degrees(params.max_yaw) / _SLOPE_STEP_DEG)) + 1
     slopes = np.tan(np.linspace(-params.max_yaw, params.max_yaw, n_slopes))
     half_span = params.max_lateral_m + params.gauge_m / 2.0 + 0.1
     n_bins = int(math.ceil(2.0 * half_span / _BIN_M))
@@ -313,7 +318,7 @@ def fit_pair_rays(
     start: PairGuess | PairFit,
     params: PerceptionParams,
     *,
-    iterations: int = 2,
+    iterations: int = 3,
     margin_m: float = 0.012,
 ) -> PairFit:
     """Refine the pair by comparing measured depth with the depth the model predicts per pixel.
