@@ -30,19 +30,18 @@ def roi_depth(
     ``mask`` (the shape of that strided view) is True (:func:`gh_bt.perception.tables.roi_pixels`).
     """
 
-    view = depth[rows[0] : rows[1] : 2, ::2]
-    sel = view > 0
-    sel &= mask
-    d = view[sel]
-    n = d.size
+    d = depth[rows[0] : rows[1] : 2, ::2][mask]
+    n = int(np.count_nonzero(d))
     if n == 0:
         return None
+    # the invalid pixels (0) sort first: the median of the valid ones sits n0 further on
+    n0 = d.size - n
     k = n // 2
+    part = np.partition(d, n0 + k)
     if n % 2:
-        med = float(np.partition(d, k)[k])
-    else:
-        part = np.partition(d, (k - 1, k))
-        med = 0.5 * (float(part[k - 1]) + float(part[k]))
+        med = float(part[n0 + k])
+    else:  # the largest value below the (n0 + k)-th is the (n0 + k - 1)-th
+        med = 0.5 * (float(np.maximum.reduce(part[: n0 + k])) + float(part[n0 + k]))
     return med * depth_scale
 
 

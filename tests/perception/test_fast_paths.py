@@ -192,6 +192,12 @@ def test_roi_depth_is_the_median_of_the_valid_roi_pixels() -> None:
     d = depth.ravel()[tb.roi_flat]
     expected = float(np.median(d[d > 0])) * CAM.depth_scale
     assert roi_depth(depth, tb.roi_rows, tb.roi_mask, CAM.depth_scale) == expected
+    for n_valid in (1, 2, 7, 8):  # odd and even counts, most of the ROI invalid
+        depth[:] = 0
+        pick = rng.choice(tb.roi_flat, n_valid, replace=False)
+        depth.ravel()[pick] = rng.integers(1, 5000, n_valid)
+        expected = float(np.median(depth.ravel()[pick])) * CAM.depth_scale
+        assert roi_depth(depth, tb.roi_rows, tb.roi_mask, CAM.depth_scale) == expected
     depth[:] = 0
     assert roi_depth(depth, tb.roi_rows, tb.roi_mask, CAM.depth_scale) is None
 
