@@ -34,8 +34,9 @@ class PerceptionParams:
         far_stride, far_floor_m: a denser grid is added where the nominal floor is farther
             than far_floor_m (m) from the camera, where pipes are only a few pixels wide.
         fine_row_density_m: rows along each predicted pipe image are taken every
-            ``round(fine_row_density_m / z)`` rows (1..8) at optical depth z (m): sparse near,
-            dense far, where each pixel carries less information.
+            ``round(fine_row_density_m / z)`` rows (1..8), z the optical depth (m) at which the
+            row sees the level floor at pipe height: sparse near, dense far, where each pixel
+            carries less information (see ``rail_perception.window_rows``).
         fine_samples_per_row: pixels sampled per row across each pipe's window.
         fine_margin_m: the window spans the pipe diameter plus this margin either side (m).
 
