@@ -336,7 +336,7 @@ class RailPerception:
             np.take(self._xn32, ci[good], out=opt[0])
             np.take(yn.astype(DTYPE), good // self._k.size, out=opt[1])
             opt[2] = 1.0
-            np.matmul((floor.rotation.T @ self._rot).astype(DTYPE), opt, out=rays)
+            np.matmul(a_mat.T.astype(DTYPE), opt, out=rays)  # floor.rotation.T @ R_cam
         else:
             flat = flat.ravel()[good]
             np.matmul(floor.rotation.T.astype(DTYPE), np.take(tb.rays3, flat, axis=1), out=rays)
