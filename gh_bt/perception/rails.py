@@ -100,12 +100,12 @@ def search_pair(
     r = params.pipe_radius_m
     g = grid or _search_grid(params)
     lo_h = params.pipe_height_m - r - 0.01
-    reach = g.half_span + g.max_slope * float(qx.max(initial=0.0))
     hi_h = sigma * 2.0
     hi_h += params.pipe_height_m + r + 0.02
     sel = h < hi_h
     sel &= h > lo_h
-    sel &= np.abs(qy) < reach
+    # (points too far to the side for any slope of the fan land in the histogram's outer bins,
+    # which are dropped, so they need no test of their own)
     band = np.flatnonzero(sel)
     if band.size < 4:
         return iter(())
@@ -151,7 +151,6 @@ class _SearchGrid:
 
     slopes: np.ndarray
     slopes_bins: np.ndarray  # (K,) float32 slopes / bin width
-    max_slope: float
     half_span: float
     n_bins: int
     row_base: np.ndarray  # (K, 1) offset of each slope's histogram row (n_bins + 2 long)
@@ -179,7 +178,7 @@ def _search_grid(params: PerceptionParams) -> _SearchGrid:
     centre = -half_span + (j + _WINDOW_BINS / 2.0 + gap[:, None] / 2.0) * _BIN_M
     allowed = ((jl < n_win) & (np.abs(centre) <= params.max_lateral_m)).astype(np.int64)
     return _SearchGrid(
-        slopes, (slopes / _BIN_M).astype(np.float32), float(slopes[-1]), half_span, n_bins,
+        slopes, (slopes / _BIN_M).astype(np.float32), half_span, n_bins,
         (np.arange(n_slopes) * (n_bins + 2))[:, None],
         np.minimum(jl, n_win - 1) + (np.arange(n_slopes) * n_win)[:, None], allowed, centre,
     )  # fmt: skip
