@@ -162,7 +162,7 @@ def front_surface(a: np.ndarray, sigma: np.ndarray, iterations: int = 6) -> floa
     The iteration converges slowly (each change about 0.7 times the previous) and stops after
     ``iterations`` steps, a little short of its fixed point on the front side: on the evaluation
     frames that measured no worse than running it to convergence (boundary RMSE 6.5 mm after
-    6 steps, 6.6 mm after 8, 7.0 mm converged; seed 7).
+    6 steps, 6.6 mm after 8, 7.0 mm converged; seed 7, measured with the 1-degree pair search).
     """
 
     # start at the first well-populated bin of a histogram from the front; positions are taken

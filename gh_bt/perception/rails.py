@@ -508,7 +508,7 @@ def _raised_fractions(
 
     r = params.pipe_radius_m
     coef = _ray_coefficients(pix.origin, c, m, dh, r, params)
-    du, u0 = coef[DU : U0 + 1 : U0 - DU] @ pix.data[:N_MONO]
+    du, u0 = coef[[DU, U0]] @ pix.data[:N_MONO]
     # horizontal offset of each measured point from its pipe's axis: u0 + z du
     z, sigma = pix.data[Z], pix.data[SIGMA]
     du *= z

@@ -22,7 +22,7 @@ class CameraTables:
     Attributes:
         rx, ry, rz: robot-frame ray components per pixel for unit optical depth, (H, W) float32,
             so pixel (v, u) with depth z (m) sees ``t + z * (rx, ry, rz)[v, u]``.
-        t: camera position in the robot frame (m).
+        t: camera position in the robot frame (m); t32: the same as a float32 column (3, 1).
         sample_flat: flat pixel indices of the sparse sample set: first the coarse grid
             (``n_grid`` pixels, used for the floor fit), then a denser grid where the nominal
             floor is far away (``far_floor_m`` .. ``max_range_m``), where distant pipes are only
@@ -51,6 +51,7 @@ class CameraTables:
     ry: np.ndarray
     rz: np.ndarray
     t: np.ndarray
+    t32: np.ndarray
     sample_flat: np.ndarray
     n_grid: int
     ref_row: int
@@ -65,12 +66,6 @@ class CameraTables:
     separable: bool
     xn: np.ndarray
     yn: np.ndarray
-
-    @property
-    def t32(self) -> np.ndarray:
-        """The camera position as a float32 column (3, 1)."""
-
-        return self.t.astype(np.float32)[:, None]
 
     @staticmethod
     def build(camera: CameraModel, params: PerceptionParams) -> CameraTables:
@@ -121,7 +116,8 @@ class CameraTables:
         roi_mask[(rv - roi_v0) // 2, ru // 2] = True
         k = camera.intrinsics
         return CameraTables(
-            rx, ry, rz, camera.mount.translation.astype(np.float64), sample_flat,
+            rx, ry, rz, camera.mount.translation.astype(np.float64),
+            camera.mount.translation.astype(np.float32)[:, None], sample_flat,
             int(grid.sum()), ref_row, roi_flat, (roi_v0, roi_v1), roi_mask,
             np.stack([rx.ravel(), ry.ravel(), rz.ravel()]).astype(np.float32),
             np.stack([crx, cry, crz]).astype(np.float32),
