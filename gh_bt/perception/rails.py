@@ -98,7 +98,7 @@ def search_pair(
     """
 
     r = params.pipe_radius_m
-    g = grid or _search_grid(params)
+    g = grid or search_grid(params)
     lo_h = params.pipe_height_m - r - 0.01
     hi_h = sigma * 2.0
     hi_h += params.pipe_height_m + r + 0.02
@@ -159,14 +159,10 @@ class _SearchGrid:
     centre: np.ndarray  # (K, n_win) pair centre offset (m)
 
 
+@functools.lru_cache(maxsize=16)
 def search_grid(params: PerceptionParams) -> _SearchGrid:
     """The slope fan and bins :func:`search_pair` uses for ``params`` (build once, pass in)."""
 
-    return _search_grid(params)
-
-
-@functools.lru_cache(maxsize=16)
-def _search_grid(params: PerceptionParams) -> _SearchGrid:
     n_slopes = 2 * int(math.ceil(math.degrees(params.max_yaw) / _SLOPE_STEP_DEG)) + 1
     slopes = np.tan(np.linspace(-params.max_yaw, params.max_yaw, n_slopes))
     half_span = params.max_lateral_m + params.gauge_m / 2.0 + 0.1
