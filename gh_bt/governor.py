@@ -29,6 +29,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass
 
+from gh_bt.control.braking import stopping_speed
 from gh_bt.description import RobotDescription
 from gh_bt.messages import ZERO_VELOCITY, BodyVelocity, SensorSnapshot, WheelSet
 
@@ -62,14 +63,6 @@ class Decision:
     @property
     def intervened(self) -> bool:
         return bool(self.reasons)
-
-
-def stopping_speed(distance_m: float, decel_m_s2: float, lag_s: float) -> float:
-    """Largest speed (m/s) that stops within ``distance_m``: solves v*lag + v^2/(2a) = d."""
-
-    if distance_m <= 0.0:
-        return 0.0
-    return decel_m_s2 * (-lag_s + math.sqrt(lag_s * lag_s + 2.0 * distance_m / decel_m_s2))
 
 
 class Governor:
