@@ -23,8 +23,8 @@ from gh_bt.behaviours.base import (
     MissionContext,
     finite_or_none,
 )
+from gh_bt.behaviours.schema import Param, register, seconds
 from gh_bt.messages import Correction, WheelSet
-from gh_bt.trees.schema import Param, register, seconds
 
 
 @register(

@@ -23,10 +23,10 @@ from gh_bt.behaviours.base import (
     MissionContext,
 )
 from gh_bt.behaviours.laws import LawSpec, error_gain, make_law
+from gh_bt.behaviours.schema import DEG, Param, register, seconds, speed
 from gh_bt.estimation.sensitivity import cx_error_px, vx_error_px
 from gh_bt.messages import Correction, RailMeasurement
 from gh_bt.perception.boundary import EDGE_NOT_IN_VIEW
-from gh_bt.trees.schema import DEG, Param, register, seconds, speed
 
 CONTROLLER = Param(
     "controller", "choice", unit="", choices=("pid", "bangbang"), inherit="controller",

@@ -23,8 +23,8 @@ from gh_bt.behaviours.base import (
     Action,
     MissionContext,
 )
+from gh_bt.behaviours.schema import Param, register, seconds, speed
 from gh_bt.messages import WheelSet
-from gh_bt.trees.schema import Param, register, seconds, speed
 
 
 class _Ramp:

@@ -26,9 +26,9 @@ from gh_bt.behaviours.base import (
 )
 from gh_bt.behaviours.corrections import entry_offset_m
 from gh_bt.behaviours.motion import RANGE_NOISE_ALLOWANCE_M, RESPONSE_LATENCY_S, _Ramp
+from gh_bt.behaviours.schema import Param, register, seconds, speed
 from gh_bt.control.braking import stopping_speed
 from gh_bt.messages import Correction, WheelSet
-from gh_bt.trees.schema import Param, register, seconds, speed
 
 
 @register(

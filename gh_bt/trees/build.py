@@ -11,9 +11,10 @@ from typing import Any
 
 import py_trees
 
+from gh_bt.behaviours import registry
+from gh_bt.behaviours.schema import BehaviourType
 from gh_bt.trees.mission import NodeSpec
 from gh_bt.trees.nodes import ClockTimeout, ForEachRail, Recovery
-from gh_bt.trees.schema import BehaviourType, registry
 
 
 def resolve_params(

@@ -9,8 +9,9 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from gh_bt.behaviours import registry
+from gh_bt.behaviours.schema import BehaviourType
 from gh_bt.trees.mission import MissionParams
-from gh_bt.trees.schema import BehaviourType, registry
 
 NODE_TYPES: tuple[tuple[str, str, str], ...] = (
     ("sequence", "`memory` (default true), `name`, `children`", "Runs its children in order; fails at the first that fails. A plain list is shorthand for `children`."),

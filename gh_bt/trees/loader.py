@@ -32,10 +32,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gh_bt.behaviours import registry
+from gh_bt.behaviours.schema import BehaviourType, Param
 from gh_bt.config import Section, did_you_mean, type_name
 from gh_bt.errors import Location, MissionError
 from gh_bt.trees.mission import Layout, Mission, MissionParams, NodeSpec
-from gh_bt.trees.schema import BehaviourType, Param, registry
 from gh_bt.yamlio import LocDict, LocList, load_yaml, loads_yaml, location_of
 
 COMPOSITES = ("sequence", "selector", "parallel")

@@ -12,17 +12,17 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from gh_bt.behaviours import registry
 from gh_bt.config import Section
 from gh_bt.drivers import tf03_protocol as tf03
 from gh_bt.drivers.proximity import SerialLineInput
 from gh_bt.errors import ConfigError, DriverError, MissionError
 from gh_bt.executive import stale_inputs
-from gh_bt.governor import Governor, GovernorLimits
+from gh_bt.executive.governor import Governor, GovernorLimits
 from gh_bt.messages import BodyVelocity, SensorSnapshot, WheelSet
 from gh_bt.sim.faults import KINDS, FaultPlan
 from gh_bt.sim.world import World
 from gh_bt.trees.loader import loads_mission
-from gh_bt.trees.schema import registry
 from gh_bt.yamlio import loads_yaml
 from tests.faults.helpers import DESC
 

@@ -4,6 +4,9 @@ Every behaviour a mission can name is registered here with a :class:`BehaviourTy
 kind (action or condition), a one-line summary, the sensors it needs (the safety governor checks
 their age while it runs) and a tuple of :class:`Param`. The loader validates a mission against
 the registry, ``gh-bt behaviours`` prints it, and ``docs/missions.md`` is generated from it.
+This module imports nothing of gh-bt: every behaviour module registers itself with
+:func:`register`, and the mission trees read the registry through
+:func:`gh_bt.behaviours.registry`.
 
 Parameter values in YAML carry their unit in the name (``speed_m_s``, ``timeout_s``,
 ``rate_deg_s``); a :class:`Param` with ``si_scale`` converts YAML text units (degrees) to SI
@@ -17,6 +20,17 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
+
+__all__ = [
+    "DEG",
+    "PARAM_TYPES",
+    "REGISTRY",
+    "BehaviourType",
+    "Param",
+    "register",
+    "seconds",
+    "speed",
+]
 
 PARAM_TYPES = ("number", "integer", "boolean", "string", "choice")
 
@@ -158,7 +172,8 @@ class BehaviourType:
         }
 
 
-#: Every behaviour type by name. Filled by :func:`register` when gh_bt.behaviours is imported.
+#: Every behaviour type by name. Filled by :func:`register` when a behaviour module is imported
+#: (:func:`gh_bt.behaviours.registry` imports the built-in ones first).
 REGISTRY: dict[str, BehaviourType] = {}
 
 
@@ -186,11 +201,3 @@ def register(
         return cls
 
     return deco
-
-
-def registry() -> dict[str, BehaviourType]:
-    """The full registry (imports gh_bt.behaviours so that every built-in type is there)."""
-
-    import gh_bt.behaviours  # noqa: F401  (registers the built-in behaviours)
-
-    return REGISTRY
