@@ -91,14 +91,14 @@ def build_for_display(mission: Any) -> Any:
     from gh_bt.behaviours.base import MissionContext
     from gh_bt.clock import ManualClock
     from gh_bt.description import RobotDescription
-    from gh_bt.executive import _gains_for
+    from gh_bt.executive import gains_for
 
     ctx = MissionContext(
         clock=ManualClock(),
         description=RobotDescription.load(mission.robot),
         layout=mission.layout,
         params=mission.params,
-        gains=_gains_for(mission),
+        gains=gains_for(mission),
     )
     return mission.build(ctx)
 
@@ -231,6 +231,7 @@ def _estop_on_sigterm(ex: Any) -> Any:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    from gh_bt.evaluation.observer import RunTruth
     from gh_bt.executive import Executive
     from gh_bt.trees import load_mission
 
@@ -251,7 +252,13 @@ def cmd_run(args: argparse.Namespace) -> int:
         tty = sys.stdout.isatty() and not args.no_live
         live = LiveView(sys.stdout if tty else sys.stderr, tty)
     try:
-        ex = Executive(mission, robot, log=args.log, on_tick=live, record_path=bool(args.plot))
+        ex = Executive(
+            mission,
+            robot,
+            log=args.log,
+            on_tick=live,
+            observers=RunTruth.of(robot, path=bool(args.plot)),
+        )
         with _estop_on_sigterm(ex):
             summary = ex.run(args.time_limit)
         if live is not None and live.tty:

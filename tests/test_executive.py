@@ -16,7 +16,7 @@ from gh_bt.control.braking import stopping_speed
 from gh_bt.description import RobotDescription
 from gh_bt.errors import MissionError
 from gh_bt.executive import Executive, run_mission
-from gh_bt.governor import Governor
+from gh_bt.executive.governor import Governor
 from gh_bt.messages import BodyVelocity, SensorSnapshot, WheelSet
 from gh_bt.testing import FakePerception, FakeRobot, Harness
 from gh_bt.trees import parse_mission

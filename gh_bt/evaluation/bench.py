@@ -301,12 +301,13 @@ def bench_sim_step(mission_path: str, repeat: int) -> dict[str, Any]:
 def bench_realtime(mission_path: str) -> dict[str, Any]:
     """Real-time factor of a full mission in the simulator with perception."""
 
+    from gh_bt.evaluation.observer import RunTruth
     from gh_bt.executive import run_mission
 
     mission = _load(mission_path)
     robot = _sim_robot(mission, "night", 2)
     try:
-        s = run_mission(mission, robot)
+        s = run_mission(mission, robot, observers=RunTruth.of(robot))
     finally:
         robot.close()
     return {

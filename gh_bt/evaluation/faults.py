@@ -182,7 +182,7 @@ def run_fault_trial(spec: FaultTrialSpec, log: Any = None) -> FaultTrialResult:
     """Run one fault trial (module level: it travels to the worker processes); ``log``: the
     executive's JSON-lines log (a path), for looking into one trial."""
 
-    from gh_bt.evaluation.observer import TruthObserver
+    from gh_bt.evaluation.observer import RunTruth, TruthObserver
     from gh_bt.evaluation.runner import arrival_pose, make_robot
     from gh_bt.executive import run_mission
     from gh_bt.trees import load_mission
@@ -210,7 +210,9 @@ def run_fault_trial(spec: FaultTrialSpec, log: Any = None) -> FaultTrialResult:
     )
     observer = TruthObserver.for_robot(robot, path_every_s=spec.path_every_s)
     try:
-        summary = run_mission(mission, robot, on_tick=observer, log=log)
+        summary = run_mission(
+            mission, robot, on_tick=observer, log=log, observers=RunTruth.of(robot)
+        )
         # leave the robot alone a while: a safe stop stays stopped
         robot.clock.sleep_until(robot.clock.now() + SETTLE_AFTER_S)
     finally:

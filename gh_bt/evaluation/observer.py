@@ -1,5 +1,8 @@
 """Watches a mission run tick by tick and records ground truth at the moments the thesis measures.
 
+:class:`RunTruth` (at the end of this module) adds the simulator's truth to a run's rail records
+and summary, for every run in the simulator.
+
 :class:`TruthObserver` is an ``on_tick`` callback for :class:`gh_bt.executive.Executive`. After
 every tick it looks at the status of the correction and rail-entry behaviours; on a status change
 it reads the robot's *true* pose (simulator only) and turns it into the measures of
@@ -40,19 +43,25 @@ The observer only reads; it never commands the robot.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable
 from typing import Any
 
 from py_trees.common import Status
 
-from gh_bt.behaviours.corrections import AlignY, AlignYaw, ApproachEdge
+from gh_bt.behaviours.corrections.align_y import AlignY
+from gh_bt.behaviours.corrections.align_yaw import AlignYaw
+from gh_bt.behaviours.corrections.approach_edge import ApproachEdge
 from gh_bt.behaviours.rail import EnterRail, EscapeRail
 from gh_bt.evaluation.metrics import RailSample
+from gh_bt.executive.observer import TickObserver
 from gh_bt.messages import WheelSet
 from gh_bt.sim.pose import Pose2D
 from gh_bt.sim.truth import ground_truth
 from gh_bt.sim.world import World
+
+log = logging.getLogger(__name__)
 
 _WATCHED = (AlignY, AlignYaw, ApproachEdge, EnterRail, EscapeRail)
 
@@ -220,3 +229,64 @@ def _bb_wheels(ex: Any) -> WheelSet | None:
     except (KeyError, AttributeError):
         return None
     return value if isinstance(value, WheelSet) else None
+
+
+class RunTruth(TickObserver):
+    """Adds the simulator's ground truth to a run's records (the executive itself knows none).
+
+    * each rail record's ``truth_entry_offset_m``: the true lateral offset at the simulator's
+      last rail-entry (or derailment) event, else the offset to that rail at the moment
+      ``rail_entered`` is emitted;
+    * the summary's ``truth`` (the simulator's own counts: entries, derailments, exits,
+      rail-end contacts);
+    * with ``path=True``, the summary's ``path``: the true pose (x, y, yaw) after every tick.
+
+    Args:
+        truth: the robot's ground truth (``pose``, ``events``, ``relative_to(rail)``,
+            ``summary()``), as a :class:`~gh_bt.sim.SimRobot` carries it.
+        path: keep the true pose of every tick (for the path plot).
+    """
+
+    def __init__(self, truth: Any, *, path: bool = False):
+        self.truth = truth
+        self.keep_path = path
+        self.path: list[tuple[float, float, float]] = []
+
+    @classmethod
+    def of(cls, robot: Any, *, path: bool = False) -> list[RunTruth]:
+        """The observers to give an executive for ``robot``: one when it carries simulator
+        truth, none on hardware."""
+
+        truth = getattr(robot, "truth", None)
+        return [] if truth is None else [cls(truth, path=path)]
+
+    def on_tick(self, ex: Any, tick: Any) -> None:
+        if self.keep_path:
+            pose = self.truth.pose
+            self.path.append((float(pose.x), float(pose.y), float(pose.yaw)))
+
+    def on_event(self, ex: Any, event: Any) -> None:
+        rail = ex.current_rail
+        if event["event"] == "rail_entered" and rail is not None:
+            offset = self.entry_offset_m(rail)
+            if offset is not None:
+                ex.rails[rail].truth_entry_offset_m = round(offset, 4)
+
+    def entry_offset_m(self, rail: int) -> float | None:
+        """The true lateral offset at the last rail entry (or derailment) event, else the
+        offset relative to ``rail`` now."""
+
+        for ev in reversed(getattr(self.truth, "events", ())):
+            if ev.kind in ("rail_entry", "derailment"):
+                return float(ev.lateral_error_m)
+        try:
+            return float(self.truth.relative_to(rail).lateral_offset_m)
+        except (ValueError, AttributeError):
+            return None
+
+    def on_end(self, ex: Any, summary: Any) -> None:
+        try:
+            summary.truth = dict(self.truth.summary())
+        except Exception:  # evaluation extras must never hide the run's own result
+            log.exception("reading the simulator's truth summary failed")
+        summary.path = self.path

@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from gh_bt.evaluation.metrics import TrialResult, rail_change_time
-from gh_bt.evaluation.observer import TruthObserver
+from gh_bt.evaluation.observer import RunTruth, TruthObserver
 from gh_bt.evaluation.trials import TrialSpec
 from gh_bt.sim.mount import MountError
 from gh_bt.sim.pose import Pose2D
@@ -204,7 +204,7 @@ def run_trial(spec: TrialSpec, model: TrialModel | None = None) -> TrialResult:
     observer = TruthObserver.for_robot(robot, path_every_s=spec.path_every_s)
     try:
         with model.patch():
-            summary = run_mission(mission, robot, on_tick=observer)
+            summary = run_mission(mission, robot, on_tick=observer, observers=RunTruth.of(robot))
     finally:
         robot.close()
     observer.read_events()  # events of the last tick (a run can end in the middle of one)

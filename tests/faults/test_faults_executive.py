@@ -12,7 +12,7 @@ from py_trees.common import Status
 
 from gh_bt.errors import GhBtError
 from gh_bt.executive import Executive
-from gh_bt.governor import Decision, Governor
+from gh_bt.executive.governor import Decision, Governor
 from gh_bt.messages import BodyVelocity, DepthFrame, WheelSet
 from gh_bt.testing import FakePerception, FakeRobot, Harness
 from gh_bt.trees.mission import Layout

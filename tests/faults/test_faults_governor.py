@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from py_trees.common import Status
 
-from gh_bt.governor import GovernorLimits
+from gh_bt.executive.governor import GovernorLimits
 from gh_bt.sim.faults import Fault
 from gh_bt.sim.robot import WATCHDOG_S
 from gh_bt.trees.nodes import failure_reason

@@ -33,6 +33,13 @@ from gh_bt.control.braking import stopping_speed
 from gh_bt.description import RobotDescription
 from gh_bt.messages import ZERO_VELOCITY, BodyVelocity, SensorSnapshot, WheelSet
 
+__all__ = ["SENSORS", "Decision", "Governor", "GovernorLimits", "stale_inputs"]
+
+
+#: The sensors whose age the governor checks, in the order it reports them.
+SENSORS: tuple[str, ...] = ("on_rail", "front_range", "depth")
+_AGE_SLACK_S = 1e-9
+
 
 @dataclass(frozen=True)
 class GovernorLimits:
@@ -51,6 +58,22 @@ class GovernorLimits:
     #: how far past the pipe end (layout length) the robot front may come (m): the end wall or
     #: post stands at least this far beyond the pipe ends
     rail_end_allowance_m: float = 0.30
+
+    def max_age_s(self, sensor: str) -> float:
+        """The age limit (s) of ``sensor`` (one of :data:`SENSORS`)."""
+
+        return {
+            "on_rail": self.on_rail_max_age_s,
+            "front_range": self.front_range_max_age_s,
+            "depth": self.depth_max_age_s,
+        }[sensor]
+
+    def is_fresh(self, sensor: str, age_s: float) -> bool:
+        """The one staleness rule: data is fresh while its age is at most the sensor's limit
+        (with 1 ns of slack for clock arithmetic). Everything that asks whether a reading may
+        still be used -- the governor, the executive's blackboard, the audit -- asks this."""
+
+        return age_s <= self.max_age_s(sensor) + _AGE_SLACK_S
 
 
 @dataclass(frozen=True)
@@ -179,22 +202,10 @@ class Governor:
         lim = self.limits
         if command.is_zero:
             return Decision(ZERO_VELOCITY)
-        if "on_rail" in needs:
-            age = t - snapshot.on_rail_stamp
-            if snapshot.on_rail is None or age > lim.on_rail_max_age_s:
-                return self._zero(
-                    f"stale on_rail: {age:.2f} s old (limit {lim.on_rail_max_age_s:g} s)"
-                )
-        if "front_range" in needs:
-            age = t - snapshot.front_range_stamp
-            if age > lim.front_range_max_age_s:
-                return self._zero(
-                    f"stale front_range: {age:.2f} s old (limit {lim.front_range_max_age_s:g} s)"
-                )
-        if "depth" in needs:
-            age = math.inf if depth_stamp is None else t - depth_stamp
-            if age > lim.depth_max_age_s:
-                return self._zero(f"stale depth: {age:.2f} s old (limit {lim.depth_max_age_s:g} s)")
+        stale = stale_inputs(snapshot, needs, depth_stamp, t, lim)
+        if stale:
+            name, age, limit = stale[0]
+            return self._zero(f"stale {name}: {age:.2f} s old (limit {limit:g} s)")
 
         reasons: list[str] = []
         d = self.description.limits
@@ -215,7 +226,7 @@ class Governor:
         if on_rail_wheels and vx > 0.0:
             rng = snapshot.front_range_m
             age = t - snapshot.front_range_stamp
-            if rng is None or not math.isfinite(rng) or age > lim.front_range_max_age_s:
+            if rng is None or not math.isfinite(rng) or not lim.is_fresh("front_range", age):
                 vx = 0.0
                 reasons.append("no fresh front range on the rail: forward motion zeroed")
             else:
@@ -233,3 +244,31 @@ class Governor:
         for r in reasons:
             self.counts[r.split(":")[0]] += 1
         return Decision(BodyVelocity(vx, vy, wz), tuple(reasons))
+
+
+def stale_inputs(
+    snapshot: SensorSnapshot,
+    needs: frozenset[str],
+    depth_stamp: float | None,
+    now: float,
+    limits: GovernorLimits,
+) -> list[tuple[str, float, float]]:
+    """The sensors in ``needs`` whose data may not be used at ``now``, in :data:`SENSORS` order,
+    each as ``(sensor, age_s, limit_s)``.
+
+    A reading is usable while :meth:`GovernorLimits.is_fresh` says so and its value is known (an
+    unknown on-rail state is never usable; its stamp's age is reported). With no depth result
+    at all the age is infinite. The governor zeroes the command on the first stale sensor; the
+    executive audits every command it sent against the same rule."""
+
+    ages = {
+        "on_rail": now - snapshot.on_rail_stamp,
+        "front_range": now - snapshot.front_range_stamp,
+        "depth": math.inf if depth_stamp is None else now - depth_stamp,
+    }
+    unknown = {"on_rail": snapshot.on_rail is None}
+    return [
+        (name, ages[name], limits.max_age_s(name))
+        for name in SENSORS
+        if name in needs and (unknown.get(name, False) or not limits.is_fresh(name, ages[name]))
+    ]

@@ -1,0 +1,435 @@
+"""The executive: ticks a mission tree on the robot's clock, with the safety governor in the loop.
+
+One tick (:meth:`Executive.step`), the way the thesis's ROS 2 graph flows (Fig. 2-21):
+
+1. read the sensors (``robot.read(depth=...)``: a depth frame only while a correction is
+   requested, at most at the running correction's ``frame_rate_hz``, by default
+   ``params.perception_rate_hz``) and publish them on the blackboard (``/on_rail``,
+   ``/front_range``, ...); a reading older than the governor's limit is published as None;
+2. run only the requested perception (``perception.measure(frame, want)``) on a frame that
+   :class:`~gh_bt.executive.frames.FrameCheck` accepts, and publish the ``/correction_result``;
+3. zero ``/velocity_command`` and tick the tree once;
+4. apply a wheel-set request; pass the command through the
+   :class:`~gh_bt.executive.governor.Governor`; send it to the robot;
+5. hand the :class:`~gh_bt.executive.observer.Tick` and the tick's mission events to the
+   observers (the rail records, the JSON log, the truth observer, live views).
+
+:meth:`Executive.run` repeats that at ``tick_rate_hz`` on ``robot.clock`` (the simulator's clock
+advances the world when slept on; the hardware's is the wall) until the tree succeeds or fails,
+the mission's time limit passes, an e-stop is raised, or anything raises; every way out ends with
+the tree halted and ``robot.stop()``. It returns a :class:`~gh_bt.executive.record.RunSummary`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import IO, Any, Protocol
+
+import py_trees
+from py_trees.common import Access, Status
+
+from gh_bt.behaviours.base import (
+    CAMERA_INFO,
+    CORRECTION_REQUEST,
+    CORRECTION_RESULT,
+    DEPTH_IMAGE,
+    FRONT_RANGE,
+    ON_RAIL,
+    RAIL_INDEX,
+    VELOCITY_COMMAND,
+    WHEEL_SET,
+    WHEEL_SET_REQUEST,
+    CorrectionResult,
+    MissionContext,
+)
+from gh_bt.errors import GhBtError
+from gh_bt.executive.frames import FrameCheck
+from gh_bt.executive.governor import Governor, GovernorLimits, stale_inputs
+from gh_bt.executive.log import LogObserver
+from gh_bt.executive.observer import StatusChange, Tick, TickObserver, WheelChange
+from gh_bt.executive.record import RailBook, RunSummary
+from gh_bt.messages import ZERO_VELOCITY, BodyVelocity, Correction, DepthFrame, RailMeasurement
+from gh_bt.robot import Robot
+from gh_bt.trees.mission import Mission
+from gh_bt.trees.nodes import ForEachRail, failure_reason
+
+__all__ = ["Executive", "Perception", "gains_for", "run_mission"]
+
+log = logging.getLogger(__name__)
+
+
+class Perception(Protocol):
+    """What the executive calls for a correction (``gh_bt.perception.RailPerception`` is one).
+
+    ``reads_pixels`` (default True when absent) says whether it reads the frame's pixels; the
+    executive checks the frames of those that do (:mod:`gh_bt.executive.frames`)."""
+
+    def measure(self, frame: DepthFrame, want: Correction | None = None) -> RailMeasurement: ...
+
+
+class Executive:
+    """Ticks one mission tree on one robot (see the module docstring).
+
+    Args:
+        mission: the validated mission.
+        robot: anything implementing :class:`gh_bt.robot.Robot`.
+        perception: object with ``measure(frame, want)``; default
+            ``gh_bt.perception.RailPerception(robot.camera)``.
+        log: JSON-lines target (path or text stream), or None.
+        governor_limits: sensor ages and the rail-end margin for the governor.
+        on_tick: called after every tick with the executive (live views, progress lines).
+        observers: :class:`~gh_bt.executive.observer.TickObserver` s, called in order after
+            the rail records and before the log.
+        tree, ctx: run a tree built elsewhere (gh_bt.testing) instead of the mission's.
+    """
+
+    def __init__(
+        self,
+        mission: Mission,
+        robot: Robot,
+        *,
+        perception: Perception | None = None,
+        log: str | Path | IO[str] | None = None,
+        governor_limits: GovernorLimits | None = None,
+        on_tick: Callable[[Executive], None] | None = None,
+        observers: Sequence[TickObserver] = (),
+        tree: py_trees.behaviour.Behaviour | None = None,
+        ctx: MissionContext | None = None,
+    ):
+        self.mission = mission
+        self.robot = robot
+        self.clock = robot.clock
+        if perception is None:
+            from gh_bt.perception.rail_perception import RailPerception
+
+            perception = RailPerception(robot.camera)
+        self.perception = perception
+        self.frames = FrameCheck(
+            robot.camera, enabled=bool(getattr(perception, "reads_pixels", True))
+        )
+        self.governor = Governor(
+            robot.description, governor_limits, rail_length_m=mission.layout.rail_length_m
+        )
+        self.ctx = ctx or MissionContext(
+            clock=self.clock,
+            description=robot.description,
+            layout=mission.layout,
+            params=mission.params,
+            gains=gains_for(mission),
+        )
+        py_trees.blackboard.Blackboard.clear()
+        self.bb = py_trees.blackboard.Client(name="executive")
+        for key in (
+            ON_RAIL,
+            FRONT_RANGE,
+            CAMERA_INFO,
+            DEPTH_IMAGE,
+            CORRECTION_RESULT,
+            WHEEL_SET,
+            VELOCITY_COMMAND,
+            RAIL_INDEX,
+            CORRECTION_REQUEST,
+            WHEEL_SET_REQUEST,
+        ):
+            self.bb.register_key(key, access=Access.WRITE)
+        self.bb.set(CORRECTION_REQUEST, None)
+        self.bb.set(WHEEL_SET_REQUEST, None)
+        self.bb.set(CORRECTION_RESULT, None)
+        self.bb.set(CAMERA_INFO, robot.camera)
+        self.bb.set(DEPTH_IMAGE, None)
+        self.root = tree if tree is not None else mission.build(self.ctx)
+        self.nodes = list(self.root.iterate())
+        self._last_status = {id(n): Status.INVALID for n in self.nodes}
+        self.book = RailBook(mission.layout.rails)
+        self.observers: list[TickObserver] = [self.book, *observers]
+        if log is not None:
+            self.observers.append(LogObserver(log))
+        self.on_tick = on_tick
+        self.ticks = 0
+        self.corrections = 0
+        self._seq = 0
+        self._last_frame: tuple[int, float] | None = None
+        #: non-zero commands sent while a sensor the running actions need was stale (an audit
+        #: of the governor from the data stamps; must stay 0)
+        self.unsafe_commands = 0
+        self._depth_stamp: float | None = None
+        self._last_depth_t = -math.inf
+        self.last_command = ZERO_VELOCITY
+        self.last_reasons: tuple[str, ...] = ()
+        self._stop_reason: str | None = None
+        self.start_time = self.clock.now()
+        # a tree without for_each_rail drives one rail: the executive keeps its record
+        self._implicit_rail = not any(isinstance(n, ForEachRail) for n in self.nodes)
+
+    @property
+    def rails(self) -> list[Any]:
+        """The :class:`~gh_bt.executive.record.RailRecord` of every rail of the layout."""
+
+        return self.book.rails
+
+    @property
+    def current_rail(self) -> int | None:
+        """The rail being driven (0-based), None before the first."""
+
+        return self.book.current_rail
+
+    @property
+    def rejected_frames(self) -> dict[str, int]:
+        """Depth frames not used, by kind of rejection (:mod:`gh_bt.executive.frames`)."""
+
+        return self.frames.rejected
+
+    # -- control ---------------------------------------------------------------------------
+    def estop(self, reason: str = "e-stop") -> None:
+        """Stop at once (the governor zeroes every command) and end the run after this tick."""
+
+        self.governor.estop(reason)
+        self._stop_reason = reason
+        try:
+            self.robot.stop()
+        except Exception:  # stop() must never raise, but an e-stop must not fail either
+            log.exception("robot.stop() raised during an e-stop")
+
+    # -- one tick --------------------------------------------------------------------------
+    def step(self) -> Status:
+        """One tick: sensors, requested perception, tree, governor, robot. Returns the root status."""
+
+        now = self.clock.now()
+        bb = self.bb
+        request = bb.get(CORRECTION_REQUEST)
+        period = 1.0 / self.ctx.frame_rate_hz(self.mission.params.perception_rate_hz)
+        want_depth = request is not None and now - self._last_depth_t >= period - 1e-9
+        if want_depth:
+            self._last_depth_t = now
+        snap = self.robot.read(depth=want_depth)
+        # stale data is no data: behaviours see None once a reading is older than the
+        # governor's limit (a LiDAR that stopped answering must not look like a stuck range)
+        lim = self.governor.limits
+        fresh_rail = lim.is_fresh("on_rail", now - snap.on_rail_stamp)
+        fresh_range = lim.is_fresh("front_range", now - snap.front_range_stamp)
+        bb.set(ON_RAIL, snap.on_rail if fresh_rail else None)
+        bb.set(FRONT_RANGE, snap.front_range_m if fresh_range else None)
+        bb.set(WHEEL_SET, snap.wheel_set)
+        rejected, correction = None, None
+        frame = snap.depth if request is not None else None
+        if frame is not None:
+            rejected = self.frames.why_unusable(frame, self._last_frame)
+            if rejected is not None:
+                frame = None
+        if frame is not None:
+            key = (frame.seq, frame.stamp)
+            bb.set(DEPTH_IMAGE, frame)
+            if key != self._last_frame:
+                self._last_frame = key
+                m = self.perception.measure(frame, request)
+                self._seq += 1
+                self.corrections += 1
+                bb.set(CORRECTION_RESULT, CorrectionResult(request, m, self._seq, now))
+                self._depth_stamp = m.stamp
+                correction = (request, m)
+        elif request is None:
+            self._depth_stamp = None
+        bb.set(VELOCITY_COMMAND, ZERO_VELOCITY)
+        self.root.tick_once()
+        self.ticks += 1
+        status = self.root.status
+        wheels = self._apply_wheel_request(snap.wheel_set)
+        command = bb.get(VELOCITY_COMMAND)
+        needs = self.ctx.needs()
+        decision = self.governor.filter(
+            command,
+            snap,
+            needs=needs,
+            depth_stamp=self._depth_stamp,
+            tree_failed=status == Status.FAILURE,
+            now=now,
+        )
+        sent, reasons = decision.command, decision.reasons
+        stale = stale_inputs(snap, needs, self._depth_stamp, now, lim)
+        if stale and not sent.is_zero:
+            self.unsafe_commands += 1
+            log.error("unsafe command %s sent on stale %s", sent, ", ".join(s[0] for s in stale))
+        try:
+            self.robot.command(sent)
+        except GhBtError as exc:  # the robot disagrees with the mission about its state
+            self.estop(f"the robot refused a command: {exc}")
+            sent, reasons = ZERO_VELOCITY, (*reasons, f"robot refused the command: {exc}")
+            self.governor.counts["robot refused the command"] += 1
+        self.last_command = sent
+        self.last_reasons = reasons
+        tick = Tick(
+            t=now,
+            snapshot=snap,
+            frame_rejected=rejected,
+            correction=correction,
+            wheels=wheels,
+            status_changes=self._status_changes(),
+            requested=command if isinstance(command, BodyVelocity) else None,
+            sent=sent,
+            reasons=reasons,
+        )
+        for obs in self.observers:
+            obs.on_tick(self, tick)
+        self._hand_out_events()
+        if self.on_tick is not None:
+            self.on_tick(self)
+        return status
+
+    def _apply_wheel_request(self, current: Any) -> WheelChange | None:
+        """Pass a wheel-set request from the tree to the robot (a robot that still rolls
+        refuses; ``set_wheels`` keeps asking each tick)."""
+
+        wanted = self.bb.get(WHEEL_SET_REQUEST)
+        if wanted is None or wanted is current:
+            return None
+        try:
+            self.robot.set_wheel_set(wanted)
+            outcome = "done"
+        except GhBtError as exc:
+            outcome = f"refused: {exc}"
+        return WheelChange(current, wanted, outcome)
+
+    def _status_changes(self) -> tuple[StatusChange, ...]:
+        out = []
+        for node in self.nodes:
+            s = node.status
+            if self._last_status[id(node)] is not s:
+                self._last_status[id(node)] = s
+                out.append(StatusChange(node.name, s.value, node.feedback_message))
+        return tuple(out)
+
+    def _hand_out_events(self) -> None:
+        events = self.ctx.events
+        for ev in events:
+            for obs in self.observers:
+                obs.on_event(self, ev)
+        events.clear()
+
+    # -- the loop --------------------------------------------------------------------------
+    def run(self, time_limit_s: float | None = None) -> RunSummary:
+        """Tick until the tree ends; always halts the tree and stops the robot at the end."""
+
+        limit = self.mission.params.time_limit_s if time_limit_s is None else time_limit_s
+        period = self.mission.tick_period_s
+        wall0 = time.perf_counter()
+        cpu0 = time.process_time()
+        t0 = self.start_time = self.clock.now()
+        status_text, reason = "failure", ""
+        for obs in self.observers:
+            obs.on_start(self)
+        if self._implicit_rail:
+            self.ctx.emit("rail_started", rail=0)
+        try:
+            next_t = t0
+            while True:
+                status = self.step()
+                if status == Status.SUCCESS:
+                    status_text, reason = "success", "all done"
+                    break
+                if status == Status.FAILURE:
+                    status_text, reason = "failure", failure_reason(self.root)
+                    break
+                if self._stop_reason is not None:
+                    status_text, reason = "stopped", self._stop_reason
+                    break
+                if self.clock.now() - t0 > limit:
+                    status_text, reason = "stopped", f"time limit {limit:g} s reached"
+                    break
+                next_t = max(next_t + period, self.clock.now())
+                self.clock.sleep_until(next_t)
+        except KeyboardInterrupt:
+            status_text, reason = "stopped", "interrupted"
+        except Exception as exc:  # any fault ends with the robot stopped and a summary
+            log.exception("the executive stopped on an exception")
+            status_text, reason = "error", f"{type(exc).__name__}: {exc}"
+        finally:
+            if self._implicit_rail:
+                if status_text == "success":
+                    self.ctx.emit("rail_done", rail=0)
+                else:
+                    self.ctx.emit("rail_failed", rail=0, reason=reason)
+            self._shutdown()
+        summary = self._summary(
+            status_text, reason, self.clock.now() - t0, time.perf_counter() - wall0
+        )
+        summary.cpu_time_s = time.process_time() - cpu0
+        for obs in self.observers:
+            obs.on_end(self, summary)
+        return summary
+
+    def _shutdown(self) -> None:
+        try:
+            if self.root.status == Status.RUNNING:
+                self.root.stop(Status.INVALID)
+        except Exception:
+            log.exception("halting the tree raised")
+        try:
+            self.robot.stop()
+        except Exception:
+            log.exception("robot.stop() raised")
+        self.last_command = ZERO_VELOCITY
+        self._hand_out_events()
+
+    def _summary(self, status: str, reason: str, sim_s: float, wall_s: float) -> RunSummary:
+        return RunSummary(
+            mission=self.mission.name,
+            status=status,
+            reason=reason,
+            rails_total=self.mission.layout.rails,
+            rails_done=self.book.done,
+            sim_time_s=sim_s,
+            wall_time_s=wall_s,
+            ticks=self.ticks,
+            controller=self.mission.params.controller,
+            rails=self.book.rails,
+            interventions=dict(self.governor.counts),
+            corrections=self.corrections,
+            unsafe_commands=self.unsafe_commands,
+            rejected_frames=dict(self.frames.rejected),
+        )
+
+
+def gains_for(mission: Mission) -> Any:
+    """The tuned PID gains the mission uses (None when no node runs the PID controller)."""
+
+    uses_pid = mission.params.controller == "pid" or any(
+        n.options.get("controller") == "pid" for n in mission.tree.iterate()
+    )
+    if not uses_pid:
+        return None
+    from gh_bt.control.laws import load_gains
+
+    return load_gains(mission.params.gains, mission.source)
+
+
+def run_mission(
+    mission: Mission,
+    robot: Robot,
+    *,
+    perception: Perception | None = None,
+    log: str | Path | IO[str] | None = None,
+    governor_limits: GovernorLimits | None = None,
+    on_tick: Callable[[Executive], None] | None = None,
+    observers: Sequence[TickObserver] = (),
+    time_limit_s: float | None = None,
+) -> RunSummary:
+    """Run ``mission`` on ``robot`` to the end and return the summary (the Python API).
+
+    Never raises for a fault during the run: an exception ends the run with status ``error`` and
+    the robot stopped. Bad missions are refused earlier, by :func:`gh_bt.trees.load_mission`.
+    """
+
+    ex = Executive(
+        mission,
+        robot,
+        perception=perception,
+        log=log,
+        governor_limits=governor_limits,
+        on_tick=on_tick,
+        observers=observers,
+    )
+    return ex.run(time_limit_s)

@@ -1,0 +1,82 @@
+"""Observers of the tick: what the JSON log, the truth observer and live views hang off.
+
+The executive knows none of them. After every tick it hands each observer a :class:`Tick` (what
+happened in it, in order), then the mission's events one by one; at the start and the end of a
+run it calls :meth:`TickObserver.on_start` and :meth:`TickObserver.on_end`. Observers are called
+in the order they were given; an observer only reads (it never commands the robot).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from gh_bt.messages import BodyVelocity, Correction, RailMeasurement, SensorSnapshot, WheelSet
+
+if TYPE_CHECKING:
+    from gh_bt.executive.loop import Executive
+    from gh_bt.executive.record import RunSummary
+
+__all__ = ["StatusChange", "Tick", "TickObserver", "WheelChange"]
+
+
+@dataclass(frozen=True)
+class StatusChange:
+    """A node whose status changed in this tick."""
+
+    node: str
+    status: str
+    message: str
+
+
+@dataclass(frozen=True)
+class WheelChange:
+    """A wheel-set change the tree asked for in this tick and what the robot said."""
+
+    from_set: WheelSet
+    to_set: WheelSet
+    outcome: str
+
+
+@dataclass(frozen=True)
+class Tick:
+    """One tick as it happened, in order.
+
+    Attributes:
+        t: executive clock at the start of the tick (s).
+        snapshot: the sensor snapshot read.
+        frame_rejected: why a depth frame was not used, when one was not.
+        correction: the correction asked for and what perception measured, when it ran.
+        wheels: the wheel-set change asked for, when there was one.
+        status_changes: nodes whose status changed, in tree order.
+        requested: the command the tree asked for (None when it wrote none).
+        sent: the command the governor let through to the robot.
+        reasons: why the governor changed the command (empty when it did not).
+    """
+
+    t: float
+    snapshot: SensorSnapshot
+    frame_rejected: str | None
+    correction: tuple[Correction, RailMeasurement] | None
+    wheels: WheelChange | None
+    status_changes: tuple[StatusChange, ...]
+    requested: BodyVelocity | None
+    sent: BodyVelocity
+    reasons: tuple[str, ...]
+
+
+class TickObserver:
+    """Base of the executive's observers; every hook does nothing unless overridden."""
+
+    def on_start(self, ex: Executive) -> None:
+        """The run starts (before the first tick)."""
+
+    def on_tick(self, ex: Executive, tick: Tick) -> None:
+        """A tick ended (before its events are handed out)."""
+
+    def on_event(self, ex: Executive, event: Any) -> None:
+        """A mission event (rail started, aligned, entered, ...), in the order emitted."""
+
+    def on_end(self, ex: Executive, summary: RunSummary) -> None:
+        """The run ended: the robot is stopped and ``summary`` is complete but for what
+        observers add (called in order, so a later observer sees what an earlier one added)."""

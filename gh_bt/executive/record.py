@@ -1,0 +1,153 @@
+"""What a run leaves behind: one :class:`RailRecord` per rail and the :class:`RunSummary`.
+
+:class:`RailBook` keeps the rail records from the mission's events as they arrive (rail started,
+done or failed, aligned, entered, recovery): it is one of the executive's observers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from gh_bt.executive.observer import TickObserver
+
+__all__ = ["RailBook", "RailRecord", "RunSummary"]
+
+
+@dataclass
+class RailRecord:
+    """What happened on one rail (for the summary).
+
+    Attributes:
+        index: 0-based rail index.
+        result: "done", "failed" or "not reached"/"running".
+        time_s: time from the rail's start to its end (s, executive clock).
+        entry_offset_m: lateral offset measured by the last Y-correction before entering (m).
+        entry_offset_px: the CXerror it ended with (px).
+        entry_yaw_deg: the rail's yaw as the last Yaw-correction before the entry measured it
+            (deg, +CCW), when there was one.
+        truth_entry_offset_m: simulator only: true lateral offset when the rail was entered
+            (filled in by the evaluation's truth observer).
+        recoveries: recovery attempts during this rail.
+        reason: why it failed, when it did.
+    """
+
+    index: int
+    result: str = "not reached"
+    time_s: float | None = None
+    entry_offset_m: float | None = None
+    entry_offset_px: float | None = None
+    entry_yaw_deg: float | None = None
+    truth_entry_offset_m: float | None = None
+    recoveries: int = 0
+    reason: str = ""
+    _start: float = field(default=0.0, repr=False)
+
+
+@dataclass
+class RunSummary:
+    """The end of a run. ``status``: success, failure, stopped (e-stop/interrupt/time limit) or
+    error (an exception; ``reason`` holds it).
+
+    ``sim_time_s`` is the robot clock's elapsed time (simulated or wall), ``wall_time_s`` the
+    real time the run took; their ratio is the speed-up over real time. ``cpu_time_s`` is the
+    process CPU time of the run (on a busy machine wall time grows, CPU time does not).
+    ``truth`` and ``path`` are filled by the evaluation's truth observer in the simulator.
+    """
+
+    mission: str
+    status: str
+    reason: str
+    rails_total: int
+    rails_done: int
+    sim_time_s: float
+    wall_time_s: float
+    ticks: int
+    controller: str
+    rails: list[RailRecord]
+    interventions: dict[str, int]
+    corrections: int
+    truth: dict[str, Any] = field(default_factory=dict)
+    unsafe_commands: int = 0
+    rejected_frames: dict[str, int] = field(default_factory=dict)
+    cpu_time_s: float = 0.0
+    path: list[tuple[float, float, float]] = field(default_factory=list, repr=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "success"
+
+    @property
+    def speedup(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else math.inf
+
+    def to_dict(self) -> dict[str, Any]:
+        rails = []
+        for r in self.rails:
+            d = asdict(r)
+            d.pop("_start", None)
+            rails.append(d)
+        return {
+            "mission": self.mission,
+            "status": self.status,
+            "reason": self.reason,
+            "rails_total": self.rails_total,
+            "rails_done": self.rails_done,
+            "sim_time_s": round(self.sim_time_s, 3),
+            "wall_time_s": round(self.wall_time_s, 3),
+            "speedup": round(self.speedup, 1) if math.isfinite(self.speedup) else None,
+            "cpu_time_s": round(self.cpu_time_s, 3),
+            "ticks": self.ticks,
+            "controller": self.controller,
+            "corrections": self.corrections,
+            "interventions": dict(self.interventions),
+            "unsafe_commands": self.unsafe_commands,
+            "rejected_frames": dict(self.rejected_frames),
+            "rails": rails,
+            "truth": self.truth,
+        }
+
+
+class RailBook(TickObserver):
+    """The rail records of one run, kept from the mission's events.
+
+    Args:
+        rails: how many rails the layout has.
+    """
+
+    def __init__(self, rails: int):
+        self.rails = [RailRecord(i) for i in range(rails)]
+        #: the rail being driven (index), None before the first
+        self.current_rail: int | None = None
+        self._last_entry: dict[str, Any] = {}
+        self._last_yaw: float | None = None
+
+    @property
+    def done(self) -> int:
+        return sum(1 for r in self.rails if r.result == "done")
+
+    def on_event(self, ex: Any, event: dict[str, Any]) -> None:
+        kind = event["event"]
+        rail = event.get("rail")
+        known = rail is not None and rail < len(self.rails)
+        if kind == "rail_started" and known:
+            self.current_rail = rail
+            rec = self.rails[rail]
+            rec.result, rec._start = "running", event["t"]
+        elif kind in ("rail_done", "rail_failed") and known:
+            rec = self.rails[rail]
+            rec.result = "done" if kind == "rail_done" else "failed"
+            rec.time_s = round(event["t"] - rec._start, 3)
+            rec.reason = event.get("reason", "")
+        elif kind == "aligned_y":
+            self._last_entry = event
+        elif kind == "aligned_yaw":
+            self._last_yaw = event.get("yaw_deg")
+        elif kind == "rail_entered" and self.current_rail is not None:
+            rec = self.rails[self.current_rail]
+            rec.entry_offset_m = self._last_entry.get("lateral_offset_m")
+            rec.entry_offset_px = self._last_entry.get("error")
+            rec.entry_yaw_deg = self._last_yaw
+        elif kind == "recovery" and self.current_rail is not None:
+            self.rails[self.current_rail].recoveries += 1
