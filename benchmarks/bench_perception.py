@@ -21,7 +21,7 @@ import json  # noqa: E402
 
 import cv2  # noqa: E402
 
-from gh_bt.perception.bench import bench_perception, format_report  # noqa: E402
+from gh_bt.evaluation.perception_bench import bench_perception, format_report  # noqa: E402
 
 
 def main() -> int:

@@ -22,9 +22,9 @@ import math  # noqa: E402
 
 import cv2  # noqa: E402
 
+from gh_bt.evaluation.perception import DEFAULT_MOUNTS, make_samples, score  # noqa: E402
+from gh_bt.evaluation.perception_bench import measure_with  # noqa: E402
 from gh_bt.perception.baseline import HoughBaseline  # noqa: E402
-from gh_bt.perception.bench import _method  # noqa: E402
-from gh_bt.perception.evaluation import DEFAULT_MOUNTS, make_samples, score  # noqa: E402
 from gh_bt.perception.overlay import draw_measurement  # noqa: E402
 from gh_bt.perception.rail_perception import RailPerception  # noqa: E402
 
@@ -39,7 +39,7 @@ def table(title: str, groups: dict[str, list]) -> None:
           f"{'yaw deg':>8} {'bnd mm':>7} {'bnd rate':>8} {'no-rail':>7} {'false':>5}")  # fmt: skip
     for name, samples in groups.items():
         for label, cls in (("ours", RailPerception), ("hough", HoughBaseline)):
-            s = score(label, _method(cls), samples).summary()
+            s = score(label, measure_with(cls), samples).summary()
             print(
                 f"{name:<26} {label:<9} {s['frames_in_view']:>7} "
                 f"{_fmt(s['found_rate'], '.3f'):>6} {_fmt(s['rmse_lateral_mm'], '.2f'):>7} "

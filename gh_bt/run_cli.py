@@ -267,7 +267,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         with contextlib.suppress(Exception):  # closing must not hide the run's result
             robot.close()
     if args.plot:
-        from gh_bt.trees.plot import plot_run
+        from gh_bt.evaluation.plots import plot_run
 
         plot_run(summary, mission, getattr(robot, "world", None), args.plot)
     if args.json:

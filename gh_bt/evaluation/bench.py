@@ -8,8 +8,9 @@ Measured, each as the median of many repetitions (wall time, ``time.perf_counter
 
 * **perception per frame**: :class:`~gh_bt.perception.RailPerception` ``measure`` on simulator
   frames; baseline: the Canny + Hough detector :class:`~gh_bt.perception.baseline.HoughBaseline`
-  on the same frames (through the perception's own benchmark,
-  :func:`gh_bt.perception.bench.bench_perception`, which also scores both against truth).
+  on the same frames (through the perception benchmark,
+  :func:`gh_bt.evaluation.perception_bench.bench_perception`, which also scores both against
+  truth).
 * **tree tick**: one :meth:`~gh_bt.executive.Executive.step` of the full mission on the fake
   robot and fake perception (no simulator, no image processing) over a whole mission; baseline:
   one tick of a bare py_trees tree of the same size (a sequence of that many trivial leaves,
@@ -38,6 +39,22 @@ from typing import Any
 import numpy as np
 
 from gh_bt.errors import ConfigError, Location
+
+__all__ = [
+    "DEFAULT_MISSION",
+    "QUICK_RTF_MISSION",
+    "bench_perception",
+    "bench_realtime",
+    "bench_sim_step",
+    "bench_tree_tick",
+    "benchmark_module",
+    "cmd_bench",
+    "format_report",
+    "machine",
+    "median_s",
+    "register",
+    "run_all",
+]
 
 DEFAULT_MISSION = "missions/thesis.yaml"
 QUICK_RTF_MISSION = "missions/single_rail.yaml"
@@ -117,18 +134,13 @@ def _entry(name: str, ours_s: float, base_name: str | None, base_s: float | None
 
 # -- the benchmarks --------------------------------------------------------------------------
 def bench_perception(repeat: int, frames: int = 24) -> list[dict[str, Any]]:
-    """Perception per frame vs the Hough baseline.
+    """Perception per frame vs the Hough baseline: both methods interleaved on the same rendered
+    frames, full measurement, each scored against truth
+    (:func:`gh_bt.evaluation.perception_bench.bench_perception`)."""
 
-    Calls the perception engineer's benchmark (:func:`gh_bt.perception.bench.bench_perception`:
-    both methods interleaved on the same rendered frames, full measurement) when it is there;
-    otherwise times both per correction on frames rendered here.
-    """
+    from gh_bt.evaluation.perception_bench import bench_perception as per_frame
 
-    try:
-        from gh_bt.perception.bench import bench_perception as theirs
-    except ImportError:
-        return _own_perception(repeat)
-    res = theirs(frames, max(2, repeat // 3))
+    res = per_frame(frames, max(2, repeat // 3))
     ours, base = res["ours"], res["baseline"]
     e = _entry(
         "perception per frame (all corrections)",
@@ -142,48 +154,6 @@ def bench_perception(repeat: int, frames: int = 24) -> list[dict[str, Any]]:
             e[key] = ours[key]
             e[f"baseline_{key}"] = base.get(key)
     return [e]
-
-
-def _own_perception(repeat: int) -> list[dict[str, Any]]:
-    from gh_bt.description import RobotDescription
-    from gh_bt.messages import Correction, DepthFrame
-    from gh_bt.perception import RailPerception
-    from gh_bt.perception.baseline import HoughBaseline
-    from gh_bt.sim import DepthRenderer, Pose2D, World
-
-    desc = RobotDescription.load("thesis")
-    cam = desc.camera
-    world = World.from_layout(4, 1.6, 20.0, "left")
-    renderer = DepthRenderer(world, cam)
-    rng = np.random.default_rng(7)
-    poses = [
-        Pose2D.from_degrees(-1.5, 0.05, 1.5),
-        Pose2D.from_degrees(-1.5, -0.12, -2.5),
-        Pose2D.from_degrees(-0.8, 0.0, 0.0),
-    ]
-    frames = [
-        DepthFrame(renderer.render(p, cond, rng), cam, 0.0, i)
-        for i, (p, cond) in enumerate((p, c) for p in poses for c in ("night", "day"))
-    ]
-    ours, base = RailPerception(cam), HoughBaseline(cam)
-    out = []
-    for want in (Correction.Y, Correction.YAW, Correction.X):
-        a = median_s(_cycler(ours, frames, want), repeat * len(frames))
-        b = median_s(_cycler(base, frames, want), repeat * len(frames))
-        out.append(_entry(f"perception {want.name} per frame", a, "Hough baseline", b))
-    return out
-
-
-def _cycler(model: Any, frames: list[Any], want: Any) -> Callable[[], Any]:
-    """A call that measures the next frame of ``frames`` (round robin) with ``model``."""
-
-    state = {"i": 0}
-
-    def run() -> Any:
-        state["i"] += 1
-        return model.measure(frames[state["i"] % len(frames)], want)
-
-    return run
 
 
 def _load(path: str) -> Any:

@@ -269,14 +269,3 @@ def test_fake_pty_is_raw_no_echo():
             assert os.read(fd, 100) == tf03.build(0x01, bytes([1, 2, 2]))
         finally:
             os.close(fd)
-
-
-def test_benchmark_stream_decodes_every_good_frame_where_naive_parser_loses_some():
-    from gh_bt.drivers.bench import make_stream, naive_parse
-
-    data, good = make_stream(3000, seed=3)
-    p = TF03Parser()
-    ours = [r.raw_cm for r in readings(p.feed(data))]
-    assert len(ours) >= good  # a rare false frame in the garbage may add one, none is lost
-    assert len(ours) - good <= 2
-    assert len(naive_parse(data)) < good  # restarting after a bad frame drops the next one

@@ -15,13 +15,24 @@ from typing import Any
 
 import numpy as np
 
+from gh_bt.evaluation.perception import Sample, Score, make_samples, score
 from gh_bt.messages import DepthFrame, RailMeasurement
 from gh_bt.perception.baseline import HoughBaseline
-from gh_bt.perception.evaluation import Sample, Score, make_samples, score
 from gh_bt.perception.rail_perception import RailPerception
 
+__all__ = [
+    "bench_perception",
+    "best_of",
+    "format_report",
+    "interleaved_times",
+    "measure_with",
+]
 
-def _method(cls: type) -> Callable[[DepthFrame], RailMeasurement]:
+
+def measure_with(cls: type) -> Callable[[DepthFrame], RailMeasurement]:
+    """``frame -> measurement`` with perception class ``cls``: one instance per camera, built
+    on first use."""
+
     cache: dict[int, Any] = {}
 
     def run(frame: DepthFrame) -> RailMeasurement:
@@ -81,7 +92,7 @@ def bench_perception(
     """
 
     samples = make_samples(n_frames, n_no_rail, seed=seed)
-    methods = {"ours": _method(RailPerception), "baseline": _method(HoughBaseline)}
+    methods = {"ours": measure_with(RailPerception), "baseline": measure_with(HoughBaseline)}
     scores: dict[str, Score] = {name: score(name, fn, samples) for name, fn in methods.items()}
     load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     wall, cpu = interleaved_times(methods, samples, repeats)

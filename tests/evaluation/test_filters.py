@@ -1,11 +1,11 @@
-"""The filters' accuracy on simulated sequences (the numbers of ``gh_bt.estimation.evaluate``)."""
+"""The filters' accuracy on simulated sequences (the numbers of ``gh_bt.evaluation.filters``)."""
 
 from __future__ import annotations
 
 import pytest
 
 from gh_bt.description import RobotDescription
-from gh_bt.estimation.evaluate import main, score
+from gh_bt.evaluation.filters import main, score
 
 DESC = RobotDescription.load("thesis")
 

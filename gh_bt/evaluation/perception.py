@@ -25,6 +25,23 @@ from gh_bt.messages import DepthFrame, RailMeasurement
 from gh_bt.perception.params import PerceptionParams
 from gh_bt.sim import DepthRenderer, GroundTruth, Pose2D, World, ground_truth
 
+__all__ = [
+    "CONDITIONS",
+    "DEFAULT_MOUNTS",
+    "MIN_PIPE_PIXELS",
+    "MIN_PIPE_SPAN_M",
+    "Method",
+    "Sample",
+    "Score",
+    "any_pipe_pixels",
+    "make_samples",
+    "mount_camera",
+    "nearest_floor_ahead",
+    "pipe_pixels",
+    "score",
+    "time_method",
+]
+
 #: Camera mounts of the evaluation: (height m, pitch deg), all at x = 0.915 m, centred.
 DEFAULT_MOUNTS: tuple[tuple[float, float], ...] = (
     (0.50, 30.0),

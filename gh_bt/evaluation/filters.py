@@ -1,4 +1,4 @@
-"""Accuracy of the error filters on simulated camera sequences: ``python -m gh_bt.estimation.evaluate``.
+"""Accuracy of the error filters on simulated camera sequences: ``python -m gh_bt.evaluation.filters``.
 
 Two scenarios per filter (CXerror, VXerror, boundary distance) for the thesis robot, with the
 measurement noise of the filter's own camera model:
@@ -27,6 +27,20 @@ import numpy as np
 
 from gh_bt.description import RobotDescription
 from gh_bt.estimation.error_filter import ErrorFilter, boundary_filter, cx_filter, vx_filter
+
+__all__ = [
+    "FRAME_S",
+    "FilterScore",
+    "SCENARIOS",
+    "SKIP_FRAMES",
+    "Sequence",
+    "correction_sequence",
+    "main",
+    "make_filter",
+    "ramp_sequence",
+    "run_filter",
+    "score",
+]
 
 FRAME_S = 1.0 / 30.0
 SKIP_FRAMES = 10
@@ -168,7 +182,7 @@ def score(name: str, desc: RobotDescription, seeds: int = 5) -> list[FilterScore
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m gh_bt.estimation.evaluate", description=__doc__.split("\n\n")[0]
+        prog="python -m gh_bt.evaluation.filters", description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("--robot", default="thesis")
     parser.add_argument("--seeds", type=int, default=5)

@@ -1,4 +1,4 @@
-"""Driver benchmarks: ``python -m gh_bt.drivers.bench``.
+"""Driver benchmarks: ``python -m gh_bt.evaluation.drivers_bench``.
 
 1. TF-03 parser throughput on a stream with garbage, cut frames and bad checksums, against a
    byte-at-a-time state machine (the usual microcontroller-style TF parser) on the same bytes,
@@ -21,6 +21,14 @@ import time
 import uuid
 
 from gh_bt.drivers.tf03 import TF03Parser, checksum, data_frame
+
+__all__ = [
+    "bench_drives",
+    "bench_parser",
+    "main",
+    "make_stream",
+    "naive_parse",
+]
 
 
 def make_stream(frames: int, seed: int = 1) -> tuple[bytes, int]:
@@ -148,7 +156,9 @@ def bench_drives(commands: int) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m gh_bt.drivers.bench", description=__doc__)
+    ap = argparse.ArgumentParser(
+        prog="python -m gh_bt.evaluation.drivers_bench", description=__doc__
+    )
     ap.add_argument("--frames", type=int, default=20000)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--commands", type=int, default=200)
