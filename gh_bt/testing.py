@@ -411,7 +411,7 @@ class Harness:
 def _gains(params: MissionParams) -> Any:
     if params.controller != "pid":
         return None
-    from gh_bt.behaviours.laws import load_gains
+    from gh_bt.control.laws import load_gains
 
     return load_gains(params.gains)
 

@@ -88,7 +88,7 @@ class MissionContext:
         description: the robot description (limits, geometry, camera).
         layout: the greenhouse layout (:class:`gh_bt.trees.mission.Layout`).
         params: the mission parameters (:class:`gh_bt.trees.mission.MissionParams`).
-        gains: tuned controller gains (see :mod:`gh_bt.behaviours.laws`).
+        gains: tuned controller gains (see :mod:`gh_bt.control.laws`).
         events: mission events in order (dicts with ``t`` and ``event``), drained by the
             executive into its log and summary.
         active: the actions running now; the governor checks the sensors they need.

@@ -24,10 +24,11 @@ from gh_bt.behaviours.base import (
     MissionContext,
     finite_or_none,
 )
-from gh_bt.behaviours.corrections import entry_offset_m
+from gh_bt.behaviours.corrections.align_y import entry_offset_m
 from gh_bt.behaviours.motion import RANGE_NOISE_ALLOWANCE_M, RESPONSE_LATENCY_S, _Ramp
 from gh_bt.behaviours.schema import Param, register, seconds, speed
 from gh_bt.control.braking import stopping_speed
+from gh_bt.control.laws import LawSpec, error_gain, make_law
 from gh_bt.messages import Correction, WheelSet
 
 
@@ -120,8 +121,6 @@ class _EntryGuide:
     """``enter_rail``'s guidance: the Y-correction's PID on the predicted entry offset."""
 
     def __init__(self, ctx: MissionContext, stop_m: float):
-        from gh_bt.behaviours.laws import LawSpec, error_gain, make_law
-
         p = ctx.params
         self.ctx = ctx
         self.stop_m = stop_m

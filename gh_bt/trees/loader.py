@@ -35,6 +35,7 @@ from typing import Any
 from gh_bt.behaviours import registry
 from gh_bt.behaviours.schema import BehaviourType, Param
 from gh_bt.config import Section, did_you_mean, type_name
+from gh_bt.control.laws import load_gains
 from gh_bt.errors import Location, MissionError
 from gh_bt.trees.mission import Layout, Mission, MissionParams, NodeSpec
 from gh_bt.yamlio import LocDict, LocList, load_yaml, loads_yaml, location_of
@@ -495,8 +496,6 @@ def loads_mission(text: str, file: str = "<mission>") -> Mission:
 
 def _check_gains(mission: Mission) -> None:
     """Refuse a gains file that does not load (only when some correction uses the PID)."""
-
-    from gh_bt.behaviours.laws import load_gains
 
     uses_pid = mission.params.controller == "pid" or any(
         n.options.get("controller") == "pid" for n in mission.tree.iterate()

@@ -11,9 +11,9 @@ import pytest
 from py_trees.common import Status
 
 from gh_bt.behaviours.base import CAMERA_INFO
-from gh_bt.behaviours.corrections import square_vx_offset_px
-from gh_bt.behaviours.laws import LawSpec, make_law
+from gh_bt.behaviours.corrections.align_yaw import square_vx_offset_px
 from gh_bt.control.gains import load_gains
+from gh_bt.control.laws import LawSpec, make_law
 from gh_bt.description import RobotDescription
 from gh_bt.estimation.sensitivity import vx_gain_px_per_rad
 from gh_bt.messages import Correction
@@ -91,7 +91,7 @@ def test_align_yaw_squares_the_robot_with_the_camera_it_believes_in(gains_file):
 
 
 def test_bang_bang_align_y_centres_the_robot_with_the_camera_it_believes_in(gains_file):
-    from gh_bt.behaviours.corrections import square_cx_offset_px
+    from gh_bt.behaviours.corrections.align_y import square_cx_offset_px
     from gh_bt.estimation.sensitivity import cx_gain_px_per_m
 
     params = MissionParams(controller="bangbang", gains=str(gains_file), y_tolerance_px=1.0)
@@ -113,7 +113,7 @@ def test_with_a_perfectly_calibrated_turned_camera_the_corrections_see_what_an_e
     # a robot on the rail (centred, square): perception through a camera truly turned 1 deg
     # and known to be (calibrated) gives other image errors, but the same errors once they
     # are referenced to the robot as align_y and align_yaw do
-    from gh_bt.behaviours.corrections import square_cx_offset_px
+    from gh_bt.behaviours.corrections.align_y import square_cx_offset_px
     from gh_bt.perception import RailPerception
     from gh_bt.sim import MountError, SimRobot, World
 

@@ -1,4 +1,5 @@
-"""The correction control laws a behaviour drives with: PID + Kalman, or the thesis's bang-bang.
+"""The correction control laws the correction behaviours drive with: PID + Kalman, or the
+thesis's bang-bang.
 
 A :class:`Law` turns the error of one correction (CXerror px, VXerror px, boundary error m) into
 a velocity (m/s or rad/s) and says when the robot is aligned and settled:
@@ -13,6 +14,7 @@ a velocity (m/s or rad/s) and says when the robot is aligned and settled:
   zone) on the raw error, as in the thesis; aligned inside ``-T..T`` (the command is then 0).
 
 The behaviour adds the hold time: it succeeds once the law has said "settled" for ``hold_s``.
+:func:`load_gains` loads the tuned gains a mission names (``params.gains``).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gh_bt.control import gains as gains_mod
 from gh_bt.control.bangbang import BangBang, default_slow_zone
 from gh_bt.control.pid import PID, PIDGains
 from gh_bt.description import RobotDescription
@@ -30,6 +33,17 @@ from gh_bt.errors import ConfigError, Location, MissionError
 from gh_bt.estimation.error_filter import ErrorFilter, boundary_filter, cx_filter, vx_filter
 from gh_bt.estimation.sensitivity import cx_gain_px_per_m, vx_gain_px_per_rad
 from gh_bt.messages import Correction
+
+__all__ = [
+    "BangBangLaw",
+    "Law",
+    "LawSpec",
+    "PidLaw",
+    "axis_gains",
+    "error_gain",
+    "load_gains",
+    "make_law",
+]
 
 #: Camera-to-command latency the bang-bang slow zone allows for, besides the drive lag (s).
 PERCEPTION_LATENCY_S = 0.1
@@ -42,8 +56,6 @@ def load_gains(name_or_path: str, mission_file: str | Path | None = None) -> Any
 
     Raises MissionError naming the mission's ``params.gains`` when the file cannot be loaded.
     """
-
-    from gh_bt.control import gains as gains_mod
 
     text = str(name_or_path)
     if mission_file is not None and ("/" in text or text.endswith((".yaml", ".yml"))):
