@@ -15,6 +15,12 @@ stderr. Every trial's robot has an as-built camera mount yaw error (N(0, ``--mou
 from the seed and the trial index); the robots of the controllers named by
 ``--camera-calibration`` (default: pid) are calibrated on a rail before their missions.
 Exit status 0 when every trial ran (whatever the numbers), 2 on bad arguments.
+
+``gh-bt eval --faults all|KIND[,KIND...]`` runs fault-injection trials instead
+(:mod:`gh_bt.evaluation.faults`, docs/faults.md): one fault per trial, on
+``missions/fault_trial.yaml`` unless ``--mission`` names another; it prints the safety counts per
+fault kind (``--json``: one JSON object; ``--out DIR`` writes ``faults.json``) and exits 0 when
+every trial survived (completed or stopped safely), 1 otherwise.
 """
 
 from __future__ import annotations
@@ -29,6 +35,16 @@ from typing import Any
 
 from gh_bt.errors import ConfigError, Location
 from gh_bt.evaluation.trials import CALIBRATION_CHOICES, MOUNT_ERROR_SIGMA_DEG
+
+__all__ = [
+    "CONDITION_CHOICES",
+    "CONTROLLER_CHOICES",
+    "DEFAULT_MISSION",
+    "cmd_eval",
+    "cmd_eval_faults",
+    "parse_list",
+    "register",
+]
 
 CONDITION_CHOICES = ("day", "night")
 CONTROLLER_CHOICES = ("pid", "bangbang")
@@ -77,7 +93,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--out", help="directory for trials.csv, results.json and the PNG plots")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument(  # fault injection (issue 8): gh_bt/evaluation/faults.py, docs/faults.md
+    p.add_argument(  # fault injection: gh_bt/evaluation/faults.py, docs/faults.md
         "--faults",
         help="inject one fault per trial: all or a comma list of kinds (docs/faults.md); "
         "the mission defaults to missions/fault_trial.yaml",
@@ -100,16 +116,8 @@ def parse_list(text: str, choices: tuple[str, ...], option: str) -> list[str]:
     return list(dict.fromkeys(items))
 
 
-def cmd_eval(args: argparse.Namespace) -> int:
-    if getattr(args, "faults", None):
-        from gh_bt.evaluation.faults import cmd_eval_faults
-
-        return cmd_eval_faults(args)
-    from gh_bt.evaluation.metrics import group_trials, summarise
-    from gh_bt.evaluation.report import format_checks, format_tables, to_json
-    from gh_bt.evaluation.runner import Progress, default_jobs, run_trials
-    from gh_bt.evaluation.trials import plan
-    from gh_bt.trees import load_mission
+def _groups_and_counts(args: argparse.Namespace) -> tuple[list[str], list[str]]:
+    """``--conditions`` and ``--controllers`` parsed, ``--trials`` and ``--jobs`` checked."""
 
     conditions = parse_list(args.conditions, CONDITION_CHOICES, "--conditions")
     controllers = parse_list(args.controllers, CONTROLLER_CHOICES, "--controllers")
@@ -117,8 +125,45 @@ def cmd_eval(args: argparse.Namespace) -> int:
         raise ConfigError(f"--trials must be at least 1, got {args.trials}", _CLI)
     if args.jobs is not None and args.jobs < 1:
         raise ConfigError(f"--jobs must be at least 1, got {args.jobs}", _CLI)
-    if not Path(args.mission).is_file():
-        raise ConfigError("mission file not found", Location(args.mission), field="--mission")
+    return conditions, controllers
+
+
+def _check_mission_file(path: str) -> None:
+    if not Path(path).is_file():
+        raise ConfigError("mission file not found", Location(path), field="--mission")
+
+
+def _output_dir(out: str) -> Path:
+    """``--out``'s directory, made if needed (a located error when it cannot be)."""
+
+    path = Path(out)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(
+            f"cannot create the output directory: {exc.strerror}", Location(out)
+        ) from None
+    return path
+
+
+def _runs_line(args: argparse.Namespace, runs: int, jobs: int, wall: float) -> str:
+    return (
+        f"{args.trials} trials per condition and controller, seed {args.seed}, "
+        f"{runs} runs on {jobs} jobs in {wall:.1f} s"
+    )
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    if getattr(args, "faults", None):
+        return cmd_eval_faults(args)
+    from gh_bt.evaluation.metrics import group_trials, summarise
+    from gh_bt.evaluation.report import format_checks, format_tables, to_json
+    from gh_bt.evaluation.runner import Progress, default_jobs, run_trials
+    from gh_bt.evaluation.trials import plan
+    from gh_bt.trees import load_mission
+
+    conditions, controllers = _groups_and_counts(args)
+    _check_mission_file(args.mission)
     if args.rails < 0 or args.rail_length < 0:
         raise ConfigError("--rails and --rail-length must not be negative", _CLI)
     sigma = args.mount_error_deg
@@ -139,14 +184,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             tmp.cleanup()
             raise
     mission = load_mission(mission_file)  # refuse a bad mission before any worker starts
-    out_dir = Path(args.out) if args.out else None
-    if out_dir is not None:
-        try:
-            out_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ConfigError(
-                f"cannot create the output directory: {exc.strerror}", Location(args.out)
-            ) from None
+    out_dir = _output_dir(args.out) if args.out else None
     jobs = args.jobs or default_jobs()
     specs = plan(
         mission_file,
@@ -190,10 +228,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print(json.dumps(doc))
     else:
         print(f"gh-bt eval: {mission.summary_line()}")
-        print(
-            f"{args.trials} trials per condition and controller, seed {args.seed}, "
-            f"{len(specs)} runs on {jobs} jobs in {wall:.1f} s"
-        )
+        print(_runs_line(args, len(specs), jobs, wall))
         print(
             f"camera mount yaw error as built: N(0, {sigma:g} deg); calibrated on a rail before "
             f"the mission: {args.camera_calibration}"
@@ -211,6 +246,67 @@ def cmd_eval(args: argparse.Namespace) -> int:
         if out_dir is not None:
             print(f"\nwrote {out_dir}/trials.csv, results.json and eval_*.png")
     return 0
+
+
+def cmd_eval_faults(args: argparse.Namespace) -> int:
+    """``gh-bt eval --faults ...``: fault-injection trials (:mod:`gh_bt.evaluation.faults`)."""
+
+    from gh_bt.evaluation.faults import (
+        FAULT_MISSION,
+        fault_report,
+        format_fault_report,
+        plan_fault_trials,
+        run_fault_trial,
+    )
+    from gh_bt.evaluation.metrics import group_trials, summarise
+    from gh_bt.evaluation.report import to_json
+    from gh_bt.evaluation.runner import Progress, default_jobs, run_trials
+    from gh_bt.sim.faults import parse_kinds
+    from gh_bt.trees import load_mission
+
+    kinds = parse_kinds(args.faults)
+    conditions, controllers = _groups_and_counts(args)
+    if getattr(args, "rails", 0) or getattr(args, "rail_length", 0.0):
+        raise ConfigError("--rails/--rail-length do not apply with --faults", _CLI)
+    mission_file = FAULT_MISSION if args.mission == DEFAULT_MISSION else args.mission
+    _check_mission_file(mission_file)
+    mission = load_mission(mission_file)
+    jobs = args.jobs or default_jobs()
+    specs = plan_fault_trials(mission_file, args.trials, conditions, controllers, args.seed, kinds)
+    t0 = time.perf_counter()
+    trials = run_trials(
+        specs, jobs, progress=Progress(sys.stderr, len(specs)), trial_fn=run_fault_trial
+    )
+    wall = time.perf_counter() - t0
+    groups = [summarise(ts) for ts in group_trials(trials).values()]
+    rep = fault_report(trials, kinds)  # type: ignore[arg-type]
+    doc = to_json(
+        args.trials,
+        groups,
+        mission=mission.name,
+        mission_file=mission_file,
+        seed=args.seed,
+        conditions=conditions,
+        controllers=controllers,
+        jobs=jobs,
+        wall_time_s=round(wall, 2),
+        **rep,
+    )
+    if args.out:
+        out = _output_dir(args.out)
+        (out / "faults.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        print(f"gh-bt eval --faults: {mission.summary_line()}")
+        print(_runs_line(args, len(specs), jobs, wall))
+        print()
+        print(format_fault_report(rep))
+        if rep["not_survived"]:
+            print("\nnot survived:")
+            for t in rep["not_survived"][:20]:
+                print(f"  {t['group']} #{t['trial']} {t['fault']}: {t['status']}: {t['reason']}")
+    return 0 if rep["every_fault_survived"] else 1
 
 
 def _write_outputs(out: Path, trials: Any, groups: Any, doc: dict[str, Any], mission: Any) -> None:
