@@ -57,7 +57,8 @@ from gh_bt.messages import (
 )
 from gh_bt.perception.boundary import EDGE_NOT_IN_VIEW
 from gh_bt.trees.loader import loads_mission
-from gh_bt.trees.mission import Layout, Mission, MissionParams
+from gh_bt.trees.mission import Layout, Mission
+from gh_bt.trees.model import MissionParams
 
 __all__ = ["FakePerception", "FakeRobot", "Harness", "ManualClock", "context", "tick"]
 

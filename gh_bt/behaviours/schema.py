@@ -4,9 +4,10 @@ Every behaviour a mission can name is registered here with a :class:`BehaviourTy
 kind (action or condition), a one-line summary, the sensors it needs (the safety governor checks
 their age while it runs) and a tuple of :class:`Param`. The loader validates a mission against
 the registry, ``gh-bt behaviours`` prints it, and ``docs/missions.md`` is generated from it.
-This module imports nothing of gh-bt: every behaviour module registers itself with
-:func:`register`, and the mission trees read the registry through
-:func:`gh_bt.behaviours.registry`.
+Every behaviour module registers itself with :func:`register`; the mission trees read the
+registry through :func:`gh_bt.behaviours.registry`. The same :class:`Param` also declares the
+options of the control nodes (:mod:`gh_bt.trees.kinds`) and the mission parameters
+(:mod:`gh_bt.trees.model`).
 
 Parameter values in YAML carry their unit in the name (``speed_m_s``, ``timeout_s``,
 ``rate_deg_s``); a :class:`Param` with ``si_scale`` converts YAML text units (degrees) to SI
@@ -20,6 +21,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
+
+from gh_bt.config import Section
 
 __all__ = [
     "DEG",
@@ -37,7 +40,7 @@ PARAM_TYPES = ("number", "integer", "boolean", "string", "choice")
 
 @dataclass(frozen=True)
 class Param:
-    """One typed parameter of a behaviour type.
+    """One typed parameter: of a behaviour type, of a control node or of the mission.
 
     Attributes:
         name: key in the mission YAML.
@@ -77,6 +80,33 @@ class Param:
         """True when a mission must give this parameter (no default of any kind)."""
 
         return self.default is None and not (self.inherit or self.derived or self.optional)
+
+    def read(self, sec: Section) -> Any:
+        """This parameter's value in ``sec`` (YAML units), checked against its type and bounds;
+        its default when ``sec`` does not have it (a missing required one is an error)."""
+
+        default = () if self.required else (self.default,)
+        if self.type == "number":
+            return sec.number(
+                self.name,
+                *default,
+                min=self.min,
+                max=self.max,
+                exclusive_min=self.exclusive_min,
+                unit=self.unit or None,
+            )
+        if self.type == "integer":
+            return sec.integer(
+                self.name,
+                *default,
+                min=None if self.min is None else int(self.min),
+                max=None if self.max is None else int(self.max),
+            )
+        if self.type == "boolean":
+            return sec.boolean(self.name, *default)
+        if self.type == "choice":
+            return sec.string(self.name, *default, choices=self.choices)
+        return sec.string(self.name, *default)
 
     def default_text(self) -> str:
         if self.required:

@@ -11,8 +11,10 @@ behaviour types a mission names, and their parameter schemas, are registered in
 :mod:`gh_bt.behaviours.schema`.
 """
 
+from gh_bt.trees.kinds import NodeSpec
 from gh_bt.trees.loader import load_mission, loads_mission, parse_mission
-from gh_bt.trees.mission import Layout, Mission, MissionParams, NodeSpec
+from gh_bt.trees.mission import Layout, Mission
+from gh_bt.trees.model import MissionParams
 
 __all__ = [
     "Layout",

@@ -1,71 +1,40 @@
-"""The behaviour registry as text, JSON and Markdown (``gh-bt behaviours``; docs/missions.md).
+"""The mission format as text, JSON and Markdown (``gh-bt behaviours``; docs/missions.md).
 
-docs/missions.md is generated: ``gh-bt behaviours --markdown > docs/missions.md``; a test fails
-when the committed file differs from what this module writes.
+Everything comes from the tables: the mission parameters (:data:`gh_bt.trees.model.PARAMS`), the
+node kinds (:data:`gh_bt.trees.kinds.KINDS`) and the behaviour registry
+(:func:`gh_bt.behaviours.registry`). docs/missions.md is generated:
+``gh-bt behaviours --markdown > docs/missions.md``; a test fails when the committed file differs
+from what this module writes.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 from gh_bt.behaviours import registry
-from gh_bt.behaviours.schema import BehaviourType
-from gh_bt.trees.mission import MissionParams
+from gh_bt.behaviours.schema import BehaviourType, Param
+from gh_bt.trees.kinds import KINDS
+from gh_bt.trees.model import PARAMS
 
-NODE_TYPES: tuple[tuple[str, str, str], ...] = (
-    ("sequence", "`memory` (default true), `name`, `children`", "Runs its children in order; fails at the first that fails. A plain list is shorthand for `children`."),
-    ("selector", "`memory` (default true), `name`, `children`", "Tries its children in order; succeeds at the first that succeeds."),
-    ("parallel", "`policy: all\\|one` (default all), `synchronise` (default true), `children`", "Ticks all children every tick."),
-    ("retry", "`attempts: N`, `child`", "Runs the child again after a failure, up to N attempts in all (py_trees Retry)."),
-    ("repeat", "`times: N`, `child`", "Runs the child N times in a row; fails when it fails (py_trees Repeat)."),
-    ("timeout", "`seconds: S`, `child`", "Fails (halting the child) when it runs longer than S on the executive's clock."),
-    ("for_each_rail", "`first` (default 0), `child`", "Runs the child once per rail of the layout, publishing `/rail_index`."),
-    ("inverter", "`child`", "Swaps SUCCESS and FAILURE."),
-    ("guard", "`condition`, `child`", "Re-checks the condition every tick and halts the child as soon as it fails (py_trees' eternal guard: a sequence without memory)."),
-    ("recovery", "`retries` (default 1), `child`, `recover`", "Nav2's RecoveryNode: when the child fails, runs `recover` and, if that succeeds, tries the child again."),
-    ("subtree", "a name, or `{name, params}`", "Expands a named subtree from `subtrees:`, with its arguments (`$arg` in the subtree)."),
-)  # fmt: skip
-
-PARAM_DOCS: dict[str, str] = {
-    "controller": "pid (Kalman-filtered PID with the tuned gains) or bangbang (the thesis's eq. 2.9)",
-    "gains": "tuned gains file: packaged name (thesis) or a path relative to the mission",
-    "tick_rate_hz": "executive tick rate (Hz)",
-    "perception_rate_hz": "most depth frames per second taken for a correction (Hz); capped by the tick rate",
-    "speed_x_m_s": "speed along the rail and the thesis's speed_x (m/s)",
-    "speed_y_m_s": "sideways speed on the mecanum wheels, the thesis's speed_y (m/s)",
-    "speed_yaw_deg_s": "turning rate, the thesis's speed_yaw (deg/s)",
-    "slow_factor": "the thesis's 0.1: rail entry and X-correction speed (unless set below), bang-bang slow zone",
-    "entry_speed_m_s": "rail entry speed (m/s); null: slow_factor x speed_x_m_s",
-    "x_speed_m_s": "largest X-correction speed (m/s); null: slow_factor x speed_x_m_s",
-    "y_tolerance_px": "T for CXerror (px)",
-    "yaw_tolerance_px": "T for VXerror (px)",
-    "x_tolerance_m": "tolerance of the X-correction (m)",
-    "edge_distance_m": "X-correction target: aisle edge this far ahead of the robot origin (m)",
-    "rail_end_distance_m": "the rail end counts as reached at this LiDAR range (m)",
-    "hold_s": "a correction must stay inside its tolerance this long (s)",
-    "lost_timeout_s": "a correction fails when its measurement is missing this long (s)",
-    "time_limit_s": "the whole mission stops after this long (s)",
-}
-
-
-#: MissionParams fields that are not YAML parameters themselves
-_NOT_PARAMS = ("overrides", "shared")
+__all__ = ["registry_json", "registry_markdown", "registry_text"]
 
 
 def registry_json() -> dict[str, Any]:
+    """Behaviours, node kinds and mission parameters (``gh-bt behaviours --json``)."""
+
     return {
         "behaviours": [bt.to_dict() for bt in sorted(registry().values(), key=lambda b: b.name)],
-        "node_types": [{"name": n, "options": o, "summary": s} for n, o, s in NODE_TYPES],
-        "params": [
-            {"name": f.name, "default": getattr(MissionParams(), f.name), "description": PARAM_DOCS.get(f.name, "")}
-            for f in dataclasses.fields(MissionParams)
-            if f.name not in _NOT_PARAMS
+        "node_types": [
+            {"name": k.name, "options": k.usage_text(), "summary": k.summary}
+            for k in KINDS.values()
         ],
-    }  # fmt: skip
+        "params": [p.to_dict() for p in PARAMS],
+    }
 
 
 def registry_text() -> str:
+    """Every behaviour and its parameters, one line each (``gh-bt behaviours``)."""
+
     out = []
     for bt in sorted(registry().values(), key=lambda b: (b.kind, b.name)):
         out.append(f"{bt.name} ({bt.kind}): {bt.summary}")
@@ -80,6 +49,18 @@ def registry_text() -> str:
 
 def _md_escape(text: str) -> str:
     return text.replace("|", "\\|")
+
+
+def _allowed(p: Param) -> str:
+    """The values a parameter accepts, for the docs."""
+
+    if p.choices:
+        return ", ".join(p.choices)
+    if p.min is None and p.max is None:
+        return "text" if p.type == "string" else p.type
+    low = "" if p.min is None else f"{'>' if p.exclusive_min else '>='} {p.min:g}"
+    high = "" if p.max is None else f"<= {p.max:g}"
+    return ", ".join(t for t in (low, high) if t)
 
 
 def _behaviour_md(bt: BehaviourType) -> list[str]:
@@ -134,14 +115,13 @@ def registry_markdown() -> str:
         "",
         "## Mission parameters (`params:`)",
         "",
-        "| parameter | default | meaning |",
-        "|---|---|---|",
+        "| parameter | unit | default | allowed | meaning |",
+        "|---|---|---|---|---|",
     ]
-    defaults = MissionParams()
-    for f in dataclasses.fields(MissionParams):
-        if f.name in _NOT_PARAMS:
-            continue
-        lines.append(f"| `{f.name}` | {getattr(defaults, f.name)} | {PARAM_DOCS.get(f.name, '')} |")
+    for p in PARAMS:
+        lines.append(
+            f"| `{p.name}` | {p.unit or '-'} | {'unset' if p.default is None else p.default} | {_md_escape(_allowed(p))} | {_md_escape(p.description)} |"
+        )
     lines += [
         "",
         "Per-controller values: a block named after a controller (`pid:` or `bangbang:`) inside",
@@ -159,14 +139,14 @@ def registry_markdown() -> str:
         "## Nodes",
         "",
         "A node is a behaviour name (`align_y`), a one-key mapping from a behaviour name to its",
-        "parameters (`align_y: {tolerance_px: 4}`; every behaviour also takes `name:`), or one of",
-        "these control nodes:",
+        "parameters (`align_y: {tolerance_px: 4}`), or one of these control nodes (every node",
+        "also takes `name:`, its display name):",
         "",
         "| node | options | what it does |",
         "|---|---|---|",
     ]
-    for n, o, s in NODE_TYPES:
-        lines.append(f"| `{n}` | {o} | {s} |")
+    for k in KINDS.values():
+        lines.append(f"| `{k.name}` | {_md_escape(k.usage_text())} | {_md_escape(k.summary)} |")
     lines += [
         "",
         "Inside a subtree, a parameter value written `$arg` takes the subtree argument `arg`:",

@@ -7,20 +7,14 @@ an error or a cycle in a subtree is found even when no tree uses it). Every erro
 tree (``tree.sequence.children[2].align_y.speed_m_s``), what was expected and, for a misspelt
 name, the closest known one.
 
-Node grammar (see docs/missions.md)::
+Node grammar (see docs/missions.md; the kinds, their options and their child fields are the
+table :data:`gh_bt.trees.kinds.KINDS`, the behaviours the registry)::
 
     node := BEHAVIOUR                       # a behaviour with its default parameters
           | {BEHAVIOUR: {param: value, ..., name: "display name"}}
-          | {sequence | selector: [node, ...]}
-          | {sequence | selector: {memory: bool, name: str, children: [node, ...]}}
-          | {parallel: {policy: all | one, synchronise: bool, children: [node, ...]}}
-          | {retry: {attempts: N, child: node}}
-          | {repeat: {times: N, child: node}}
-          | {timeout: {seconds: S, child: node}}
-          | {for_each_rail: {child: node}}
-          | {inverter: {child: node}}
-          | {guard: {condition: node, child: node}}
-          | {recovery: {retries: N, child: node, recover: node}}
+          | {COMPOSITE: [node, ...]}        # sequence, selector, parallel
+          | {COMPOSITE: {option: value, ..., name: str, children: [node, ...]}}
+          | {DECORATOR: {option: value, ..., name: str, SLOT: node, ...}}
           | {subtree: NAME} | {subtree: {name: NAME, params: {arg: value}}}
 
 Inside a subtree, a parameter value written ``$arg`` takes the subtree argument ``arg``.
@@ -37,20 +31,13 @@ from gh_bt.behaviours.schema import BehaviourType, Param
 from gh_bt.config import Section, did_you_mean, type_name
 from gh_bt.control.laws import load_gains
 from gh_bt.errors import Location, MissionError
-from gh_bt.trees.mission import Layout, Mission, MissionParams, NodeSpec
+from gh_bt.trees.kinds import COMPOSITE, KINDS, SUBTREE, NodeKind, NodeSpec
+from gh_bt.trees.mission import Layout, Mission
+from gh_bt.trees.model import MissionParams
 from gh_bt.yamlio import LocDict, LocList, load_yaml, loads_yaml, location_of
 
-COMPOSITES = ("sequence", "selector", "parallel")
-DECORATORS = (
-    "retry",
-    "repeat",
-    "timeout",
-    "for_each_rail",
-    "inverter",
-    "guard",
-    "recovery",
-)
-KEYWORDS = (*COMPOSITES, *DECORATORS, "subtree")
+__all__ = ["MAX_NODES", "load_mission", "loads_mission", "parse_mission"]
+
 TOP_LEVEL = ("name", "description", "layout", "robot", "world", "params", "subtrees", "tree")
 MAX_NODES = 5000
 
@@ -123,21 +110,7 @@ def _read_param(sec: Section, p: Param) -> Any:
         raise sec.error(
             p.name, f"expected a {p.type}{f' in {p.unit}' if p.unit else ''}, got nothing (null)"
         )
-    if p.type == "number":
-        return sec.number(
-            p.name, min=p.min, max=p.max, exclusive_min=p.exclusive_min, unit=p.unit or None
-        )
-    if p.type == "integer":
-        return sec.integer(
-            p.name,
-            min=None if p.min is None else int(p.min),
-            max=None if p.max is None else int(p.max),
-        )
-    if p.type == "boolean":
-        return sec.boolean(p.name)
-    if p.type == "choice":
-        return sec.string(p.name, choices=p.choices)
-    return sec.string(p.name)
+    return p.read(sec)
 
 
 def _body_section(body: Any, where: Location, path: str, scope: _Scope, what: str) -> Section:
@@ -187,54 +160,29 @@ def _name(sec: Section, default: str) -> str:
     return name
 
 
-def _parse_composite(kind: str, body: Any, where: Location, path: str, scope: _Scope) -> NodeSpec:
-    if isinstance(body, list):
+def _parse_control(
+    kind: NodeKind, body: Any, where: Location, path: str, scope: _Scope
+) -> NodeSpec:
+    """A control node: its options and its children, as its entry in KINDS says."""
+
+    composite = kind.family == COMPOSITE
+    if composite and isinstance(body, list):
         wrapper = LocDict(children=body)
         wrapper.location = where
         wrapper.key_locations = {"children": where}
         wrapper.value_locations = {"children": where}
         body = wrapper
-    sec = _body_section(body, where, path, scope, f"a {kind}")
-    options: dict[str, Any] = {}
-    name = _name(sec, kind)
-    if kind == "parallel":
-        options["policy"] = sec.string("policy", "all", choices=("all", "one"))
-        options["synchronise"] = sec.boolean("synchronise", True)
+    what = f"a {kind.name}" if composite else f"a {kind.name} decorator"
+    sec = _body_section(body, where, path, scope, what)
+    name = _name(sec, kind.name)
+    options = {p.name: p.read(sec) for p in kind.options}
+    if composite:
+        children = _children(sec, kind.slots[0], scope)
     else:
-        options["memory"] = sec.boolean("memory", True)
-    children = _children(sec, "children", scope)
+        children = tuple(_child(sec, slot, scope) for slot in kind.slots)
     sec.finish()
     return NodeSpec(
-        kind, kind, name, options, children, where, scope.stack[-1] if scope.stack else ""
-    )
-
-
-def _parse_decorator(kind: str, body: Any, where: Location, path: str, scope: _Scope) -> NodeSpec:
-    sec = _body_section(body, where, path, scope, f"a {kind} decorator")
-    options: dict[str, Any] = {}
-    name = _name(sec, kind)
-    if kind == "retry":
-        options["attempts"] = sec.integer("attempts", min=1, max=1000)
-    elif kind == "repeat":
-        options["times"] = sec.integer("times", min=1, max=100000)
-    elif kind == "timeout":
-        options["seconds"] = sec.positive("seconds", unit="s")
-    elif kind == "recovery":
-        options["retries"] = sec.integer("retries", 1, min=1, max=1000)
-    elif kind == "for_each_rail":
-        options["first"] = sec.integer("first", 0, min=0)
-    if kind == "guard":
-        children: tuple[NodeSpec, ...] = (
-            _child(sec, "condition", scope),
-            _child(sec, "child", scope),
-        )
-    elif kind == "recovery":
-        children = (_child(sec, "child", scope), _child(sec, "recover", scope))
-    else:
-        children = (_child(sec, "child", scope),)
-    sec.finish()
-    return NodeSpec(
-        kind, kind, name, options, children, where, scope.stack[-1] if scope.stack else ""
+        kind.name, kind.name, name, options, children, where, scope.stack[-1] if scope.stack else ""
     )
 
 
@@ -343,12 +291,11 @@ def _parse_node(value: Any, where: Location | None, path: str, scope: _Scope) ->
     if not isinstance(key, str):
         raise _err(f"expected a node type name, got {type_name(key)}", where, path)
     node_path = f"{path}.{key}"
-    if key in COMPOSITES:
-        return _parse_composite(key, body, where, node_path, scope)
-    if key in DECORATORS:
-        return _parse_decorator(key, body, where, node_path, scope)
-    if key == "subtree":
+    kind = KINDS.get(key)
+    if kind is not None and kind.family == SUBTREE:
         return _parse_subtree_use(body, where, node_path, scope)
+    if kind is not None:
+        return _parse_control(kind, body, where, node_path, scope)
     types = registry()
     if key in types:
         return _parse_behaviour(types[key], body, where, node_path, scope)
@@ -363,7 +310,7 @@ def _parse_node(value: Any, where: Location | None, path: str, scope: _Scope) ->
         f"unknown behaviour or node type '{key}'",
         where,
         path,
-        hint=did_you_mean(key, [*types, *KEYWORDS, *scope.subtrees]) or "see `gh-bt behaviours`",
+        hint=did_you_mean(key, [*types, *KINDS, *scope.subtrees]) or "see `gh-bt behaviours`",
     )
 
 
@@ -382,7 +329,7 @@ def _subtree_defs(sec: Section) -> dict[str, _SubtreeDef]:
                 where,
                 f"subtrees.{name}",
             )
-        if name in KEYWORDS or name in types:
+        if name in KINDS or name in types:
             raise _err(
                 f"subtree name '{name}' is already a node type",
                 where,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from gh_bt.trees.mission import MissionParams
+from gh_bt.trees.model import MissionParams
 
 GAINS = """\
 robot: thesis

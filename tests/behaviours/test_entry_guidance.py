@@ -11,7 +11,7 @@ from py_trees.common import Status
 
 from gh_bt.messages import Correction
 from gh_bt.testing import FakePerception, FakeRobot, Harness
-from gh_bt.trees.mission import MissionParams
+from gh_bt.trees.model import MissionParams
 
 FRONT_AXLE_X = 0.6  # thesis robot: inner wheelbase 1.2 m / 2
 

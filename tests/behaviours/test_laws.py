@@ -18,7 +18,7 @@ from gh_bt.description import RobotDescription
 from gh_bt.estimation.sensitivity import vx_gain_px_per_rad
 from gh_bt.messages import Correction
 from gh_bt.testing import FakeRobot, Harness
-from gh_bt.trees.mission import MissionParams
+from gh_bt.trees.model import MissionParams
 
 DESC = RobotDescription.load("thesis")
 

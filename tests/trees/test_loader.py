@@ -137,7 +137,7 @@ def test_errors_in_an_unused_subtree_are_found():
 def test_degrees_are_converted_to_radians_when_built():
     from gh_bt.behaviours import registry
     from gh_bt.trees.build import resolve_params
-    from gh_bt.trees.mission import MissionParams
+    from gh_bt.trees.model import MissionParams
 
     bt = registry()["align_yaw"]
     p = resolve_params(bt, {"speed_deg_s": 6.0}, MissionParams())
