@@ -1,14 +1,21 @@
 """Tuning and scene knowledge for depth perception (SI units: m, rad).
 
-Everything perception assumes about the greenhouse is here, with the thesis's values as defaults
-(pipe-rail gauge 0.55 m, pipe diameter 51 mm, pipe centres 0.10 m above the floor). A site with
-other pipes changes these numbers, not the code.
+Everything perception assumes about the greenhouse is here. The site's rail (gauge, pipe diameter,
+pipe-centre height) is one :class:`~gh_bt.geometry.RailGeometry`, the thesis's by default
+(0.55 m, 51 mm, 0.10 m); a site with other pipes passes its own
+(``PerceptionParams.for_site(geometry)``), and every limit that depends on the pipes follows it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
+
+from gh_bt.geometry import THESIS_RAIL_GEOMETRY, RailGeometry
+
+__all__ = ["PerceptionParams"]
 
 
 @dataclass(frozen=True)
@@ -16,11 +23,12 @@ class PerceptionParams:
     """Scene geometry, sampling and acceptance thresholds of :class:`RailPerception`.
 
     Scene geometry:
-        gauge_m: centre-to-centre distance of the two pipes of a rail (m).
-        pipe_diameter_m: outer pipe diameter (m).
-        pipe_height_m: height of the pipe centres above the floor (m).
+        geometry: the site's rail; ``gauge_m``, ``pipe_diameter_m``, ``pipe_height_m`` and
+            ``pipe_radius_m`` read it.
         canopy_clearance_m: lateral distance from the rail centreline beyond which the floor beside
             the working path is searched for the crop canopy (m). Canopy starts 0.40-0.45 m out.
+            On rails whose pipes reach within 15 mm of it, the search starts 15 mm beyond the
+            pipes' outer surface instead (``canopy_inner_m``).
         canopy_outer_m: outer lateral limit of that search band (m).
 
     Search range:
@@ -57,9 +65,7 @@ class PerceptionParams:
         roi_half_height_px: half height of the ROI-depth window around the reference row (px).
     """
 
-    gauge_m: float = 0.55
-    pipe_diameter_m: float = 0.051
-    pipe_height_m: float = 0.10
+    geometry: RailGeometry = THESIS_RAIL_GEOMETRY
     canopy_clearance_m: float = 0.32
     canopy_outer_m: float = 1.10
 
@@ -86,9 +92,38 @@ class PerceptionParams:
     min_boundary_points: int = 25
     roi_half_height_px: int = 24
 
+    @staticmethod
+    def for_site(geometry: RailGeometry, **overrides: Any) -> PerceptionParams:
+        """The default parameters on ``geometry``; ``overrides`` set any other field."""
+
+        return PerceptionParams(geometry=geometry, **overrides)
+
+    def with_geometry(self, geometry: RailGeometry) -> PerceptionParams:
+        """These parameters on another site's rail."""
+
+        return self if geometry == self.geometry else dataclasses.replace(self, geometry=geometry)
+
+    @property
+    def gauge_m(self) -> float:
+        """Centre-to-centre distance of the two pipes of a rail (m)."""
+
+        return self.geometry.gauge_m
+
+    @property
+    def pipe_diameter_m(self) -> float:
+        """Outer pipe diameter (m)."""
+
+        return self.geometry.pipe_diameter_m
+
+    @property
+    def pipe_height_m(self) -> float:
+        """Height of the pipe centres above the floor (m)."""
+
+        return self.geometry.pipe_height_m
+
     @property
     def pipe_radius_m(self) -> float:
-        return self.pipe_diameter_m / 2.0
+        return self.geometry.pipe_radius_m
 
     def sigma(self, z):  # type: ignore[no-untyped-def]
         """Depth noise (m) at optical depth ``z`` (m); works on floats and arrays."""

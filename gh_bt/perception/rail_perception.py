@@ -24,6 +24,7 @@ import numpy as np
 
 from gh_bt.camera import CameraModel
 from gh_bt.errors import ImageError
+from gh_bt.geometry import RailGeometry
 from gh_bt.messages import Correction, DepthFrame, RailMeasurement
 from gh_bt.perception.boundary import estimate_boundary, roi_depth
 from gh_bt.perception.floor import FloorPlane, fit_floor
@@ -52,15 +53,23 @@ class RailPerception:
 
     Args:
         camera: the camera model the frames come from (intrinsics and mount).
-        params: scene geometry and thresholds; the thesis's values by default.
+        params: thresholds and sampling; the defaults when None.
+        geometry: the site's rail (gauge, pipe diameter, pipe-centre height); when given it
+            replaces ``params.geometry``, which is the thesis's rail by default.
 
     The per-camera tables are built once here. ``measure`` is reentrant and keeps no state
     between frames.
     """
 
-    def __init__(self, camera: CameraModel, params: PerceptionParams | None = None) -> None:
+    def __init__(
+        self,
+        camera: CameraModel,
+        params: PerceptionParams | None = None,
+        geometry: RailGeometry | None = None,
+    ) -> None:
         self.camera = camera
-        self.params = params or PerceptionParams()
+        params = params or PerceptionParams()
+        self.params = params if geometry is None else params.with_geometry(geometry)
         self.tables = CameraTables.build(camera, self.params)
         k = camera.intrinsics
         self._half_width = k.width / 2.0

@@ -52,8 +52,20 @@ from typing import Any
 
 from gh_bt.config import Section
 from gh_bt.errors import ConfigError
+from gh_bt.geometry import THESIS_RAIL_GEOMETRY, RailGeometry
+
+__all__ = [
+    "CANOPY_BEYOND_PIPES_M",
+    "NEXT_RAIL_CHOICES",
+    "World",
+    "lateral_distance_to_rail",
+]
 
 NEXT_RAIL_CHOICES = ("left", "right")
+#: A world built for a site's rail (:meth:`World.with_geometry`) keeps its canopy face at least
+#: this far (m) beyond the pipes' outer surface: the plants stand beside the pipes, not on them
+#: (the default world's face, 0.42 m from the centreline, is 0.1195 m beyond its pipes).
+CANOPY_BEYOND_PIPES_M = 0.115
 
 
 @dataclass(frozen=True)
@@ -64,9 +76,9 @@ class World:
     rail_pitch_m: float = 1.60
     rail_length_m: float = 30.0
     next_rail: str = "left"
-    gauge_m: float = 0.55
-    pipe_diameter_m: float = 0.051
-    pipe_height_m: float = 0.10
+    gauge_m: float = THESIS_RAIL_GEOMETRY.gauge_m
+    pipe_diameter_m: float = THESIS_RAIL_GEOMETRY.pipe_diameter_m
+    pipe_height_m: float = THESIS_RAIL_GEOMETRY.pipe_height_m
     edge_x_m: float = 0.0
     end_gap_m: float = 0.30
     wall_height_m: float = 3.0
@@ -139,6 +151,12 @@ class World:
         return self.pipe_height_m + self.pipe_radius_m
 
     @property
+    def geometry(self) -> RailGeometry:
+        """The rails' geometry (gauge, pipe diameter, pipe-centre height)."""
+
+        return RailGeometry(self.gauge_m, self.pipe_diameter_m, self.pipe_height_m)
+
+    @property
     def wall_x_m(self) -> float:
         """x of the end wall face (m)."""
 
@@ -177,27 +195,60 @@ class World:
         return int(min(max(k, 0), self.rails - 1))
 
     # -- construction ----------------------------------------------------------------------
+    def with_geometry(self, geometry: RailGeometry) -> World:
+        """This world on a site's rail: its gauge, pipe diameter and pipe-centre height.
+
+        The canopy face moves out where the pipes would otherwise reach within
+        :data:`CANOPY_BEYOND_PIPES_M` of it (``canopy_offset_m`` becomes at least
+        ``gauge / 2 + radius + CANOPY_BEYOND_PIPES_M``); on the thesis's rail nothing else
+        changes.
+        """
+
+        offset = max(
+            self.canopy_offset_m,
+            geometry.gauge_m / 2.0 + geometry.pipe_radius_m + CANOPY_BEYOND_PIPES_M,
+        )
+        return dataclasses.replace(
+            self,
+            gauge_m=geometry.gauge_m,
+            pipe_diameter_m=geometry.pipe_diameter_m,
+            pipe_height_m=geometry.pipe_height_m,
+            canopy_offset_m=offset,
+        )
+
     @staticmethod
     def from_layout(
         rails: int = 4,
         rail_pitch_m: float = 1.60,
         rail_length_m: float = 30.0,
         next_rail: str = "left",
+        geometry: RailGeometry | None = None,
         **overrides: Any,
     ) -> World:
-        """A world from the layout numbers; ``overrides`` set any other :class:`World` field."""
+        """A world from the layout numbers; ``overrides`` set any other :class:`World` field.
+
+        ``geometry``, when given, is the site's rail (see :meth:`with_geometry`); it may not be
+        combined with ``gauge_m``, ``pipe_diameter_m`` or ``pipe_height_m`` overrides.
+        """
 
         names = {f.name for f in dataclasses.fields(World)}
         unknown = sorted(set(overrides) - names)
         if unknown:
             raise ConfigError(f"unknown world field(s): {', '.join(unknown)}", field="world")
-        return World(
+        both = sorted(set(overrides) & {"gauge_m", "pipe_diameter_m", "pipe_height_m"})
+        if geometry is not None and both:
+            raise ConfigError(
+                f"geometry and {', '.join(both)} both given: pass the rail geometry once",
+                field="world",
+            )
+        world = World(
             rails=int(rails),
             rail_pitch_m=float(rail_pitch_m),
             rail_length_m=float(rail_length_m),
             next_rail=next_rail,
             **overrides,
         )
+        return world if geometry is None else world.with_geometry(geometry)
 
     @staticmethod
     def load(path: str | Path) -> World:
