@@ -61,24 +61,9 @@ def register(subparsers: Any) -> None:
     cam.set_defaults(func=cmd_calibrate_camera)
 
 
-def make_sim_robot(seed: int, condition: str, yaw_error_deg: float | None) -> Any:
-    """A simulated thesis robot standing on rail 0 (3 m in) with a camera mount yaw error."""
-
-    from gh_bt.description import RobotDescription
-    from gh_bt.sim import MountError, SimRobot, World, as_built_mount_error
-
-    error = (
-        as_built_mount_error(seed) if yaw_error_deg is None else MountError(yaw_deg=yaw_error_deg)
-    )
-    robot = SimRobot(
-        World(), RobotDescription.load("thesis"), condition, seed=seed, mount_error=error
-    )
-    robot.place_on_rail(0, SIM_RAIL_X_M)
-    return robot
-
-
 def cmd_calibrate_camera(args: argparse.Namespace) -> int:
     from gh_bt.perception.extrinsics import calibrate_on_rail
+    from gh_bt.robots import RobotOptions, build_robot
 
     if args.frames < 5:
         raise ConfigError(f"--frames must be at least 5, got {args.frames}", _CLI)
@@ -90,9 +75,7 @@ def cmd_calibrate_camera(args: argparse.Namespace) -> int:
         ):
             if v is not None:
                 raise ConfigError(f"{opt} is for --robot sim only", _CLI)
-        from gh_bt.run_cli import make_hardware_robot
-
-        robot = make_hardware_robot(args.hardware)
+        options = RobotOptions("hardware", hardware=args.hardware)
     else:
         if args.hardware:
             raise ConfigError("--hardware is for --robot hardware only", _CLI)
@@ -101,7 +84,17 @@ def cmd_calibrate_camera(args: argparse.Namespace) -> int:
             raise ConfigError(f"--mount-yaw-error-deg must be within +/-10, got {d}", _CLI)
         if args.seed is not None and args.seed < 0:
             raise ConfigError(f"--seed must be >= 0, got {args.seed}", _CLI)
-        robot = make_sim_robot(args.seed or 0, args.condition or "night", d)
+        from gh_bt.sim import MountError, as_built_mount_error
+
+        seed = args.seed or 0
+        options = RobotOptions(
+            "sim",
+            condition=args.condition or "night",
+            seed=seed,
+            mount_error=as_built_mount_error(seed) if d is None else MountError(yaw_deg=d),
+            on_rail=(0, SIM_RAIL_X_M),
+        )
+    robot = build_robot(options)
     try:
         result = calibrate_on_rail(robot, args.frames)
     finally:

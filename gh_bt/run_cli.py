@@ -136,34 +136,6 @@ def cmd_behaviours(args: argparse.Namespace) -> int:
 
 
 # -- run -----------------------------------------------------------------------------------------
-def make_sim_robot(mission: Any, world_path: str | None, condition: str, seed: int) -> Any:
-    """The simulator robot for a mission: its world from --world, the mission's world: or layout."""
-
-    from gh_bt.description import RobotDescription
-    from gh_bt.sim import SimRobot, World
-
-    description = RobotDescription.load(mission.robot)
-    path = world_path or mission.world
-    if path is not None:
-        world = World.load(path)
-    else:
-        lay = mission.layout
-        world = World.from_layout(lay.rails, lay.rail_pitch_m, lay.rail_length_m, lay.next_rail)
-    return SimRobot(world, description, condition=condition, seed=seed)
-
-
-def make_hardware_robot(hardware: str | None, camera_bag: str | None = None) -> Any:
-    """The real robot from a hardware file; ``camera_bag`` replaces the live camera."""
-
-    if not hardware:
-        raise ConfigError("--robot hardware needs --hardware HW.yaml", Location("<command line>"))
-    if camera_bag is not None and not Path(camera_bag).is_file():
-        raise ConfigError("camera recording not found", Location(camera_bag))
-    from gh_bt.drivers.hardware import HardwareRobot
-
-    return HardwareRobot.load(hardware, camera_recording=camera_bag)
-
-
 class LiveView:
     """A tree view redrawn in place on a terminal, or a progress line every 30 s otherwise."""
 
@@ -233,6 +205,7 @@ def _estop_on_sigterm(ex: Any) -> Any:
 def cmd_run(args: argparse.Namespace) -> int:
     from gh_bt.evaluation.observer import RunTruth
     from gh_bt.executive import Executive
+    from gh_bt.robots import RobotOptions, build_robot
     from gh_bt.trees import load_mission
 
     mission = load_mission(args.mission).with_controller(args.controller)
@@ -243,10 +216,17 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     if args.world is not None and not Path(args.world).exists():
         raise ConfigError("world file not found", Location(args.world))
-    if args.robot == "hardware":
-        robot = make_hardware_robot(args.hardware, args.camera_bag)
-    else:
-        robot = make_sim_robot(mission, args.world, args.condition, args.seed)
+    robot = build_robot(
+        RobotOptions(
+            args.robot,
+            mission=mission,
+            world=args.world,
+            condition=args.condition,
+            seed=args.seed,
+            hardware=args.hardware,
+            camera_bag=args.camera_bag,
+        )
+    )
     live = None
     if not args.json:
         tty = sys.stdout.isatty() and not args.no_live

@@ -313,15 +313,10 @@ def _write_outputs(out: Path, trials: Any, groups: Any, doc: dict[str, Any], mis
     from gh_bt.evaluation.plots import bar_chart, path_plot
     from gh_bt.evaluation.report import write_csv
     from gh_bt.evaluation.thesis import MEASURES
-    from gh_bt.sim import World
+    from gh_bt.robots import sim_world
 
     write_csv(out / "trials.csv", trials)
     (out / "results.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     for m in MEASURES:
         bar_chart(m.key, groups, out / f"eval_{m.key}.png")
-    if mission.world is not None:
-        world = World.load(mission.world)
-    else:
-        lay = mission.layout
-        world = World.from_layout(lay.rails, lay.rail_pitch_m, lay.rail_length_m, lay.next_rail)
-    path_plot(trials, world, out / "eval_paths.png")
+    path_plot(trials, sim_world(mission), out / "eval_paths.png")

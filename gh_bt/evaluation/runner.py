@@ -102,29 +102,27 @@ def make_robot(
     """
 
     from gh_bt.description import RobotDescription
-    from gh_bt.sim import SimRobot, World
+    from gh_bt.robots import RobotOptions, build_robot, sim_world
 
     model = model or TrialModel()
     description = model.description(RobotDescription.load(mission.robot))
-    if mission.world is not None:
-        world = World.load(mission.world)
-    else:
-        lay = mission.layout
-        world = World.from_layout(lay.rails, lay.rail_pitch_m, lay.rail_length_m, lay.next_rail)
-    world = model.world(world)
+    world = model.world(sim_world(mission))
     if world.rail_length_m < min_rail_length_m:
         world = dataclasses.replace(world, rail_length_m=float(min_rail_length_m))
     error = model.mount_error(mount_error or MountError())
     true_mount = error.apply(description.camera.mount)
     camera = believed if believed is not None else description.camera
-    robot = SimRobot(
-        world,
-        description,
-        condition=condition,
-        seed=seed,
-        start=start(world) if start is not None else None,
-        camera=camera,
-        mount_error=MountError.between(camera.mount, true_mount),
+    robot = build_robot(
+        RobotOptions(
+            "sim",
+            world=world,
+            description=description,
+            condition=condition,
+            seed=seed,
+            start=start(world) if start is not None else None,
+            camera=camera,
+            mount_error=MountError.between(camera.mount, true_mount),
+        )
     )
     return model.wrap(robot)
 
