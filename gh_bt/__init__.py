@@ -57,7 +57,29 @@ _API: dict[str, str] = {
     "tune_axis": "gh_bt.control.tuning",
 }
 
-__all__ = ["__version__", "testing", *sorted(_API)]
+__all__ = [
+    "__version__",
+    "testing",
+    "CameraModel",
+    "Executive",
+    "GhBtError",
+    "Mission",
+    "PerceptionParams",
+    "RailGeometry",
+    "RailPerception",
+    "RobotDescription",
+    "RobotOptions",
+    "RunSummary",
+    "RunTruth",
+    "TickObserver",
+    "axis_plants",
+    "build_robot",
+    "load_mission",
+    "load_rail_geometry",
+    "loads_mission",
+    "run_mission",
+    "tune_axis",
+]
 
 if TYPE_CHECKING:
     from gh_bt import testing

@@ -65,3 +65,7 @@ def test_the_doc_script_refuses_a_bad_mission(tmp_path):
     )
     assert out.returncode == 1
     assert out.stderr.startswith("bad mission: ") and "bad.yaml" in out.stderr
+
+
+def test_all_lists_exactly_the_lazy_names():
+    assert set(gh_bt.__all__) == {"__version__", "testing", *gh_bt._API}
