@@ -1,7 +1,7 @@
 """Message types that flow through one tick (frozen dataclasses, SI units).
 
-Names follow the thesis's ROS 2 topics (THESIS.md, Fig. 2-21); :data:`TOPICS` lists the blackboard
-keys that carry them.
+Names follow the thesis's ROS 2 topics (THESIS.md, Fig. 2-21); the blackboard keys that carry
+them are :data:`gh_bt.behaviours.base.BLACKBOARD_KEYS`.
 """
 
 from __future__ import annotations
@@ -12,17 +12,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from gh_bt.camera import CameraModel
-
-#: Blackboard keys, one per thesis topic.
-TOPICS = (
-    "/depth_image",
-    "/camera_info",
-    "/on_rail",
-    "/front_range",
-    "/correction_request",
-    "/correction_result",
-    "/velocity_command",
-)
 
 
 class WheelSet(enum.Enum):

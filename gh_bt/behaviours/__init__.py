@@ -19,7 +19,7 @@ The control laws the corrections drive are :mod:`gh_bt.control.laws`.
 
 from gh_bt.behaviours import conditions, corrections, motion, rail  # noqa: F401  (registration)
 from gh_bt.behaviours.base import (
-    ALL_KEYS,
+    BLACKBOARD_KEYS,
     Action,
     Condition,
     CorrectionResult,
@@ -27,7 +27,14 @@ from gh_bt.behaviours.base import (
 )
 from gh_bt.behaviours.schema import REGISTRY, BehaviourType
 
-__all__ = ["ALL_KEYS", "Action", "Condition", "CorrectionResult", "MissionContext", "registry"]
+__all__ = [
+    "BLACKBOARD_KEYS",
+    "Action",
+    "Condition",
+    "CorrectionResult",
+    "MissionContext",
+    "registry",
+]
 
 
 def registry() -> dict[str, BehaviourType]:

@@ -1,7 +1,7 @@
 """What every mission behaviour shares: the mission context, the blackboard keys, the bases.
 
-Blackboard keys keep the thesis's topic names (:data:`gh_bt.messages.TOPICS`); the executive
-writes the sensor keys before each tick and reads ``/velocity_command`` after it:
+Blackboard keys keep the thesis's topic names; :data:`BLACKBOARD_KEYS` is the one list of them.
+The executive writes the sensor keys before each tick and reads ``/velocity_command`` after it:
 
 =========================  =======================================  ========================
 key                        value                                    written by
@@ -48,7 +48,8 @@ WHEEL_SET = "/wheel_set"
 WHEEL_SET_REQUEST = "/wheel_set_request"
 RAIL_INDEX = "/rail_index"
 
-ALL_KEYS = (
+#: Every blackboard key of a mission (the thesis's topic names), as in the table above.
+BLACKBOARD_KEYS: tuple[str, ...] = (
     ON_RAIL,
     FRONT_RANGE,
     CAMERA_INFO,
@@ -116,11 +117,11 @@ class MissionContext:
         return max(rates) if rates else default
 
     def needs(self) -> frozenset[str]:
-        """Union of the sensors the running actions need."""
+        """Union of the sensors the running actions need now (:meth:`Action.needs_now`)."""
 
         out: set[str] = set()
         for a in self.active:
-            out |= a.needs
+            out |= a.needs_now()
         return frozenset(out)
 
 
@@ -135,9 +136,14 @@ def finite_or_none(value: Any) -> float | None:
 
 
 class MissionBehaviour(py_trees.behaviour.Behaviour, metaclass=ABCMeta):
-    """Base of every registered behaviour: a blackboard client and the mission context."""
+    """Base of every registered behaviour: a blackboard client and the mission context.
+
+    ``needs`` and ``extra_needs`` are the sensors its type declares (set by
+    :func:`~gh_bt.behaviours.schema.register`).
+    """
 
     needs: frozenset[str] = frozenset()
+    extra_needs: frozenset[str] = frozenset()
     behaviour_type = ""
 
     def __init__(self, name: str, ctx: MissionContext):
@@ -182,6 +188,8 @@ class Action(MissionBehaviour):
         self.started = 0.0
         self.running = False
         self.requested: Correction | None = None
+        #: the sensors of ``extra_needs`` it needs as well now (:meth:`need`)
+        self.needing: frozenset[str] = frozenset()
         self.read(ON_RAIL, FRONT_RANGE, CORRECTION_RESULT, WHEEL_SET, RAIL_INDEX)
         self.write(VELOCITY_COMMAND, CORRECTION_REQUEST, WHEEL_SET_REQUEST)
 
@@ -197,6 +205,24 @@ class Action(MissionBehaviour):
         """Called once when the action ends or is halted, after the robot was told to stop."""
 
     # -- helpers -----------------------------------------------------------------------------
+    def need(self, *sensors: str) -> None:
+        """Need ``sensors`` fresh from now on besides :attr:`needs` (instead of those named in
+        the last call; ``need()`` goes back to ``needs`` alone). Only sensors the type declares
+        in ``extra_needs`` can be named."""
+
+        unknown = sorted(set(sensors) - self.extra_needs)
+        if unknown:
+            raise ValueError(
+                f"{self.behaviour_type or type(self).__name__} declares no extra need {unknown}"
+            )
+        self.needing = frozenset(sensors)
+
+    def needs_now(self) -> frozenset[str]:
+        """The sensors the governor must check while it runs: ``needs`` and what :meth:`need`
+        added."""
+
+        return self.needs | self.needing
+
     def result_seq(self) -> int:
         """Sequence number of the correction result on the blackboard now (-1: none yet), to
         tell the results that come after it from it (:meth:`fresh_result`)."""

@@ -46,8 +46,13 @@ from gh_bt.messages import Correction, WheelSet
         seconds("timeout_s", 90.0, "fail when not on the rail within this time"),
         Param("guide", "boolean", False, description="with the PID: keep lining up (vy) on the predicted entry offset while approaching the pipe ends"),
         Param("guide_stop_m", "number", 0.15, unit="m", min=0.0, description="stop guiding when the front axle is this far (dead-reckoned) from the pipe ends"),
+        Param("controller", "choice", choices=("pid", "bangbang"), inherit="controller", description="control law: the guidance runs with pid only"),
+        speed("guide_speed_m_s", "speed_y_m_s", "largest sideways speed of the guidance (the thesis's speed_y)"),
+        Param("guide_tolerance_px", "number", unit="px", min=0.0, exclusive_min=True, inherit="y_tolerance_px", description="the Y-correction's T the guidance's PID works with (it integrates within 5 T)"),
+        Param("edge_distance_m", "number", unit="m", min=0.0, exclusive_min=True, max=10.0, inherit="edge_distance_m", description="distance from the robot origin to the pipe ends (the aisle edge) at the start, as approach_edge left it"),
     ),
     needs=("on_rail",),
+    extra_needs=("depth",),
     thesis="Fig. 2-22 step 2",
 )  # fmt: skip
 class EnterRail(Action):
@@ -58,7 +63,8 @@ class EnterRail(Action):
     when its front rail wheels reach the pipe ends (as ``align_y`` does), so that wheel slip on
     the way in is corrected too; sideways motion stops ``guide_stop_m`` before the pipe ends (by
     dead reckoning from ``edge_distance_m``), so the robot meets the pipes driving straight. The
-    thesis (and the bang-bang law) drives straight in.
+    thesis (and the bang-bang law) drives straight in. The governor checks the depth frames' age
+    too while it guides.
     SUCCESS: on the rail (debounced); emits ``rail_entered``.
     FAILURE: on the inner wheels already, no rail within ``max_distance_m``, or ``timeout_s``.
     Terminate: zero velocity.
@@ -69,24 +75,33 @@ class EnterRail(Action):
         name: str,
         ctx: MissionContext,
         *,
-        speed_m_s,
-        debounce_s,
-        max_distance_m,
-        timeout_s,
-        guide=False,
-        guide_stop_m=0.15,
-    ):  # type: ignore[no-untyped-def]
+        speed_m_s: float | None,
+        debounce_s: float,
+        max_distance_m: float,
+        timeout_s: float,
+        guide: bool = False,
+        guide_stop_m: float = 0.15,
+        controller: str = "pid",
+        guide_speed_m_s: float | None = None,
+        guide_tolerance_px: float | None = None,
+        edge_distance_m: float | None = None,
+    ):
         super().__init__(name, ctx, timeout_s)
         self.speed = speed_m_s if speed_m_s is not None else ctx.params.entry_speed
         self.debounce_s = debounce_s
         self.max_distance_m = max_distance_m
         self.ramp = _Ramp(ctx.description.limits.accel_m_s2)
         self.on_since: float | None = None
-        self.guide = (
-            _EntryGuide(ctx, guide_stop_m) if guide and ctx.params.controller == "pid" else None
-        )
-        if self.guide is not None:
-            self.needs = frozenset({"on_rail", "depth"})
+        self.guide: _EntryGuide | None = None
+        if guide and controller == "pid":
+            if guide_speed_m_s is None or guide_tolerance_px is None or edge_distance_m is None:
+                raise ValueError(
+                    "a guided entry needs guide_speed_m_s, guide_tolerance_px and edge_distance_m"
+                )
+            self.guide = _EntryGuide(
+                ctx, guide_stop_m, guide_speed_m_s, guide_tolerance_px, edge_distance_m
+            )
+            self.need("depth")
 
     def start(self) -> None:
         self.ramp.reset(self.started)
@@ -118,22 +133,32 @@ class EnterRail(Action):
 
 
 class _EntryGuide:
-    """``enter_rail``'s guidance: the Y-correction's PID on the predicted entry offset."""
+    """``enter_rail``'s guidance: the Y-correction's PID on the predicted entry offset.
 
-    def __init__(self, ctx: MissionContext, stop_m: float):
-        p = ctx.params
+    It needs the depth frames fresh from when the entry is built until it stops guiding
+    (:meth:`Action.need`)."""
+
+    def __init__(
+        self,
+        ctx: MissionContext,
+        stop_m: float,
+        speed_m_s: float,
+        tolerance_px: float,
+        edge_distance_m: float,
+    ):
         self.ctx = ctx
         self.stop_m = stop_m
+        self.edge_distance_m = edge_distance_m
         self.front_axle_x_m = ctx.description.inner.wheelbase_m / 2.0
         self.gain = error_gain(Correction.Y, ctx.description)
         spec = LawSpec(
             Correction.Y,
             "pid",
-            p.speed_y_m_s,
-            p.y_tolerance_px,
-            p.slow_factor,
+            speed_m_s,
+            tolerance_px,
+            0.0,  # the bang-bang slow zone: the PID has none
             ctx.description.limits.accel_m_s2,
-            2.0 * p.y_tolerance_px,
+            2.0 * tolerance_px,
         )
         self.law = make_law(spec, ctx.description, ctx.gains)
         self.last_seq = -1
@@ -148,12 +173,12 @@ class _EntryGuide:
     def step(self, action: Action, now: float, travelled: float) -> float:
         """The sideways command (m/s) for this tick."""
 
-        reach = self.ctx.params.edge_distance_m - self.front_axle_x_m - travelled
+        reach = self.edge_distance_m - self.front_axle_x_m - travelled
         if not self.guiding or reach <= self.stop_m:
             if self.guiding:  # from here on straight ahead, without perception
                 self.guiding = False
                 action.request(None)
-                action.needs = type(action).needs
+                action.need()
             return 0.0
         error = None
         stamp = now

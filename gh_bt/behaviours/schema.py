@@ -28,6 +28,7 @@ __all__ = [
     "DEG",
     "PARAM_TYPES",
     "REGISTRY",
+    "SENSORS",
     "BehaviourType",
     "Param",
     "register",
@@ -36,6 +37,8 @@ __all__ = [
 ]
 
 PARAM_TYPES = ("number", "integer", "boolean", "string", "choice")
+#: The sensors a behaviour can need fresh (the safety governor checks their age while it runs).
+SENSORS = ("on_rail", "front_range", "depth")
 
 
 @dataclass(frozen=True)
@@ -172,8 +175,9 @@ class BehaviourType:
         summary: one line for the docs.
         cls: the py_trees behaviour class, built as ``cls(name, ctx, **si_params)``.
         params: the parameter schema.
-        needs: sensors whose age the governor checks while it runs ("on_rail", "front_range",
-            "depth").
+        needs: sensors (of :data:`SENSORS`) whose age the governor checks while it runs.
+        extra_needs: sensors it needs only while it uses them: a running action adds them with
+            :meth:`~gh_bt.behaviours.base.Action.need` (the guided ``enter_rail``: depth).
         thesis: where the thesis describes it (flowchart step), "" when it is the project's.
     """
 
@@ -184,6 +188,7 @@ class BehaviourType:
     params: tuple[Param, ...] = ()
     needs: frozenset[str] = field(default_factory=frozenset)
     thesis: str = ""
+    extra_needs: frozenset[str] = field(default_factory=frozenset)
 
     def param(self, name: str) -> Param | None:
         for p in self.params:
@@ -192,14 +197,17 @@ class BehaviourType:
         return None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "name": self.name,
             "kind": self.kind,
             "summary": self.summary,
             "thesis": self.thesis,
             "needs": sorted(self.needs),
-            "params": [p.to_dict() for p in self.params],
         }
+        if self.extra_needs:
+            out["extra_needs"] = sorted(self.extra_needs)
+        out["params"] = [p.to_dict() for p in self.params]
+        return out
 
 
 #: Every behaviour type by name. Filled by :func:`register` when a behaviour module is imported
@@ -214,20 +222,34 @@ def register(
     params: tuple[Param, ...] = (),
     needs: tuple[str, ...] = (),
     thesis: str = "",
+    extra_needs: tuple[str, ...] = (),
 ) -> Callable[[type], type]:
-    """Class decorator that adds a behaviour class to :data:`REGISTRY` under ``name``."""
+    """Class decorator that adds a behaviour class to :data:`REGISTRY` under ``name``.
+
+    Sets the class's ``needs`` and ``extra_needs`` (frozensets of :data:`SENSORS`)."""
 
     if kind not in ("action", "condition"):
         raise ValueError(f"kind must be action or condition, got {kind!r}")
+    unknown = sorted((set(needs) | set(extra_needs)) - set(SENSORS))
+    if unknown:
+        raise ValueError(f"unknown sensors {unknown}: expected some of {', '.join(SENSORS)}")
 
     def deco(cls: type) -> type:
         if name in REGISTRY and REGISTRY[name].cls is not cls:
             raise ValueError(f"behaviour type {name!r} is registered twice")
         REGISTRY[name] = BehaviourType(
-            name, kind, summary, cls, tuple(params), frozenset(needs), thesis
+            name,
+            kind,
+            summary,
+            cls,
+            tuple(params),
+            frozenset(needs),
+            thesis,
+            frozenset(extra_needs),
         )
         cls.behaviour_type = name  # type: ignore[attr-defined]
         cls.needs = frozenset(needs)  # type: ignore[attr-defined]
+        cls.extra_needs = frozenset(extra_needs)  # type: ignore[attr-defined]
         return cls
 
     return deco

@@ -68,8 +68,10 @@ def _behaviour_md(bt: BehaviourType) -> list[str]:
     if bt.thesis:
         lines += [f"Thesis: {bt.thesis}.", ""]
     if bt.needs:
+        extra = sorted(bt.extra_needs)
+        also = f", and {', '.join(extra)} while it uses {'it' if len(extra) == 1 else 'them'}"
         lines += [
-            f"Needs fresh: {', '.join(sorted(bt.needs))} (the governor stops the robot when they are stale).",
+            f"Needs fresh: {', '.join(sorted(bt.needs))}{also if extra else ''} (the governor stops the robot when they are stale).",
             "",
         ]
     doc = (bt.cls.__doc__ or "").strip()

@@ -15,9 +15,8 @@ from typing import Any
 import py_trees
 from py_trees.common import Access, Status
 
+from gh_bt.behaviours.base import RAIL_INDEX
 from gh_bt.clock import Clock
-
-RAIL_INDEX = "/rail_index"
 
 
 class ClockTimeout(py_trees.decorators.Decorator):

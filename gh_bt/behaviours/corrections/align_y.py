@@ -34,6 +34,16 @@ __all__ = ["AlignY", "entry_offset_m", "square_cx_offset_px"]
             inherit="y_tolerance_px",
             description="T: aligned when |CXerror| < T",
         ),
+        Param(
+            "edge_distance_m",
+            "number",
+            unit="m",
+            min=0.0,
+            exclusive_min=True,
+            max=10.0,
+            inherit="edge_distance_m",
+            description="pid: the aisle edge distance to predict the entry offset with when perception gives none",
+        ),
         *common_params(40.0),
     ),
     needs=("depth",),
@@ -60,10 +70,12 @@ class AlignY(CorrectionAction):
         *,
         speed_m_s: float,
         tolerance_px: float,
+        edge_distance_m: float,
         **common: Any,
     ):
         accel = ctx.description.limits.accel_m_s2
         super().__init__(name, ctx, speed=speed_m_s, tolerance=tolerance_px, accel=accel, **common)
+        self.edge_distance_m = edge_distance_m
         self.front_axle_x_m = ctx.description.inner.wheelbase_m / 2.0
         self.cx_gain = error_gain(Correction.Y, ctx.description)
         self.centre_offset_px = 0.0
@@ -95,7 +107,7 @@ class AlignY(CorrectionAction):
 
         edge = m.boundary_distance_m
         if edge is None or not math.isfinite(edge):
-            edge = self.ctx.params.edge_distance_m
+            edge = self.edge_distance_m
         return entry_offset_m(m, min(edge - self.front_axle_x_m, 3.0))
 
     def output(self, u: float) -> None:

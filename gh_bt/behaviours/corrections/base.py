@@ -19,7 +19,7 @@ from gh_bt.behaviours.schema import Param, seconds
 from gh_bt.control.laws import LawSpec, make_law
 from gh_bt.messages import Correction, RailMeasurement
 
-__all__ = ["CONTROLLER", "HOLD", "LOST", "CorrectionAction", "common_params"]
+__all__ = ["CONTROLLER", "HOLD", "LOST", "SLOW", "CorrectionAction", "common_params"]
 
 CONTROLLER = Param(
     "controller", "choice", unit="", choices=("pid", "bangbang"), inherit="controller",
@@ -34,6 +34,10 @@ LOST = seconds(
     "fail when the measurement is missing this long",
     inherit="lost_timeout_s",
 )
+SLOW = Param(
+    "slow_factor", "number", min=0.0, exclusive_min=True, max=1.0, inherit="slow_factor",
+    description="bangbang: speed fraction of the slow zone (the thesis's 0.1)",
+)  # fmt: skip
 
 
 def common_params(timeout: float) -> tuple[Param, ...]:
@@ -48,6 +52,7 @@ def common_params(timeout: float) -> tuple[Param, ...]:
             "frame_rate_hz", "number", unit="Hz", min=0.0, exclusive_min=True, max=200.0,
             inherit="perception_rate_hz", description="depth frames per second to measure while it runs",
         ),
+        SLOW,
     )  # fmt: skip
 
 
@@ -78,6 +83,7 @@ class CorrectionAction(Action):
         lost_timeout_s: float,
         timeout_s: float,
         accel: float,
+        slow_factor: float,
         frame_rate_hz: float | None = None,
         rate_tolerance: float | None = None,
     ):
@@ -90,7 +96,7 @@ class CorrectionAction(Action):
             controller,
             speed,
             tolerance,
-            ctx.params.slow_factor,
+            slow_factor,
             accel,
             rate_tolerance if rate_tolerance is not None else 2.0 * tolerance,
         )
