@@ -26,3 +26,10 @@ def params(request, gains_file):
     """Mission parameters for each control law."""
 
     return MissionParams(controller=request.param, gains=str(gains_file))
+
+
+@pytest.fixture
+def pid(gains_file):
+    """The PID law with a 2 px Y tolerance (what it settles in; the guided entry's T)."""
+
+    return MissionParams(controller="pid", gains=str(gains_file), y_tolerance_px=2.0)
