@@ -11,12 +11,14 @@ index      object                                type    access
 =========  ====================================  ======  ==========
 0x1000     device type (0x00020192: CiA 402)     U32     ro
 0x1001     error register                        U8      ro
+0x1016/01  consumer heartbeat time (node, ms)    U32     rw
 0x1017     producer heartbeat time (ms)          U16     rw
 0x1018     identity (vendor, product, rev, sn)   U32     ro
 0x1400/01  RPDO1 communication / mapping         rec     rw
 0x1600
 0x1800/01  TPDO1 communication / mapping         rec     rw
 0x1A00
+0x6007     abort connection option code          I16     rw
 0x603F     error code                            U16     ro
 0x6040     controlword                           U16     rw
 0x6041     statusword                            U16     ro
@@ -26,6 +28,9 @@ index      object                                type    access
 0x60FF     target velocity                       I32     rw
 0x6502     supported drive modes                 U32     ro
 =========  ====================================  ======  ==========
+
+:func:`state_name` reads a statusword with canopen's ``State402`` masks, and
+:func:`fault_meaning` says what an error code (0x603F, EMCY) means.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ import time
 
 import canopen
 from canopen import objectdictionary as od
+from canopen.profiles.p402 import State402
 
 CONTROLWORD = 0x6040
 STATUSWORD = 0x6041
@@ -45,7 +51,56 @@ VELOCITY_ACTUAL = 0x606C
 TARGET_VELOCITY = 0x60FF
 ERROR_CODE = 0x603F
 HEARTBEAT_TIME = 0x1017
+CONSUMER_HEARTBEAT_TIME = 0x1016
+ABORT_CONNECTION = 0x6007
+DEVICE_TYPE = 0x1000
 PROFILE_VELOCITY_MODE = 3
+HEARTBEAT_ERROR = 0x8130
+
+#: Error codes of CiA 301 and CiA 402 (IEC 61800-7-201) that wheel drives commonly report.
+FAULT_CODES = {
+    0x1000: "generic error",
+    0x2310: "continuous over current",
+    0x2320: "short circuit or earth leakage",
+    0x3210: "DC link over-voltage",
+    0x3220: "DC link under-voltage",
+    0x4210: "excess temperature of the device",
+    0x4310: "excess temperature of the drive",
+    0x6010: "software reset (watchdog)",
+    0x6320: "parameter error",
+    0x7121: "motor blocked",
+    0x7300: "sensor error",
+    0x7305: "incremental sensor 1 fault",
+    0x7500: "communication error",
+    0x8110: "CAN overrun (messages lost)",
+    0x8120: "CAN in error passive mode",
+    HEARTBEAT_ERROR: (
+        "heartbeat or life guard error: the drive lost a heartbeat it watches (the computer "
+        "stopped, or the bus was cut)"
+    ),
+    0x8140: "recovered from bus off",
+    0x8611: "following error",
+    0x9000: "external error",
+}
+
+
+def state_name(statusword: int) -> str:
+    """The CiA 402 state a statusword reports (canopen's ``State402`` masks), or UNKNOWN."""
+
+    for state, (mask, bits) in State402.SW_MASK.items():
+        if statusword & mask == bits:
+            return state
+    return "UNKNOWN"
+
+
+def fault_meaning(code: int) -> str:
+    """What an error code (0x603F or EMCY) means: CiA 402's name, else canopen's class."""
+
+    if code in FAULT_CODES:
+        return FAULT_CODES[code]
+    kind = canopen.emcy.EmcyError(code, 0, b"", 0.0).get_desc().lower()
+    return f"{kind or 'unlisted'} error, code not in the CiA 402 list (see the drive manual)"
+
 
 #: Statusword of each CiA 402 state (bit 9 "remote" set, as drives under CAN control report).
 STATUSWORDS = {
@@ -108,6 +163,14 @@ def velocity_drive_od(node_id: int) -> od.ObjectDictionary:
     d.node_id = node_id
     d.add_object(_var("Device type", 0x1000, 0, od.UNSIGNED32, "ro", 0x00020192))
     d.add_object(_var("Error register", 0x1001, 0, od.UNSIGNED8, "ro", 0, mappable=True))
+    consumer = od.ODArray("Consumer heartbeat time", CONSUMER_HEARTBEAT_TIME)
+    consumer.add_member(
+        _var("Highest sub-index supported", CONSUMER_HEARTBEAT_TIME, 0, od.UNSIGNED8, "ro", 1)
+    )
+    consumer.add_member(
+        _var("Consumer heartbeat time 1", CONSUMER_HEARTBEAT_TIME, 1, od.UNSIGNED32, "rw", 0)
+    )
+    d.add_object(consumer)
     d.add_object(_var("Producer heartbeat time", HEARTBEAT_TIME, 0, od.UNSIGNED16, "rw", 0))
     ident = od.ODRecord("Identity object", 0x1018)
     ident.add_member(_var("Highest sub-index supported", 0x1018, 0, od.UNSIGNED8, "const", 4))
@@ -119,6 +182,7 @@ def velocity_drive_od(node_id: int) -> od.ObjectDictionary:
     # RPDO1: controlword + target velocity; TPDO1: statusword + velocity actual value
     _pdo_records(d, 0x1400, 0x200 + node_id, [0x60400010, 0x60FF0020], tpdo=False)
     _pdo_records(d, 0x1800, 0x180 + node_id, [0x60410010, 0x606C0020], tpdo=True)
+    d.add_object(_var("Abort connection option code", ABORT_CONNECTION, 0, od.INTEGER16, "rw", 1))
     d.add_object(_var("Error code", ERROR_CODE, 0, od.UNSIGNED16, "ro", 0, mappable=True))
     d.add_object(_var("Controlword", CONTROLWORD, 0, od.UNSIGNED16, "rw", 0, mappable=True))
     d.add_object(_var("Statusword", STATUSWORD, 0, od.UNSIGNED16, "ro", 0x0200, mappable=True))

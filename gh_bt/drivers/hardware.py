@@ -40,13 +40,16 @@ from gh_bt.messages import BodyVelocity, SensorSnapshot, WheelSet
 log = logging.getLogger(__name__)
 
 
-def connect_network(interface: str, channel: str, bitrate: int) -> canopen.Network:
-    """A connected ``canopen.Network`` (errors as :class:`DriverError`)."""
+def connect_network(
+    interface: str, channel: str, bitrate: int, **options: object
+) -> canopen.Network:
+    """A connected ``canopen.Network`` (errors as :class:`DriverError`); ``options`` go to the
+    python-can bus (``host`` and ``port`` of a socketcand server)."""
 
     network = canopen.Network()
     network.NOTIFIER_CYCLE = 0.1
-    kwargs: dict[str, object] = {"interface": interface, "channel": channel}
-    if interface not in ("virtual", "socketcan"):
+    kwargs: dict[str, object] = {"interface": interface, "channel": channel, **options}
+    if interface not in ("virtual", "socketcan", "socketcand"):
         kwargs["bitrate"] = bitrate
     try:
         network.connect(**kwargs)
@@ -103,7 +106,10 @@ class HardwareRobot:
         cfg = self.config
         now = self.clock.now
         if cfg.can is not None:
-            self.network = connect_network(cfg.can.interface, cfg.can.channel, cfg.can.bitrate)
+            can_cfg = cfg.can
+            self.network = connect_network(
+                can_cfg.interface, can_cfg.channel, can_cfg.bitrate, **can_cfg.options()
+            )
         assert self.network is not None  # the config requires a CAN bus for the drives
         self.drives = WheelDrives(self.network, cfg.drives, now)
         self.drives.start()

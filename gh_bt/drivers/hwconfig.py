@@ -12,7 +12,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gh_bt.config import Section, did_you_mean
-from gh_bt.drivers.motors import VELOCITY_UNITS, WHEELS, DriveBusConfig, DriveUnits, WheelDrive
+from gh_bt.drivers.drive_config import (
+    ABORT_CONNECTION_OPTIONS,
+    VELOCITY_UNITS,
+    WHEELS,
+    DriveBusConfig,
+    DriveUnits,
+    WheelDrive,
+)
 from gh_bt.drivers.proximity import MODEM_LINES
 from gh_bt.drivers.tf03 import (
     CAN_SENSOR_RX_ID,
@@ -29,9 +36,20 @@ PROXIMITY_BACKENDS = ("modem_line", "can_io", "serial_line")
 
 @dataclass(frozen=True)
 class CanBusConfig:
+    """The CAN bus: python-can interface and channel; host and port for ``socketcand``."""
+
     interface: str
     channel: str
     bitrate: int = 1_000_000
+    host: str | None = None
+    port: int | None = None
+
+    def options(self) -> dict[str, object]:
+        """Extra keyword arguments of the python-can bus (the socketcand server's address)."""
+
+        if self.host is None:
+            return {}
+        return {"host": self.host, "port": self.port}
 
 
 @dataclass(frozen=True)
@@ -108,13 +126,7 @@ class HardwareConfig:
             sec.raw(optional, None)  # known keys, so a typo of them gets a "did you mean"
         can_cfg = None
         if sec.has("can"):
-            c = sec.section("can")
-            can_cfg = CanBusConfig(
-                interface=c.string("interface"),
-                channel=str(_scalar(c, "channel")),
-                bitrate=c.integer("bitrate", 1_000_000, min=10_000, max=8_000_000),
-            )
-            c.finish()
+            can_cfg = _can(sec.section("can"))
         drives = _drives(sec.section("drives"))
         if can_cfg is None:
             raise sec.error("drives", "the wheel drives need a 'can' section (interface, channel)")
@@ -130,6 +142,27 @@ def _scalar(sec: Section, key: str) -> str | int:
     if isinstance(value, bool) or not isinstance(value, str | int):
         raise sec.error(key, f"expected a name or number, got {value!r}")
     return value
+
+
+def _can(c: Section) -> CanBusConfig:
+    interface = c.string("interface")
+    host = port = None
+    if interface == "socketcand":
+        host = c.string("host")
+        port = c.integer("port", 29536, min=1, max=65535)
+    else:
+        for key in ("host", "port"):
+            if c.has(key):
+                raise c.error(key, f"'{key}' is only for the socketcand interface")
+    cfg = CanBusConfig(
+        interface=interface,
+        channel=str(_scalar(c, "channel")),
+        bitrate=c.integer("bitrate", 1_000_000, min=10_000, max=8_000_000),
+        host=host,
+        port=port,
+    )
+    c.finish()
+    return cfg
 
 
 def _can_id(sec: Section, key: str, default: int) -> int:
@@ -172,6 +205,18 @@ def _drives(d: Section) -> DriveBusConfig:
     if len(outer) != 4:
         raise d.error("outer", "the outer mecanum set needs all four wheels: fl, fr, rl, rr")
     inner = wheel_map("inner")
+    master = d.integer("master_node_id", 127, min=1, max=127)
+    if master in seen:
+        raise d.error("master_node_id", f"node id {master} is already used by {seen[master]}")
+    master_ms = d.integer("master_heartbeat_ms", 100, min=10, max=10_000)
+    consumer_ms = None
+    if d.has("consumer_heartbeat_ms"):
+        consumer_ms = d.integer("consumer_heartbeat_ms", min=0, max=65_535)
+        if 0 < consumer_ms < 2 * master_ms:
+            raise d.error(
+                "consumer_heartbeat_ms",
+                f"must be at least two master heartbeat periods ({2 * master_ms} ms), or 0",
+            )
     cfg = DriveBusConfig(
         outer=outer,
         inner=inner,
@@ -183,6 +228,13 @@ def _drives(d: Section) -> DriveBusConfig:
         tpdo_event_ms=d.integer("tpdo_event_ms", 50, min=0, max=10_000),
         enable_timeout_s=d.positive("enable_timeout_s", 2.0, unit="s", max=60.0),
         eds=d.path_value("eds", None),
+        master_node_id=master,
+        master_heartbeat_ms=master_ms,
+        consumer_heartbeat_ms=consumer_ms,
+        abort_connection=d.string(
+            "abort_connection", "quick_stop", choices=tuple(ABORT_CONNECTION_OPTIONS)
+        ),
+        clear_faults_on_start=d.boolean("clear_faults_on_start", False),
     )
     if cfg.heartbeat_ms and cfg.heartbeat_timeout_s * 1000.0 < 2 * cfg.heartbeat_ms:
         raise d.error(

@@ -1,272 +1,58 @@
 """Wheel drives over CANopen (CiA 402 profile velocity mode), one node per wheel.
 
-Bring-up of every drive, with the ``canopen`` package (``BaseNode402`` for the power state
-machine):
+:class:`WheelDrives` runs all drives of the robot on one bus:
 
-1. SDO: producer heartbeat time 0x1017; RPDO1 = controlword + target velocity (0x6040, 0x60FF),
-   TPDO1 = statusword + velocity actual value (0x6041, 0x606C), event-driven with an event
-   timer - unless ``use_rpdo`` is off, then every command is an SDO write of 0x60FF.
-2. NMT start (OPERATIONAL); target velocity 0; modes of operation 0x6060 = 3 (profile
-   velocity), confirmed in 0x6061.
-3. Controlword through the CiA 402 states to OPERATION ENABLED (fault reset when needed).
-
-While running, :class:`WheelDrives` converts wheel speeds (rad/s, positive rolls the robot
-forward) into the drive's velocity unit (:class:`DriveUnits`), applies per-wheel inversion,
-watches heartbeats and EMCY messages, and a watchdog thread commands zero on every drive when
-no command arrived for ``watchdog_s`` - so the robot stops if the executive stops sending.
-Faults (EMCY, lost heartbeat, a drive leaving OPERATIONAL) stop all drives and are raised as
-:class:`~gh_bt.errors.DriverError` on the next command.
+* at start it sends this computer's heartbeat (CAN id 0x700 + ``master_node_id``, NMT state
+  OPERATIONAL, every ``master_heartbeat_ms``) with python-can's periodic send, then brings every
+  drive up in parallel, one thread each (:class:`~gh_bt.drivers.drive.CiA402Drive`: heartbeats,
+  consumer heartbeat 0x1016, abort connection option 0x6007, PDO mapping, fault check, NMT
+  start, mode 3, OPERATION ENABLED), so eight drives take about as long as the slowest one;
+* while running it converts wheel speeds (rad/s, positive rolls the robot forward) into the
+  drive's velocity unit (:class:`DriveUnits`), applies per-wheel inversion, and watches every
+  drive: its heartbeat, its EMCY messages and its statusword (TPDO1). A watchdog thread commands
+  zero on every drive when no command arrived for ``watchdog_s``, so the robot stops if the
+  executive stops sending; and the drives stop by themselves (their consumer heartbeat) if this
+  process or the bus dies;
+* faults (EMCY, a lost heartbeat, a drive leaving OPERATIONAL or OPERATION ENABLED) stop all
+  drives and are raised as :class:`~gh_bt.errors.DriverError` naming the node on the next
+  command.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from pathlib import Path
+from concurrent.futures import ThreadPoolExecutor
 
 import canopen
-from canopen.profiles.p402 import BaseNode402
 
-from gh_bt.drivers.cia402 import (
-    CONTROLWORD,
-    HEARTBEAT_TIME,
-    MODES_DISPLAY,
-    MODES_OF_OPERATION,
-    PROFILE_VELOCITY_MODE,
-    STATUSWORD,
-    TARGET_VELOCITY,
-    VELOCITY_ACTUAL,
-    velocity_drive_od,
+from gh_bt.drivers.cia402 import TARGET_VELOCITY
+from gh_bt.drivers.drive import CiA402Drive
+from gh_bt.drivers.drive_config import (
+    VELOCITY_UNITS,
+    WHEELS,
+    DriveBusConfig,
+    DriveUnits,
+    WheelDrive,
 )
 from gh_bt.errors import DriverError
 from gh_bt.messages import WheelSet
 
+__all__ = [
+    "VELOCITY_UNITS",
+    "WHEELS",
+    "CiA402Drive",
+    "DriveBusConfig",
+    "DriveUnits",
+    "WheelDrive",
+    "WheelDrives",
+]
+
 log = logging.getLogger(__name__)
 
-WHEELS = ("fl", "fr", "rl", "rr")
-VELOCITY_UNITS = ("counts_per_s", "rpm", "0.1rpm")
-
-
-@dataclass(frozen=True)
-class DriveUnits:
-    """How the drive counts velocity (0x60FF, 0x606C).
-
-    Attributes:
-        unit: "counts_per_s" (encoder counts per second at the motor), "rpm" or "0.1rpm"
-            (motor shaft); check the drive manual's "velocity units" / factor group.
-        counts_per_rev: encoder counts per motor revolution (for counts_per_s).
-        gear_ratio: motor revolutions per wheel revolution.
-    """
-
-    unit: str = "rpm"
-    counts_per_rev: int = 4096
-    gear_ratio: float = 1.0
-
-    def per_motor_rev_s(self) -> float:
-        return {"counts_per_s": float(self.counts_per_rev), "rpm": 60.0, "0.1rpm": 600.0}[self.unit]
-
-    def to_drive(self, wheel_rad_s: float) -> int:
-        """Wheel speed (rad/s) -> drive velocity units (integer, rounded)."""
-
-        motor_rev_s = wheel_rad_s / (2.0 * math.pi) * self.gear_ratio
-        return round(motor_rev_s * self.per_motor_rev_s())
-
-    def from_drive(self, value: int) -> float:
-        """Drive velocity units -> wheel speed (rad/s)."""
-
-        return value / self.per_motor_rev_s() / self.gear_ratio * 2.0 * math.pi
-
-
-@dataclass(frozen=True)
-class WheelDrive:
-    """One wheel: its name (fl, fr, rl, rr), CANopen node id and whether its sign is flipped."""
-
-    wheel: str
-    node_id: int
-    invert: bool = False
-
-
-@dataclass(frozen=True)
-class DriveBusConfig:
-    """The drives on one CAN bus and how to run them (times in seconds)."""
-
-    outer: tuple[WheelDrive, ...]
-    inner: tuple[WheelDrive, ...]
-    units: DriveUnits = field(default_factory=DriveUnits)
-    use_rpdo: bool = True
-    heartbeat_ms: int = 100
-    heartbeat_timeout_s: float = 0.35
-    watchdog_s: float = 0.3
-    tpdo_event_ms: int = 50
-    enable_timeout_s: float = 2.0
-    eds: Path | None = None
-
-    def wheels(self, wheel_set: WheelSet) -> tuple[WheelDrive, ...]:
-        return self.outer if wheel_set is WheelSet.OUTER else self.inner
-
-
-class CiA402Drive:
-    """One CiA 402 drive node in profile velocity mode (see the module docstring)."""
-
-    def __init__(
-        self,
-        network: canopen.Network,
-        wheel: WheelDrive,
-        config: DriveBusConfig,
-        clock: Callable[[], float] = time.monotonic,
-    ) -> None:
-        self.wheel = wheel
-        self.config = config
-        self.units = config.units
-        self.clock = clock
-        source = str(config.eds) if config.eds else velocity_drive_od(wheel.node_id)
-        self.node = BaseNode402(wheel.node_id, source)
-        network.add_node(self.node)
-        self.name = f"node {wheel.node_id} ({wheel.wheel})"
-        self.last_heartbeat: float | None = None
-        self.heartbeat_state: int | None = None
-        self.emcy: list[str] = []
-        self.last_value = 0
-        self.enabled = False
-        #: True once configure() succeeded: an unconfigured drive was never started, stays still
-        self.configured = False
-        #: False after an SDO went unanswered: stop/close then skip SDO writes to this node
-        self.answering = True
-        self.node.nmt.add_heartbeat_callback(self._on_heartbeat)
-        self.node.emcy.add_callback(self._on_emcy)
-
-    def _on_heartbeat(self, state: int) -> None:
-        self.last_heartbeat = self.clock()
-        self.heartbeat_state = state
-
-    def _on_emcy(self, error: canopen.emcy.EmcyError) -> None:
-        if error.code & 0xFF00 == 0:
-            return  # error reset
-        self.emcy.append(f"{self.name} emergency 0x{error.code:04X} ({error.get_desc()})")
-
-    def _sdo(self, what: str, fn: Callable[[], object]) -> object:
-        try:
-            result = fn()
-        except canopen.SdoCommunicationError:
-            self.answering = False
-            raise DriverError(
-                f"{self.name} is not answering SDO ({what}): check power, node id and bitrate"
-            ) from None
-        except canopen.SdoAbortedError as exc:
-            raise DriverError(f"{self.name} refused {what}: {exc}") from None
-        self.answering = True
-        return result
-
-    def configure(self) -> None:
-        """Heartbeat producer and PDO mapping over SDO (the node must be PRE-OPERATIONAL)."""
-
-        sdo = self.node.sdo
-        self._sdo(
-            "heartbeat time", lambda: setattr(sdo[HEARTBEAT_TIME], "raw", self.config.heartbeat_ms)
-        )
-
-        def pdos() -> None:
-            self.node.tpdo.read()
-            tpdo = self.node.tpdo[1]
-            tpdo.clear()
-            tpdo.add_variable(STATUSWORD)
-            tpdo.add_variable(VELOCITY_ACTUAL)
-            tpdo.trans_type = 255
-            tpdo.event_timer = self.config.tpdo_event_ms
-            tpdo.enabled = True
-            self.node.tpdo.save()
-            if self.config.use_rpdo:
-                self.node.rpdo.read()
-                rpdo = self.node.rpdo[1]
-                rpdo.clear()
-                rpdo.add_variable(CONTROLWORD)
-                rpdo.add_variable(TARGET_VELOCITY)
-                rpdo.trans_type = 255
-                rpdo.enabled = True
-                self.node.rpdo.save()
-
-        self._sdo("PDO mapping", pdos)
-        self.configured = True
-        # BaseNode402 then works the state machine through these PDOs (SDO for the rest).
-        self.node.setup_pdos(upload=False)
-
-    def enable(self) -> None:
-        """NMT start, profile velocity mode, controlword to OPERATION ENABLED, target 0; then
-        wait for a heartbeat that confirms OPERATIONAL."""
-
-        self.heartbeat_state = None
-        self.node.nmt.state = "OPERATIONAL"
-        self.set_wheel_speed(0.0)
-        sdo = self.node.sdo
-        self._sdo(
-            "modes of operation",
-            lambda: setattr(sdo[MODES_OF_OPERATION], "raw", PROFILE_VELOCITY_MODE),
-        )
-        deadline = time.monotonic() + self.config.enable_timeout_s
-        while self._sdo("mode display", lambda: sdo[MODES_DISPLAY].raw) != PROFILE_VELOCITY_MODE:
-            if time.monotonic() > deadline:
-                raise DriverError(f"{self.name} does not accept profile velocity mode (3)")
-            time.sleep(0.01)
-        try:
-            self.node.state = "OPERATION ENABLED"
-        except RuntimeError:
-            raise DriverError(
-                f"{self.name} did not reach OPERATION ENABLED (state {self.node.state}, "
-                f"statusword 0x{self.node.statusword:04X})"
-            ) from None
-        except canopen.SdoCommunicationError:
-            raise DriverError(f"{self.name} is not answering (enabling)") from None
-        if self.config.heartbeat_ms > 0:
-            wait_s = max(3.0 * self.config.heartbeat_ms / 1000.0, self.config.heartbeat_timeout_s)
-            deadline = time.monotonic() + wait_s
-            while self.heartbeat_state != 5:
-                if time.monotonic() > deadline:
-                    raise DriverError(
-                        f"{self.name}: no heartbeat confirming OPERATIONAL within {wait_s:.2f} s "
-                        f"(last NMT state {self.heartbeat_state})"
-                    )
-                time.sleep(0.005)
-        self.enabled = True
-
-    def set_wheel_speed(self, wheel_rad_s: float) -> int:
-        """Command a wheel speed (rad/s); returns the value sent in drive units."""
-
-        value = self.units.to_drive(-wheel_rad_s if self.wheel.invert else wheel_rad_s)
-        if self.config.use_rpdo and TARGET_VELOCITY in self.node.rpdo_pointers:
-            var = self.node.rpdo_pointers[TARGET_VELOCITY]
-            var.raw = value
-            var.pdo_parent.transmit()
-        else:
-            self._sdo(
-                "target velocity", lambda: setattr(self.node.sdo[TARGET_VELOCITY], "raw", value)
-            )
-        self.last_value = value
-        return value
-
-    def actual_wheel_speed(self) -> float | None:
-        """Velocity actual value from the last TPDO as wheel rad/s (None before the first)."""
-
-        if VELOCITY_ACTUAL not in self.node.tpdo_values:
-            return None
-        value = self.units.from_drive(int(self.node.tpdo_values[VELOCITY_ACTUAL]))
-        return -value if self.wheel.invert else value
-
-    def disable(self) -> None:
-        """Target 0 and controlword "shutdown" (READY TO SWITCH ON: power stage off)."""
-
-        if not self.answering or not self.configured:
-            self.enabled = False
-            return
-        try:
-            self.set_wheel_speed(0.0)
-            self.node.controlword = 0x0006
-        except (DriverError, canopen.SdoCommunicationError, canopen.SdoAbortedError) as exc:
-            log.warning("%s: disable failed: %s", self.name, exc)
-        self.enabled = False
+NMT_OPERATIONAL = 0x05
 
 
 class WheelDrives:
@@ -274,7 +60,7 @@ class WheelDrives:
 
     Args:
         network: a connected ``canopen.Network``.
-        config: nodes, units and timing.
+        config: nodes, units, timing and supervision.
         clock: monotonic seconds (for the watchdog and heartbeat ages).
     """
 
@@ -290,6 +76,8 @@ class WheelDrives:
         ids = [w.node_id for w in config.outer + config.inner]
         if len(set(ids)) != len(ids):
             raise DriverError(f"a node id is used twice in the wheel map: {ids}")
+        if config.master_node_id in ids:
+            raise DriverError(f"the master's node id {config.master_node_id} is a drive's too")
         self.drives: dict[WheelSet, dict[str, CiA402Drive]] = {
             ws: {w.wheel: CiA402Drive(network, w, config, clock) for w in config.wheels(ws)}
             for ws in WheelSet
@@ -302,23 +90,48 @@ class WheelDrives:
         self._started_at = clock()
         self._stop = threading.Event()
         self._monitor: threading.Thread | None = None
+        self._heartbeat: canopen.network.PeriodicMessageTask | None = None
 
     def all_drives(self) -> list[CiA402Drive]:
         return [d for ws in WheelSet for d in self.drives[ws].values()]
 
-    def start(self) -> None:
-        """Configure and enable every drive, then start the watchdog/monitor thread."""
+    def start(self, clear_faults: bool | None = None) -> None:
+        """Send the master heartbeat, bring every drive up in parallel, then start the
+        watchdog/monitor thread. Raises one :class:`DriverError` naming every drive that
+        failed. ``clear_faults`` (default: the config's ``clear_faults_on_start``) allows
+        resetting drives that are in FAULT; otherwise they are refused with their error code."""
 
-        for drive in self.all_drives():
+        reset = self.config.clear_faults_on_start if clear_faults is None else clear_faults
+        self._start_heartbeat()
+        drives = self.all_drives()
+        errors: list[str] = []
+
+        def bring_up(drive: CiA402Drive) -> None:
             drive.configure()
-        for drive in self.all_drives():
-            drive.node.nmt.state = "OPERATIONAL"
-        for drive in self.all_drives():
-            drive.enable()
+            drive.enable(reset_faults=reset)
+
+        with ThreadPoolExecutor(max(1, len(drives)), thread_name_prefix="drive-up") as pool:
+            futures = [(d, pool.submit(bring_up, d)) for d in drives]
+            for drive, future in futures:
+                exc = future.exception()
+                if isinstance(exc, DriverError):
+                    errors.append(str(exc))
+                elif exc is not None:
+                    errors.append(f"{drive.name}: {type(exc).__name__}: {exc}")
+        if errors:
+            raise DriverError("; ".join(errors))
         self._started_at = self.clock()
         self._last_command = self.clock()
         self._monitor = threading.Thread(target=self._run, name="wheel-drives", daemon=True)
         self._monitor.start()
+
+    def _start_heartbeat(self) -> None:
+        if self._heartbeat is not None:
+            return
+        cfg = self.config
+        self._heartbeat = self.network.send_periodic(
+            0x700 + cfg.master_node_id, bytes([NMT_OPERATIONAL]), cfg.master_heartbeat_ms / 1000.0
+        )
 
     # -- commands --------------------------------------------------------------------------------
     def command(self, wheel_set: WheelSet, speeds: Mapping[str, float]) -> dict[str, int]:
@@ -360,13 +173,14 @@ class WheelDrives:
             raise DriverError("; ".join(self.faults))
 
     def clear_faults(self) -> None:
-        """Forget recorded faults and re-enable the drives (after the cause is fixed)."""
+        """Forget recorded faults and re-enable the drives, resetting drive faults (the
+        operator's decision, after the cause is fixed)."""
 
         with self._lock:
             self.faults.clear()
             for drive in self.all_drives():
                 drive.emcy.clear()
-                drive.enable()
+                drive.enable(reset_faults=True)
 
     # -- monitoring ------------------------------------------------------------------------------
     def _check_faults(self) -> None:
@@ -375,6 +189,25 @@ class WheelDrives:
         if self._collect_faults():
             log.error("wheel drives: %s", "; ".join(self.faults))
             self.stop()
+
+    def _supervision(self, drive: CiA402Drive, now: float) -> str:
+        """Why an enabled drive is not fit to drive ("" if it is)."""
+
+        state = drive.reported_state()
+        if state != "OPERATION ENABLED":
+            sw = int(drive.node.tpdo_values.get(0x6041, 0))
+            return f"{drive.name}: left OPERATION ENABLED ({state}, statusword 0x{sw:04X})"
+        if self.config.heartbeat_ms <= 0:
+            return ""
+        hb = drive.last_heartbeat
+        timeout = self.config.heartbeat_timeout_s
+        if hb is None and now - self._started_at > timeout:
+            return f"{drive.name}: no heartbeat received"
+        if hb is not None and now - hb > timeout:
+            return f"{drive.name}: heartbeat lost ({now - hb:.2f} s since the last)"
+        if drive.heartbeat_state not in (None, NMT_OPERATIONAL):
+            return f"{drive.name}: left OPERATIONAL (NMT state {drive.heartbeat_state})"
+        return ""
 
     def _collect_faults(self) -> bool:
         now = self.clock()
@@ -385,20 +218,10 @@ class WheelDrives:
                 new = True
             if not drive.enabled:
                 continue
-            hb = drive.last_heartbeat
-            timeout = self.config.heartbeat_timeout_s
-            if self.config.heartbeat_ms > 0:
-                if hb is None and now - self._started_at > timeout:
-                    msg = f"{drive.name}: no heartbeat received"
-                elif hb is not None and now - hb > timeout:
-                    msg = f"{drive.name}: heartbeat lost ({now - hb:.2f} s since the last)"
-                elif drive.heartbeat_state not in (None, 5):
-                    msg = f"{drive.name}: left OPERATIONAL (NMT state {drive.heartbeat_state})"
-                else:
-                    msg = ""
-                if msg and msg.split(":")[0] not in {f.split(":")[0] for f in self.faults}:
-                    self.faults.append(msg)
-                    new = True
+            msg = self._supervision(drive, now)
+            if msg and msg.split(":")[0] not in {f.split(":")[0] for f in self.faults}:
+                self.faults.append(msg)
+                new = True
         return new
 
     def _run(self) -> None:
@@ -417,7 +240,8 @@ class WheelDrives:
                     self.stop()
 
     def close(self) -> None:
-        """Stop, disable every drive and put the nodes back to PRE-OPERATIONAL."""
+        """Stop, disable every drive (consumer heartbeat off), put the nodes back to
+        PRE-OPERATIONAL, then end the master heartbeat."""
 
         self._stop.set()
         if self._monitor is not None:
@@ -429,3 +253,9 @@ class WheelDrives:
                 drive.node.nmt.state = "PRE-OPERATIONAL"
             except Exception as exc:  # noqa: BLE001
                 log.warning("%s: NMT pre-operational failed: %s", drive.name, exc)
+        if self._heartbeat is not None:
+            try:
+                self._heartbeat.stop()
+            except Exception as exc:  # noqa: BLE001 - the bus may already be gone
+                log.warning("stopping the master heartbeat failed: %s", exc)
+            self._heartbeat = None
