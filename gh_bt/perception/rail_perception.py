@@ -8,7 +8,8 @@ Pipeline (all in numpy, no Python loop over pixels):
    rolled a little, so heights are measured from the fitted floor, not from z = 0.
 3. Find the rail pair as two raised ridges ``gauge`` apart at pipe height (coarse search), then
    sample windows of pixels along the predicted pipe images and fit the pair of cylinders with
-   known radius, height and gauge robustly (:mod:`gh_bt.perception.rails`).
+   known radius, height and gauge robustly (:mod:`gh_bt.perception.pair_search`,
+   :mod:`gh_bt.perception.rails`).
 4. From the fitted centreline (on the floor, midway between the pipe axes): lateral offset and
    yaw in the robot frame; CX by projecting the centreline through the camera and intersecting
    the reference row; VX by projecting the rail direction (its vanishing point).
@@ -28,6 +29,7 @@ from gh_bt.geometry import RailGeometry
 from gh_bt.messages import Correction, DepthFrame, RailMeasurement
 from gh_bt.perception.boundary import estimate_boundary, roi_depth
 from gh_bt.perception.floor import FloorPlane, fit_floor
+from gh_bt.perception.pair_search import PairGuess, search_grid, search_pair
 from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rails import (
     DTYPE,
@@ -38,12 +40,9 @@ from gh_bt.perception.rails import (
     N_ROWS,
     SIGMA,
     PairFit,
-    PairGuess,
     PipePixels,
     Z,
     fit_pair_rays,
-    search_grid,
-    search_pair,
 )
 from gh_bt.perception.tables import CameraTables
 

@@ -1,0 +1,138 @@
+"""The coarse pair search: where in the floor frame two pipes a gauge apart may lie.
+
+Points at pipe height (floor frame: ``qx`` forward, ``qy`` left, ``h`` up, m) are histogrammed
+by ``qy - m qx`` over a fan of slopes ``m``; a rail pair shows as two peaks a gauge apart
+(perpendicular). The candidates it yields are starting points for the two-cylinder fit of
+:mod:`gh_bt.perception.rails`, which verifies them.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from gh_bt.perception.params import PerceptionParams
+
+__all__ = ["PairGuess", "search_grid", "search_pair"]
+
+_BIN_M = 0.01
+_WINDOW_BINS = 6
+#: Slope step of the pair search's fan (deg). The wide first step of the fit corrects the guess
+#: by up to half a step easily (its Tukey scale is at least 9 cm); a 1-degree fan gave no better
+#: fit (lateral RMSE 1.51 / 1.68 mm against 1.38 / 1.63 mm, seeds 7 / 11) for twice the histogram.
+_SLOPE_STEP_DEG = 2.0
+
+
+@dataclass(frozen=True)
+class PairGuess:
+    """Coarse pair position in the floor frame: centreline offset (m), slope, support (points)."""
+
+    c: float
+    m: float
+    score: int
+
+
+def search_pair(
+    qx: np.ndarray,
+    qy: np.ndarray,
+    h: np.ndarray,
+    sigma: np.ndarray,
+    params: PerceptionParams,
+    max_candidates: int = 3,
+    grid: _SearchGrid | None = None,
+) -> Iterator[PairGuess]:
+    """Coarse search for rail pairs among raised floor-frame points, best first.
+
+    ``sigma`` is each point's height noise (m). Points at pipe height are binned by
+    ``qy - m * qx`` for a fan of slopes ``m``; a pair shows
+    as two peaks ``gauge`` apart, scored by the smaller of the two peaks' support. Returns up to
+    ``max_candidates`` distinct peaks of that score within ``max_lateral_m`` (each is verified by
+    the fine fit; a false one is rejected there), possibly none. The histogram is built at once;
+    each further peak is only looked for when the caller asks for it (most frames need one).
+    """
+
+    r = params.pipe_radius_m
+    g = grid or search_grid(params)
+    lo_h = params.pipe_height_m - r - 0.01
+    hi_h = sigma * 2.0
+    hi_h += params.pipe_height_m + r + 0.02
+    sel = h < hi_h
+    sel &= h > lo_h
+    # (points too far to the side for any slope of the fan land in the histogram's outer bins,
+    # which are dropped, so they need no test of their own)
+    band = np.flatnonzero(sel)
+    if band.size < 4:
+        return iter(())
+    bx, by = qx[band], qy[band]
+    # bin index + 1 per slope and point; 0 and n_bins + 1 collect what falls outside
+    off = g.slopes_bins[:, None] * bx[None, :]
+    np.subtract(by * np.float32(1.0 / _BIN_M), off, out=off)
+    off += np.float32(g.half_span / _BIN_M + 1.0)
+    np.clip(off, 0.0, g.n_bins + 1.0, out=off)
+    b = off.astype(np.intp)
+    b += g.row_base
+    n_row = g.n_bins + 2
+    hist = np.bincount(b.ravel(), minlength=g.slopes.size * n_row).reshape(g.slopes.size, n_row)
+    cs = np.zeros((g.slopes.size, g.n_bins + 1), np.int64)
+    np.cumsum(hist[:, 1:-1], axis=1, out=cs[:, 1:])
+    win = cs[:, _WINDOW_BINS:] - cs[:, :-_WINDOW_BINS]  # win[k, j] = sum hist[k, j:j+W]
+    left = np.take(win, g.partner_flat)  # the window a gauge to the left of each
+    score = np.minimum(win, left)
+    score *= g.allowed
+    return _peaks(score, g, max_candidates)
+
+
+def _peaks(score: np.ndarray, g: _SearchGrid, max_candidates: int) -> Iterator[PairGuess]:
+    """The best peaks of the pair score, each suppressing its neighbourhood (modifies score)."""
+
+    best = int(score.max())
+    for _ in range(max_candidates):
+        flat = int(np.argmax(score))
+        kk, jj = divmod(flat, score.shape[1])
+        sc = int(score[kk, jj])
+        if sc < max(3, best // 4):
+            return
+        c = float(g.centre[kk, jj])
+        yield PairGuess(c, float(g.slopes[kk]), sc)
+        k0, k1 = max(kk - 3, 0), kk + 4
+        rows = score[k0:k1]
+        rows[np.abs(g.centre[k0:k1] - c) < 0.10] = 0
+
+
+@dataclass(frozen=True)
+class _SearchGrid:
+    """The slope fan and offset bins of :func:`search_pair`, fixed for given parameters."""
+
+    slopes: np.ndarray
+    slopes_bins: np.ndarray  # (K,) float32 slopes / bin width
+    half_span: float
+    n_bins: int
+    row_base: np.ndarray  # (K, 1) offset of each slope's histogram row (n_bins + 2 long)
+    partner_flat: np.ndarray  # (K, n_win) flat index of the window a gauge to the left (clipped)
+    allowed: np.ndarray  # (K, n_win) 1 where the partner exists and the centre is in range
+    centre: np.ndarray  # (K, n_win) pair centre offset (m)
+
+
+@functools.lru_cache(maxsize=16)
+def search_grid(params: PerceptionParams) -> _SearchGrid:
+    """The slope fan and bins :func:`search_pair` uses for ``params`` (build once, pass in)."""
+
+    n_slopes = 2 * int(math.ceil(math.degrees(params.max_yaw) / _SLOPE_STEP_DEG)) + 1
+    slopes = np.tan(np.linspace(-params.max_yaw, params.max_yaw, n_slopes))
+    half_span = params.max_lateral_m + params.gauge_m / 2.0 + 0.1
+    n_bins = int(math.ceil(2.0 * half_span / _BIN_M))
+    n_win = n_bins + 1 - _WINDOW_BINS
+    gap = np.rint(params.gauge_m * np.sqrt(1.0 + slopes * slopes) / _BIN_M).astype(np.int64)
+    j = np.arange(n_win)[None, :]
+    jl = j + gap[:, None]
+    centre = -half_span + (j + _WINDOW_BINS / 2.0 + gap[:, None] / 2.0) * _BIN_M
+    allowed = ((jl < n_win) & (np.abs(centre) <= params.max_lateral_m)).astype(np.int64)
+    return _SearchGrid(
+        slopes, (slopes / _BIN_M).astype(np.float32), half_span, n_bins,
+        (np.arange(n_slopes) * (n_bins + 2))[:, None],
+        np.minimum(jl, n_win - 1) + (np.arange(n_slopes) * n_win)[:, None], allowed, centre,
+    )  # fmt: skip
