@@ -1,4 +1,4 @@
-"""The mission commands: validate, show, behaviours, and the generated docs/missions.md."""
+"""The mission commands: validate, show, behaviours, run (docs/missions.md: test_docs.py)."""
 
 from __future__ import annotations
 
@@ -10,16 +10,8 @@ from pathlib import Path
 import pytest
 
 from gh_bt.cli import main
-from gh_bt.trees.docs import registry_markdown
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def test_docs_missions_md_is_up_to_date():
-    committed = (ROOT / "docs" / "missions.md").read_text(encoding="utf-8")
-    assert committed == registry_markdown(), (
-        "docs/missions.md is out of date: run `gh-bt behaviours --markdown > docs/missions.md`"
-    )
 
 
 def test_behaviours_json_lists_every_type_with_typed_parameters(capsys):
@@ -102,7 +94,7 @@ def test_live_view_redraws_the_tree_on_a_terminal_and_prints_progress_otherwise(
     import io
 
     from gh_bt.executive import Executive
-    from gh_bt.run_cli import LiveView
+    from gh_bt.cli.run import LiveView
     from gh_bt.testing import FakePerception, FakeRobot
     from gh_bt.trees import loads_mission
 

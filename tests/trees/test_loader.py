@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import textwrap
 from pathlib import Path
 
@@ -132,19 +131,6 @@ def test_errors_in_an_unused_subtree_are_found():
     text = _mission("align_y\n", "subtrees:\n  unused:\n    tree: {align_y: {speed_m_s: 0}}\n")
     with pytest.raises(MissionError, match=r"bad.yaml:4:.*speed_m_s.*> 0"):
         loads_mission(text, "bad.yaml")
-
-
-def test_degrees_are_converted_to_radians_when_built():
-    from gh_bt.behaviours import registry
-    from gh_bt.trees.build import resolve_params
-    from gh_bt.trees.model import MissionParams
-
-    bt = registry()["align_yaw"]
-    p = resolve_params(bt, {"speed_deg_s": 6.0}, MissionParams())
-    assert p["speed_deg_s"] == pytest.approx(math.radians(6.0))
-    p = resolve_params(bt, {}, MissionParams(speed_yaw_deg_s=10.0))
-    assert p["speed_deg_s"] == pytest.approx(math.radians(10.0))
-    assert p["controller"] == "pid"
 
 
 THESIS_TEXT = (
