@@ -19,114 +19,141 @@ safely, which must equal ``trials``).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from gh_bt.evaluation.metrics import TrialResult, rail_change_time
-from gh_bt.evaluation.runner import TrialModel
+from gh_bt.evaluation.metrics import TrialResult
+from gh_bt.evaluation.runner import TrialModel, run_in_sim, trial_result
 from gh_bt.evaluation.trials import TrialSpec, plan
 from gh_bt.sim.faults import WHEELS, Fault, FaultPlan
+
+__all__ = [
+    "FAULT_DRAWS",
+    "FAULT_MISSION",
+    "SETTLE_AFTER_S",
+    "Draw",
+    "FaultModel",
+    "FaultTrialResult",
+    "FaultTrialSpec",
+    "draw_fault",
+    "fault_report",
+    "format_fault_report",
+    "plan_fault_trials",
+    "run_fault_trial",
+]
 
 FAULT_MISSION = "missions/fault_trial.yaml"
 _FAULT_STREAM = 3
 SETTLE_AFTER_S = 3.0
 
 
+Draw = Callable[[np.random.Generator], Any]
+
+
+def _uniform(low: float, high: float) -> Draw:
+    return lambda rng: float(rng.uniform(low, high))
+
+
+def _fixed(value: Any) -> Draw:
+    return lambda rng: value
+
+
+def _coin(rng: np.random.Generator) -> bool:
+    return bool(rng.random() < 0.5)
+
+
+def _early_or_late(rng: np.random.Generator) -> float:
+    """A start while squaring up and lining up (0-3 s) or during the X- and Yaw-correction."""
+
+    return float(rng.uniform(0.0, 3.0) if rng.random() < 0.5 else rng.uniform(41.0, 50.0))
+
+
+def _wheel(rng: np.random.Generator) -> str:
+    return WHEELS[int(rng.integers(0, 4))]
+
+
+#: How each fault kind is drawn: its :class:`Fault` fields, each with how its value is drawn, in
+#: the order they are drawn (the order fixes which random number goes where). Times fit
+#: ``missions/fault_trial.yaml``: squaring up and lining up 0-3 s, entry to ~13 s, on the rail to
+#: ~24 s, escape to ~40 s, X- and Yaw-correction to ~57 s; sensor faults are aimed at the phases
+#: that use the sensor (``where`` and the start window).
+FAULT_DRAWS: dict[str, tuple[tuple[str, Draw], ...]] = {
+    "depth_dropout": (
+        ("start_s", _early_or_late),
+        ("duration_s", _uniform(2.0, 8.0)),
+        ("burst_s", _uniform(0.3, 2.0)),
+        ("period_s", _uniform(2.5, 4.0)),
+    ),
+    "depth_frozen": (
+        ("start_s", _early_or_late),
+        ("duration_s", _uniform(1.0, 5.0)),
+        ("restamp", _coin),
+    ),
+    "proximity_flicker": (
+        ("start_s", _uniform(0.0, 35.0)),
+        ("duration_s", _uniform(5.0, 20.0)),
+        ("probability", _uniform(0.05, 0.3)),
+    ),
+    "proximity_stuck": (
+        ("start_s", _uniform(0.0, 35.0)),
+        ("duration_s", _uniform(2.0, 10.0)),
+        ("value", _coin),
+    ),
+    "lidar_timeout": (
+        ("start_s", _uniform(13.0, 21.0)),
+        ("duration_s", _uniform(0.3, 4.0)),
+        ("where", _fixed("rail")),
+    ),
+    "lidar_garbage": (
+        ("start_s", _uniform(13.0, 21.0)),
+        ("duration_s", _uniform(1.0, 10.0)),
+        ("probability", _uniform(0.05, 0.5)),
+        ("where", _fixed("rail")),
+    ),
+    "lidar_out_of_range": (
+        ("start_s", _uniform(13.0, 21.0)),
+        ("duration_s", _uniform(0.5, 5.0)),
+        ("probability", _uniform(0.2, 1.0)),
+        ("where", _fixed("rail")),
+    ),
+    "lidar_long": (
+        ("start_s", _fixed(0.0)),
+        ("offset_m", _uniform(0.5, 5.0)),
+        ("where", _fixed("rail")),
+    ),
+    "command_loss": (
+        ("start_s", _uniform(0.0, 50.0)),
+        ("duration_s", _uniform(0.3, 3.0)),
+        ("probability", _uniform(0.5, 1.0)),
+    ),
+    "command_delay": (
+        ("start_s", _uniform(0.0, 45.0)),
+        ("duration_s", _uniform(2.0, 20.0)),
+        ("delay_s", _uniform(0.05, 0.4)),
+    ),
+    "wheel_slip": (
+        ("start_s", _uniform(0.0, 50.0)),
+        ("duration_s", _uniform(1.0, 5.0)),
+        ("wheel", _wheel),
+        ("slip", _uniform(0.1, 0.5)),
+    ),
+    "rail_end_closer": (("offset_m", _uniform(0.5, 3.0)),),
+    "rail_missing": (("rail", _fixed(0)),),
+}
+
+
 def draw_fault(kind: str, seed: int) -> Fault:
-    """A fault of ``kind`` with parameters drawn from ``seed`` (deterministic).
+    """A fault of ``kind`` with parameters drawn from ``seed`` (deterministic) as
+    :data:`FAULT_DRAWS` says."""
 
-    Times fit ``missions/fault_trial.yaml``: squaring up and lining up 0-3 s, entry to ~13 s, on the rail to
-    ~24 s, escape to ~40 s, X- and Yaw-correction to ~57 s; sensor faults are aimed at the
-    phases that use the sensor (``where`` and the start window).
-    """
-
+    draws = FAULT_DRAWS.get(kind)
+    if draws is None:
+        raise ValueError(f"unknown fault kind {kind!r}")
     rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(_FAULT_STREAM,)))
-    u = rng.uniform
-
-    def early_or_late() -> float:
-        return float(u(0.0, 3.0) if rng.random() < 0.5 else u(41.0, 50.0))
-
-    if kind == "depth_dropout":
-        return Fault(
-            kind,
-            start_s=early_or_late(),
-            duration_s=float(u(2.0, 8.0)),
-            burst_s=float(u(0.3, 2.0)),
-            period_s=float(u(2.5, 4.0)),
-        )
-    if kind == "depth_frozen":
-        return Fault(
-            kind,
-            start_s=early_or_late(),
-            duration_s=float(u(1.0, 5.0)),
-            restamp=bool(rng.random() < 0.5),
-        )
-    if kind == "proximity_flicker":
-        return Fault(
-            kind,
-            start_s=float(u(0.0, 35.0)),
-            duration_s=float(u(5.0, 20.0)),
-            probability=float(u(0.05, 0.3)),
-        )
-    if kind == "proximity_stuck":
-        return Fault(
-            kind,
-            start_s=float(u(0.0, 35.0)),
-            duration_s=float(u(2.0, 10.0)),
-            value=bool(rng.random() < 0.5),
-        )
-    if kind == "lidar_timeout":
-        return Fault(
-            kind, start_s=float(u(13.0, 21.0)), duration_s=float(u(0.3, 4.0)), where="rail"
-        )
-    if kind == "lidar_garbage":
-        return Fault(
-            kind,
-            start_s=float(u(13.0, 21.0)),
-            duration_s=float(u(1.0, 10.0)),
-            probability=float(u(0.05, 0.5)),
-            where="rail",
-        )
-    if kind == "lidar_out_of_range":
-        return Fault(
-            kind,
-            start_s=float(u(13.0, 21.0)),
-            duration_s=float(u(0.5, 5.0)),
-            probability=float(u(0.2, 1.0)),
-            where="rail",
-        )
-    if kind == "lidar_long":
-        return Fault(kind, start_s=0.0, offset_m=float(u(0.5, 5.0)), where="rail")
-    if kind == "command_loss":
-        return Fault(
-            kind,
-            start_s=float(u(0.0, 50.0)),
-            duration_s=float(u(0.3, 3.0)),
-            probability=float(u(0.5, 1.0)),
-        )
-    if kind == "command_delay":
-        return Fault(
-            kind,
-            start_s=float(u(0.0, 45.0)),
-            duration_s=float(u(2.0, 20.0)),
-            delay_s=float(u(0.05, 0.4)),
-        )
-    if kind == "wheel_slip":
-        return Fault(
-            kind,
-            start_s=float(u(0.0, 50.0)),
-            duration_s=float(u(1.0, 5.0)),
-            wheel=WHEELS[int(rng.integers(0, 4))],
-            slip=float(u(0.1, 0.5)),
-        )
-    if kind == "rail_end_closer":
-        return Fault(kind, offset_m=float(u(0.5, 3.0)))
-    if kind == "rail_missing":
-        return Fault(kind, rail=0)
-    raise ValueError(f"unknown fault kind {kind!r}")
+    return Fault(kind, **{name: draw(rng) for name, draw in draws})
 
 
 @dataclass(frozen=True)
@@ -180,50 +207,26 @@ def plan_fault_trials(
 
 def run_fault_trial(spec: FaultTrialSpec, log: Any = None) -> FaultTrialResult:
     """Run one fault trial (module level: it travels to the worker processes); ``log``: the
-    executive's JSON-lines log (a path), for looking into one trial."""
+    executive's JSON-lines log (a path), for looking into one trial.
 
-    from gh_bt.evaluation.observer import RunTruth, TruthObserver
-    from gh_bt.evaluation.runner import arrival_pose, make_robot
-    from gh_bt.executive import run_mission
+    The robot is the described one (no as-built camera error, no commissioning); after the run
+    it is left alone :data:`SETTLE_AFTER_S` more seconds: a safe stop stays stopped.
+    """
+
     from gh_bt.trees import load_mission
 
     fault = spec.fault
     faults = FaultPlan.of(fault) if fault is not None else FaultPlan()
     mission = load_mission(spec.mission).with_controller(spec.controller)
-    standoff = mission.params.edge_distance_m
-    robot = make_robot(
-        mission,
-        spec.condition,
-        spec.seed,
-        lambda world: arrival_pose(world, standoff, spec.start_offset_m, spec.start_yaw_deg),
-        FaultModel(faults),
-    )
-    result = FaultTrialResult(
-        condition=spec.condition,
-        controller=spec.controller,
-        index=spec.index,
-        seed=spec.seed,
-        start_offset_m=spec.start_offset_m,
-        start_yaw_deg=spec.start_yaw_deg,
+    result = trial_result(
+        spec,
+        FaultTrialResult,
         fault=fault.kind if fault else "",
         fault_description=fault.describe() if fault else "",
     )
-    observer = TruthObserver.for_robot(robot, path_every_s=spec.path_every_s)
-    try:
-        summary = run_mission(
-            mission, robot, on_tick=observer, log=log, observers=RunTruth.of(robot)
-        )
-        # leave the robot alone a while: a safe stop stays stopped
-        robot.clock.sleep_until(robot.clock.now() + SETTLE_AFTER_S)
-    finally:
-        robot.close()
-    observer.read_events()
-    result.status, result.reason = summary.status, summary.reason
-    result.sim_time_s, result.wall_time_s = summary.sim_time_s, summary.wall_time_s
-    result.rails = observer.samples()
-    if summary.status == "success" and observer.t_start is not None:
-        t0 = observer.t_start
-        result.rail_change_time_s = rail_change_time(result.rails, t0, t0 + summary.sim_time_s)
+    robot, summary, _ = run_in_sim(
+        spec, mission, FaultModel(faults), result, log=log, settle_s=SETTLE_AFTER_S
+    )
     truth = robot.truth.summary()
     result.derailments = int(truth.get("derailments", 0))
     result.rail_end_contacts = int(truth.get("rail_end_contacts", 0))
@@ -238,7 +241,6 @@ def run_fault_trial(spec: FaultTrialSpec, log: Any = None) -> FaultTrialResult:
         and result.derailments == 0
         and result.rail_end_contacts == 0
     )
-    result.path = observer.path
     return result
 
 

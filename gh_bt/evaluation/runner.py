@@ -4,7 +4,11 @@
 simulator is seeded from the spec, so a trial gives the same numbers in any process, in any
 order. A trial whose spec says ``calibrate_camera`` is *commissioned* first: its camera is
 calibrated on rail 0 (:func:`commission_camera`, a separate simulated robot with the same mount
-error) and the mission's robot believes the calibrated camera. ``run_trials(specs, jobs)`` farms the trials out to ``jobs`` worker processes
+error) and the mission's robot believes the calibrated camera. Every kind of trial (these, the
+fault trials of :mod:`gh_bt.evaluation.faults`) runs through one pipeline, :func:`run_in_sim`,
+and starts its result with :func:`trial_result`.
+
+``run_trials(specs, jobs)`` farms the trials out to ``jobs`` worker processes
 (``multiprocessing``) and returns the results in the order of ``specs`` whatever the number of
 jobs.
 """
@@ -20,7 +24,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, TypeVar
 
 from gh_bt.evaluation.metrics import TrialResult, rail_change_time
 from gh_bt.evaluation.observer import RunTruth, TruthObserver
@@ -28,7 +32,25 @@ from gh_bt.evaluation.trials import TrialSpec
 from gh_bt.sim.mount import MountError
 from gh_bt.sim.pose import Pose2D
 
+__all__ = [
+    "CALIBRATION_FRAMES",
+    "CALIBRATION_MIN_RAIL_M",
+    "CALIBRATION_RAIL_X_M",
+    "Progress",
+    "ProgressFn",
+    "TrialModel",
+    "arrival_pose",
+    "commission_camera",
+    "default_jobs",
+    "make_robot",
+    "run_in_sim",
+    "run_trial",
+    "run_trials",
+    "trial_result",
+]
+
 ProgressFn = Callable[[int, int, TrialResult], None]
+R = TypeVar("R", bound=TrialResult)
 
 log = logging.getLogger(__name__)
 
@@ -162,47 +184,65 @@ def commission_camera(mission: Any, spec: TrialSpec, model: TrialModel | None = 
         robot.close()
 
 
-def run_trial(spec: TrialSpec, model: TrialModel | None = None) -> TrialResult:
-    """Run one trial to the end and measure it (never raises for a fault in the run itself).
+def trial_result(
+    spec: TrialSpec,
+    cls: type[R] = TrialResult,  # type: ignore[assignment]
+    **fields: Any,
+) -> R:
+    """A ``cls`` result of trial ``spec``: its identity and arrival from the spec, then
+    ``fields``."""
 
-    ``model`` changes the simulated robot (what-if experiments); None runs it as built.
-    """
-
-    from gh_bt.executive import run_mission
-    from gh_bt.trees import load_mission
-
-    model = model or TrialModel()
-    mission = load_mission(spec.mission).with_controller(spec.controller)
-    standoff = mission.params.edge_distance_m
-    believed = None
-    if spec.calibrate_camera:
-        believed = commission_camera(mission, spec, model).calibrated
-    robot = make_robot(
-        mission,
-        spec.condition,
-        spec.seed,
-        lambda world: arrival_pose(world, standoff, spec.start_offset_m, spec.start_yaw_deg),
-        model,
-        mount_error=MountError(yaw_deg=spec.mount_yaw_error_deg),
-        believed=believed,
-    )
-    residual = robot.truth.mount_error  # what the mission's robot does not know
-    result = TrialResult(
+    return cls(
         condition=spec.condition,
         controller=spec.controller,
         index=spec.index,
         seed=spec.seed,
         start_offset_m=spec.start_offset_m,
         start_yaw_deg=spec.start_yaw_deg,
-        mount_yaw_error_deg=model.mount_error(MountError(yaw_deg=spec.mount_yaw_error_deg)).yaw_deg,
-        camera_calibrated=believed is not None,
-        mount_yaw_residual_deg=residual.yaw_deg,
-        mount_y_residual_mm=1000.0 * residual.y_m,
+        **fields,
+    )
+
+
+def run_in_sim(
+    spec: TrialSpec,
+    mission: Any,
+    model: TrialModel,
+    result: TrialResult,
+    *,
+    mount_error: MountError | None = None,
+    believed: Any = None,
+    log: Any = None,
+    settle_s: float = 0.0,
+) -> tuple[Any, Any, TruthObserver]:
+    """The pipeline of every trial: ``mission`` run on trial ``spec``'s simulated robot (from the
+    spec's arrival, with ``model``'s changes, :func:`make_robot`'s ``mount_error`` and
+    ``believed`` camera), watched by the truth observer; then the robot left alone ``settle_s``
+    more seconds and closed. Fills ``result``'s status, reason, times, rails, rail change time
+    and path; returns (the closed robot, the executive's summary, the observer) for the rest.
+
+    ``log``: the executive's JSON-lines log (a path), for looking into one trial.
+    """
+
+    from gh_bt.executive import run_mission
+
+    standoff = mission.params.edge_distance_m
+    robot = make_robot(
+        mission,
+        spec.condition,
+        spec.seed,
+        lambda world: arrival_pose(world, standoff, spec.start_offset_m, spec.start_yaw_deg),
+        model,
+        mount_error=mount_error,
+        believed=believed,
     )
     observer = TruthObserver.for_robot(robot, path_every_s=spec.path_every_s)
     try:
         with model.patch():
-            summary = run_mission(mission, robot, on_tick=observer, observers=RunTruth.of(robot))
+            summary = run_mission(
+                mission, robot, on_tick=observer, log=log, observers=RunTruth.of(robot)
+            )
+            if settle_s > 0.0:
+                robot.clock.sleep_until(robot.clock.now() + settle_s)
     finally:
         robot.close()
     observer.read_events()  # events of the last tick (a run can end in the middle of one)
@@ -212,10 +252,38 @@ def run_trial(spec: TrialSpec, model: TrialModel | None = None) -> TrialResult:
     if summary.status == "success" and observer.t_start is not None:
         t0 = observer.t_start
         result.rail_change_time_s = rail_change_time(result.rails, t0, t0 + summary.sim_time_s)
+    result.path = observer.path
+    return robot, summary, observer
+
+
+def run_trial(spec: TrialSpec, model: TrialModel | None = None) -> TrialResult:
+    """Run one trial to the end and measure it (never raises for a fault in the run itself).
+
+    ``model`` changes the simulated robot (what-if experiments); None runs it as built.
+    """
+
+    from gh_bt.trees import load_mission
+
+    model = model or TrialModel()
+    mission = load_mission(spec.mission).with_controller(spec.controller)
+    believed = None
+    if spec.calibrate_camera:
+        believed = commission_camera(mission, spec, model).calibrated
+    as_built = MountError(yaw_deg=spec.mount_yaw_error_deg)
+    result = trial_result(
+        spec,
+        mount_yaw_error_deg=model.mount_error(as_built).yaw_deg,
+        camera_calibrated=believed is not None,
+    )
+    robot, summary, observer = run_in_sim(
+        spec, mission, model, result, mount_error=as_built, believed=believed
+    )
+    residual = robot.truth.mount_error  # what the mission's robot did not know
+    result.mount_yaw_residual_deg = residual.yaw_deg
+    result.mount_y_residual_mm = 1000.0 * residual.y_m
     truth = summary.truth or {}
     result.derailments = int(truth.get("derailments", observer.derailments))
     result.rail_end_contacts = int(truth.get("rail_end_contacts", observer.rail_end_contacts))
-    result.path = observer.path
     return result
 
 
@@ -230,17 +298,7 @@ def _worker(item: tuple[int, TrialSpec, Callable[[TrialSpec], TrialResult]]) -> 
         log.debug(
             "trial %s/%s #%d raised", spec.condition, spec.controller, spec.index, exc_info=True
         )
-        res = TrialResult(
-            spec.condition,
-            spec.controller,
-            spec.index,
-            spec.seed,
-            spec.start_offset_m,
-            spec.start_yaw_deg,
-            status="error",
-            reason=f"{type(exc).__name__}: {exc}",
-        )
-        return i, res
+        return i, trial_result(spec, status="error", reason=f"{type(exc).__name__}: {exc}")
 
 
 def run_trials(
@@ -271,7 +329,8 @@ def run_trials(
     else:
         method = "fork" if sys.platform.startswith("linux") else None
         ctx = multiprocessing.get_context(method)
-        with _terminate_on_sigterm(), ctx.Pool(min(jobs, total)) as pool:
+        # the pool forks first: its workers keep the default SIGTERM, so terminate() ends them
+        with ctx.Pool(min(jobs, total)) as pool, _terminate_on_sigterm():
             for i, res in pool.imap_unordered(_worker, items, chunksize=1):
                 out[i] = res
                 done += 1

@@ -3,21 +3,14 @@
 from __future__ import annotations
 
 from gh_bt.evaluation.metrics import RailSample, TrialResult
+from gh_bt.evaluation.runner import trial_result
 from gh_bt.evaluation.trials import TrialSpec
 
 
 def echo_trial(spec: TrialSpec) -> TrialResult:
     """A 'trial' whose numbers are a pure function of the spec."""
 
-    t = TrialResult(
-        spec.condition,
-        spec.controller,
-        spec.index,
-        spec.seed,
-        spec.start_offset_m,
-        spec.start_yaw_deg,
-        status="success",
-    )
+    t = trial_result(spec, status="success")
     t.rails = [RailSample(0, y_entry_mm=spec.start_offset_m * 100.0, x_error_mm=spec.seed % 97)]
     return t
 
