@@ -19,6 +19,19 @@ The camera file (YAML) read and written by every tool here::
       yaw_deg: 0.0
       roll_deg: 0.0
 
+Distortion models, with RealSense's names and coefficient order ``[k1, k2, p1, p2, k3]``
+(librealsense's ``rs2_project_point_to_pixel`` / ``rs2_deproject_pixel_to_point``):
+
+* ``none``; ``brown_conrady`` (OpenCV's model; rays by ``cv2.undistortPoints``);
+* ``modified_brown_conrady`` and ``inverse_brown_conrady``: librealsense projects both with the
+  tangential terms on the radially distorted point; a pixel's ray is librealsense's
+  ``inverse_brown_conrady`` deprojection (a fixed-point iteration that inverts that projection);
+* ``kannala_brandt4``: the equidistant fisheye model ``theta_d = theta (1 + k1 theta^2 + ... +
+  k4 theta^8)`` on ``[k1, k2, k3, k4]`` (OpenCV's fisheye model, rays by
+  ``cv2.fisheye.undistortPoints``); ``coeffs[4]`` must be 0;
+* ``ftheta`` only with all coefficients 0 (librealsense's projection and deprojection of it are
+  not inverses of each other).
+
 Frames. The optical frame is RealSense's: z along the optical axis, x right, y down in the image.
 A depth pixel holds z (along the optical axis), not the ray length. The mount rotation is
 ``Rz(yaw) @ Ry(pitch) @ Rx(roll)`` in the robot frame (pitch about +y tips the view down), applied
@@ -47,6 +60,10 @@ DISTORTION_MODELS = (
     "ftheta",
 )
 
+#: Models whose rays come from librealsense's inverse Brown-Conrady iteration.
+_RS_BROWN = ("modified_brown_conrady", "inverse_brown_conrady")
+_FIXED_POINT_STEPS = 50  # librealsense takes 10; more only tightens the same fixed point
+
 #: Optical frame (x right, y down, z forward) to a level forward camera in the robot frame.
 R_ROBOT_FROM_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
@@ -64,6 +81,85 @@ def rot_y(a: float) -> np.ndarray:
 def rot_z(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def distort(
+    model: str, coeffs: tuple[float, ...], x: np.ndarray, y: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Normalised image coordinates of rays ``(x, y) = (X/Z, Y/Z)`` after the lens distortion
+    of ``model`` (librealsense's ``rs2_project_point_to_pixel`` before fx, fy, ppx, ppy)."""
+
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if model == "none" or not any(coeffs):
+        return x, y
+    k1, k2, p1, p2, k3 = coeffs
+    r2 = x * x + y * y
+    if model == "brown_conrady":
+        f = 1.0 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2
+        return (
+            x * f + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+            y * f + 2.0 * p2 * x * y + p1 * (r2 + 2.0 * y * y),
+        )
+    if model in _RS_BROWN:
+        f = 1.0 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2
+        xf, yf = x * f, y * f
+        return (
+            xf + 2.0 * p1 * xf * yf + p2 * (r2 + 2.0 * xf * xf),
+            yf + 2.0 * p2 * xf * yf + p1 * (r2 + 2.0 * yf * yf),
+        )
+    if model == "kannala_brandt4":
+        c1, c2, c3, c4 = coeffs[:4]
+        r = np.maximum(np.sqrt(r2), np.finfo(np.float64).eps)
+        theta = np.arctan(r)
+        t2 = theta * theta
+        rd = theta * (1.0 + t2 * (c1 + t2 * (c2 + t2 * (c3 + t2 * c4))))
+        return x * rd / r, y * rd / r
+    raise ValueError(f"distortion model {model!r} with coefficients {coeffs} is not supported")
+
+
+def undistort(
+    model: str, coeffs: tuple[float, ...], xd: np.ndarray, yd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The rays ``(X/Z, Y/Z)`` seen at distorted normalised coordinates ``(xd, yd)``
+    (``(u - ppx) / fx``, ``(v - ppy) / fy``): the inverse of :func:`distort`.
+
+    Points the iteration cannot invert (far outside the field the coefficients were fitted on)
+    get NaN rays rather than wrong ones.
+    """
+
+    xd, yd = np.asarray(xd, dtype=np.float64), np.asarray(yd, dtype=np.float64)
+    if model == "none" or not any(coeffs):
+        return xd, yd
+    if model in ("brown_conrady", "kannala_brandt4"):
+        import cv2
+
+        pts = np.stack([xd.ravel(), yd.ravel()], axis=1).reshape(-1, 1, 2)
+        eye = np.eye(3)
+        until = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, _FIXED_POINT_STEPS, 1e-14)
+        if model == "brown_conrady":
+            d = np.asarray(coeffs, dtype=np.float64)
+            und = cv2.undistortPoints(pts, eye, d, None, None, None, until)
+        else:
+            d = np.asarray(coeffs[:4], dtype=np.float64)
+            und = cv2.fisheye.undistortPoints(pts, eye, d, None, None, None, until)
+        x, y = und[:, 0, 0].reshape(xd.shape), und[:, 0, 1].reshape(xd.shape)
+    elif model in _RS_BROWN:  # librealsense's inverse Brown-Conrady deprojection
+        k1, k2, p1, p2, k3 = coeffs
+        x, y = xd.copy(), yd.copy()
+        with np.errstate(all="ignore"):
+            for _ in range(_FIXED_POINT_STEPS):
+                r2 = x * x + y * y
+                icdist = 1.0 / (1.0 + ((k3 * r2 + k2) * r2 + k1) * r2)
+                xq, yq = x / icdist, y / icdist
+                dx = 2.0 * p1 * xq * yq + p2 * (r2 + 2.0 * xq * xq)
+                dy = 2.0 * p2 * xq * yq + p1 * (r2 + 2.0 * yq * yq)
+                x, y = (xd - dx) * icdist, (yd - dy) * icdist
+    else:
+        raise ValueError(f"distortion model {model!r} with coefficients {coeffs} is not supported")
+    with np.errstate(all="ignore"):
+        bx, by = distort(model, coeffs, x, y)
+        bad = ~(np.hypot(bx - xd, by - yd) < 1e-9)
+    return np.where(bad, np.nan, x), np.where(bad, np.nan, y)
 
 
 @dataclass(frozen=True)
@@ -139,24 +235,16 @@ class CameraModel:
         """Per-pixel rays in the optical frame with z = 1, shape (H, W, 3), float32.
 
         Pixel centres are at integer coordinates (RealSense convention). Distortion is removed
-        with OpenCV when the model has non-zero coefficients.
+        with the model's deprojection (:func:`undistort`).
         """
 
         k = self.intrinsics
         u, v = np.meshgrid(
             np.arange(k.width, dtype=np.float64), np.arange(k.height, dtype=np.float64)
         )
+        xn, yn = (u - k.ppx) / k.fx, (v - k.ppy) / k.fy
         if k.has_distortion:
-            import cv2
-
-            cam = np.array([[k.fx, 0, k.ppx], [0, k.fy, k.ppy], [0, 0, 1]], dtype=np.float64)
-            pts = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
-            und = cv2.undistortPoints(pts, cam, np.asarray(k.coeffs, dtype=np.float64))
-            xn = und[:, 0, 0].reshape(u.shape)
-            yn = und[:, 0, 1].reshape(u.shape)
-        else:
-            xn = (u - k.ppx) / k.fx
-            yn = (v - k.ppy) / k.fy
+            xn, yn = undistort(k.model, k.coeffs, xn, yn)
         rays = np.stack([xn, yn, np.ones_like(xn)], axis=-1)
         return rays.astype(np.float32)
 
@@ -181,19 +269,23 @@ class CameraModel:
         return self.mount.translation.astype(np.float32) + z[..., None] * self.robot_rays
 
     def project(self, points_robot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Project robot-frame points (N, 3) to pixel columns, rows and optical depth z (m).
+        """Project robot-frame points (N, 3) to pixel columns, rows and optical depth z (m),
+        through the lens distortion of the intrinsics (:func:`distort`).
 
-        No distortion is applied (the simulated camera has none). Points behind the camera get
-        z <= 0; callers must mask them.
+        Points behind the camera get z <= 0; callers must mask them.
         """
 
+        k = self.intrinsics
         p = (
             np.asarray(points_robot, dtype=np.float64) - self.mount.translation
         ) @ self.mount.rotation
         z = p[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            u = self.intrinsics.fx * p[..., 0] / z + self.intrinsics.ppx
-            v = self.intrinsics.fy * p[..., 1] / z + self.intrinsics.ppy
+            x, y = p[..., 0] / z, p[..., 1] / z
+            if k.has_distortion:
+                x, y = distort(k.model, k.coeffs, x, y)
+            u = k.fx * x + k.ppx
+            v = k.fy * y + k.ppy
         return u, v, z
 
     def with_mount(self, mount: Mount) -> CameraModel:
@@ -210,6 +302,16 @@ class CameraModel:
         ppy = sec.number("ppy", min=0.0, max=float(height), unit="px")
         model = sec.string("model", "brown_conrady", choices=DISTORTION_MODELS)
         coeffs = tuple(sec.number_list("coeffs", [0.0] * 5, length=5))
+        if model == "kannala_brandt4" and coeffs[4] != 0.0:
+            raise sec.error(
+                "coeffs", "kannala_brandt4 uses coeffs[0..3] (k1..k4); coeffs[4] must be 0"
+            )
+        if model == "ftheta" and any(coeffs):
+            raise sec.error(
+                "coeffs",
+                "the ftheta model is not supported with non-zero coefficients",
+                hint="librealsense's ftheta projection and deprojection are not inverses",
+            )
         depth_scale = sec.positive("depth_scale", 0.001, unit="m per unit", max=1.0)
         m = sec.section("mount")
         mount = Mount(
