@@ -1,8 +1,4 @@
-"""``gh-bt bench``: how fast the parts of one tick are, on this machine, against baselines.
-
-::
-
-    gh-bt bench [--json] [--quick] [--mission M]
+"""How fast the parts of one tick are, on this machine, against baselines (``gh-bt bench``).
 
 Measured, each as the median of many repetitions (wall time, ``time.perf_counter``):
 
@@ -26,8 +22,6 @@ CPU model, cores, Python and numpy) is printed with the numbers.
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import platform
 import statistics
@@ -41,41 +35,15 @@ import numpy as np
 from gh_bt.errors import ConfigError, Location
 
 __all__ = [
-    "DEFAULT_MISSION",
-    "QUICK_RTF_MISSION",
     "bench_perception",
     "bench_realtime",
     "bench_sim_step",
     "bench_tree_tick",
     "benchmark_module",
-    "cmd_bench",
-    "format_report",
     "machine",
     "median_s",
-    "register",
     "run_all",
 ]
-
-DEFAULT_MISSION = "missions/thesis.yaml"
-QUICK_RTF_MISSION = "missions/single_rail.yaml"
-
-
-def register(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "bench",
-        help="benchmark perception, the tree tick, the simulator step and the real-time factor",
-        description=__doc__.split("::")[0].strip(),
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--quick", action="store_true", help="fewer repetitions (a rough figure)")
-    p.add_argument(
-        "--mission", default=DEFAULT_MISSION, help=f"mission for the tree tick ({DEFAULT_MISSION})"
-    )
-    p.add_argument(
-        "--rtf-mission",
-        help=f"mission for the real-time factor (default --mission; {QUICK_RTF_MISSION} with --quick)",
-    )
-    p.set_defaults(func=cmd_bench)
 
 
 # -- the machine -----------------------------------------------------------------------------
@@ -290,45 +258,17 @@ def bench_realtime(mission_path: str) -> dict[str, Any]:
     }
 
 
-def run_all(args: argparse.Namespace) -> dict[str, Any]:
-    repeat = 3 if args.quick else 15
+def run_all(mission: str, *, quick: bool = False, rtf_mission: str | None = None) -> dict[str, Any]:
+    """Every benchmark: ``{"machine": ..., "results": [...]}`` (what ``gh-bt bench --json``
+    prints). The tree tick and the simulator step run ``mission``, the real-time factor
+    ``rtf_mission`` (default ``mission``); ``quick`` takes fewer repetitions."""
+
+    repeat = 3 if quick else 15
     info = machine()  # the load average before the benchmarks add their own
     results: list[dict[str, Any]] = []
     results += bench_perception(repeat)
-    results += bench_tree_tick(args.mission, 400 if args.quick else 20000)
-    results.append(bench_sim_step(args.mission, 5 if args.quick else 30))
-    rtf = args.rtf_mission or (QUICK_RTF_MISSION if args.quick else args.mission)
+    results += bench_tree_tick(mission, 400 if quick else 20000)
+    results.append(bench_sim_step(mission, 5 if quick else 30))
+    rtf = rtf_mission or mission
     results.append(bench_realtime(rtf))
     return {"machine": info, "results": results}
-
-
-def format_report(doc: dict[str, Any]) -> str:
-    m = doc["machine"]
-    lines = [
-        f"machine: {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), {m['platform']}, "
-        f"Python {m['python']}, numpy {m['numpy']}, load average {m['load_average']} "
-        "(other jobs slow every figure down)",
-        f"  {'benchmark':<44} {'median':>11}  {'baseline':<36} {'median':>11}  {'ratio':>7}",
-    ]
-    for r in doc["results"]:
-        if "realtime_factor" in r:
-            lines.append(
-                f"  {r['name']:<44} {r['realtime_factor']:>9.1f} x real time "
-                f"({r['sim_time_s']:.1f} s simulated in {r['wall_time_s']:.1f} s, {r['status']})"
-            )
-            continue
-        line = f"  {r['name']:<44} {r['median_ms']:>8.3f} ms"
-        if "baseline" in r:
-            ratio = "-" if r["ratio"] is None else f"{r['ratio']:.2f}x"
-            line += f"  {r['baseline']:<36} {r['baseline_median_ms']:>8.3f} ms  {ratio:>7}"
-        lines.append(line)
-    return "\n".join(lines)
-
-
-def cmd_bench(args: argparse.Namespace) -> int:
-    doc = run_all(args)
-    if args.json:
-        print(json.dumps(doc))
-    else:
-        print(format_report(doc))
-    return 0

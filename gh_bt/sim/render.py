@@ -39,6 +39,7 @@ import cv2
 import numpy as np
 
 from gh_bt.camera import CameraModel
+from gh_bt.sim.conditions import CONDITIONS, Condition
 from gh_bt.sim.pipe_pixels import PipeView, silhouette_lines, strip_lines
 from gh_bt.sim.pose import Pose2D
 from gh_bt.sim.texture import (
@@ -65,31 +66,6 @@ _RAIL_LEAF_LIFT_M = 0.004
 _PIPE_HULL_M = 0.07  # radius around a pipe axis that holds the pipe and leaves on it
 _BLOB_AXES_PX = (4.0, 16.0)  # semi-axes of the day's blobs of lost depth, at 848 x 480
 _BLOCK_PIXELS = 100_000  # pixels per block of rows: keeps the temporaries in the CPU cache
-
-
-@dataclass(frozen=True)
-class Condition:
-    """Lighting condition of the active IR stereo camera.
-
-    Attributes:
-        name: "night" or "day".
-        subpixel: stereo matching error (px) in ``sigma_z = z^2 * subpixel / (fx * baseline)``.
-        dropout: share of pixels lost at random.
-        blob_dropout: share of the image lost in smooth blobs (sunlit patches).
-        max_range_m: pixels farther than this read 0.
-    """
-
-    name: str
-    subpixel: float
-    dropout: float
-    blob_dropout: float
-    max_range_m: float
-
-
-CONDITIONS: dict[str, Condition] = {
-    "night": Condition("night", subpixel=0.08, dropout=0.004, blob_dropout=0.0, max_range_m=10.0),
-    "day": Condition("day", subpixel=0.13, dropout=0.03, blob_dropout=0.06, max_range_m=8.0),
-}
 
 
 def condition_named(name: str) -> Condition:

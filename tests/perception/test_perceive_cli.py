@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from gh_bt.cli import main
-from gh_bt.perception.cli import JSON_KEYS
+from gh_bt.cli.perceive import JSON_KEYS
 from gh_bt.perception.image_io import write_depth_png
 from tests.perception import scenes
 

@@ -25,14 +25,15 @@ from gh_bt.errors import GhBtError  # noqa: E402
 
 #: Modules that add sub-commands, in the order ``gh-bt --help`` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
-    "gh_bt.run_cli",
-    "gh_bt.control.cli",
-    "gh_bt.evaluation.cli",
-    "gh_bt.evaluation.bench",
-    "gh_bt.sim.cli",
-    "gh_bt.perception.cli",
-    "gh_bt.drivers.cli",
-    "gh_bt.calibrate_cli",
+    "gh_bt.cli.run",
+    "gh_bt.cli.missions",
+    "gh_bt.cli.tune",
+    "gh_bt.cli.eval",
+    "gh_bt.cli.bench",
+    "gh_bt.cli.sim",
+    "gh_bt.cli.perceive",
+    "gh_bt.cli.probe",
+    "gh_bt.cli.calibrate",
 )
 
 

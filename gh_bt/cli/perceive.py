@@ -14,12 +14,10 @@ import json
 import math
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from gh_bt.camera import CameraModel
-from gh_bt.messages import Correction, DepthFrame, RailMeasurement
-from gh_bt.perception.image_io import read_depth_png
-from gh_bt.perception.rail_perception import RailPerception
+if TYPE_CHECKING:
+    from gh_bt.messages import RailMeasurement
 
 JSON_KEYS = (
     "file",
@@ -35,7 +33,8 @@ JSON_KEYS = (
     "latency_ms",
 )
 
-_CORRECTIONS = {"all": None, "y": Correction.Y, "yaw": Correction.YAW, "x": Correction.X}
+#: --correction: which correction to measure for (all: every figure)
+_CORRECTIONS = ("all", "x", "y", "yaw")
 
 
 def register(subparsers: Any) -> None:
@@ -49,7 +48,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     p.add_argument(
         "--correction",
-        choices=sorted(_CORRECTIONS),
+        choices=_CORRECTIONS,
         default="all",
         help="compute only what one correction needs (default: all)",
     )
@@ -83,9 +82,14 @@ def _cell(v: Any, fmt: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from gh_bt.camera import CameraModel
+    from gh_bt.messages import Correction, DepthFrame
+    from gh_bt.perception.image_io import read_depth_png
+    from gh_bt.perception.rail_perception import RailPerception
+
     camera = CameraModel.load(args.camera)
     perception = RailPerception(camera)
-    want = _CORRECTIONS[args.correction]
+    want = None if args.correction == "all" else Correction(args.correction)
     out = sys.stdout
     for i, path in enumerate(args.frames):
         depth = read_depth_png(path, camera)

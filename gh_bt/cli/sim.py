@@ -17,16 +17,17 @@ import json
 import math
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cv2
-import numpy as np
-
-from gh_bt.description import RobotDescription
 from gh_bt.errors import InputError
-from gh_bt.sim.pose import Pose2D
-from gh_bt.sim.render import CONDITIONS, DepthRenderer, colour_preview
-from gh_bt.sim.truth import ground_truth
-from gh_bt.sim.world import World
+from gh_bt.sim.conditions import CONDITIONS
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from gh_bt.sim.pose import Pose2D
+
+__all__ = ["parse_pose", "register"]
 
 #: argparse takes "-1.5,0.05,2" for an option; this lets comma-separated numbers be values.
 _NEGATIVE_VALUES = re.compile(r"^-\d+$|^-\d*\.\d+$|^-[\d.]+(,[-+\d.eE]+)+$")
@@ -34,6 +35,8 @@ _NEGATIVE_VALUES = re.compile(r"^-\d+$|^-\d*\.\d+$|^-[\d.]+(,[-+\d.eE]+)+$")
 
 def parse_pose(text: str) -> Pose2D:
     """``"X,Y,YAW_DEG"`` (m, m, deg) as a :class:`Pose2D`; a clear error otherwise."""
+
+    from gh_bt.sim.pose import Pose2D
 
     parts = [p.strip() for p in str(text).split(",")]
     try:
@@ -51,6 +54,8 @@ def parse_pose(text: str) -> Pose2D:
 
 
 def _write_png(path: Path, image: np.ndarray, what: str) -> None:
+    import cv2
+
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         ok = cv2.imwrite(str(path), image)
@@ -61,6 +66,13 @@ def _write_png(path: Path, image: np.ndarray, what: str) -> None:
 
 
 def render_command(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from gh_bt.description import RobotDescription
+    from gh_bt.sim.render import DepthRenderer, colour_preview
+    from gh_bt.sim.truth import ground_truth
+    from gh_bt.sim.world import World
+
     pose = parse_pose(args.pose)
     if args.seed < 0:
         raise InputError(f"--seed: expected a whole number >= 0, got {args.seed}")

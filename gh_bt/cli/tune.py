@@ -17,12 +17,15 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from gh_bt.control.gains import AxisGains, GainSet, PlantRecord, save_gains
-from gh_bt.control.plants import AXES, axis_plant
-from gh_bt.control.tuning import AxisResult, tune_axis
-from gh_bt.description import RobotDescription
 from gh_bt.errors import InputError
+
+if TYPE_CHECKING:
+    from gh_bt.control.gains import GainSet
+    from gh_bt.control.tuning import AxisResult
+
+__all__ = ["gain_set", "register", "result_json", "result_text"]
 
 
 def _finite(value: float | None) -> float | None:
@@ -93,6 +96,8 @@ def result_text(r: AxisResult) -> str:
 
 
 def gain_set(robot: str, results: list[AxisResult]) -> GainSet:
+    from gh_bt.control.gains import AxisGains, GainSet, PlantRecord
+
     axes = {}
     for r in results:
         p = r.plant
@@ -137,6 +142,11 @@ def plot_axis(r: AxisResult, path: Path) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from gh_bt.control.gains import save_gains
+    from gh_bt.control.plants import AXES, axis_plant
+    from gh_bt.control.tuning import tune_axis
+    from gh_bt.description import RobotDescription
+
     desc = RobotDescription.load(args.robot)
     axes = list(AXES) if args.axis == "all" else [args.axis]
     results = []

@@ -8,13 +8,14 @@
                           | --can IF:CH --can-id ID [--byte B] [--bit b]] [--active-level high|low]
                           [--count N] [--interval S] [--json]
     gh-bt probe motors    [--hardware HW.yaml | --can IF:CH --nodes 1,2,3,4] [--json]
+                          [--clear-faults]
     gh-bt probe camera    [--hardware HW.yaml | --serial SN | --recording FILE] [--count N] [--json]
     gh-bt fake-tf03       [--distance M] [--rate HZ] [--mode frames|noise|silent] ...
 
 Each probe prints live readings (``--json``: one JSON object per line) or ends with a diagnosis
 (port missing, no bytes, no frames - wrong baud rate suspected -, checksum errors, node not
 answering) as one ``gh-bt: error:`` line and exit status 2. ``probe motors`` only reads: it
-never enables a drive or moves a wheel.
+never enables a drive or moves a wheel; ``--clear-faults`` resets drives in FAULT.
 """
 
 from __future__ import annotations
@@ -219,14 +220,13 @@ def probe_proximity(args: argparse.Namespace) -> int:
 
 
 def probe_motors(args: argparse.Namespace) -> int:
-    import canopen
-
-    from gh_bt.drivers.cia402 import STATUSWORDS, velocity_drive_od
+    from gh_bt.drivers.drive import probe_drive
     from gh_bt.drivers.hardware import connect_network
     from gh_bt.drivers.serialport import parse_can_spec
 
     nodes: list[tuple[int, str]] = []
     eds = None
+    options: dict[str, object] = {}
     if args.hardware:
         hw = _hardware(args)
         assert hw.can is not None
@@ -234,6 +234,7 @@ def probe_motors(args: argparse.Namespace) -> int:
         nodes = [(w.node_id, f"outer {w.wheel}") for w in hw.drives.outer]
         nodes += [(w.node_id, f"inner {w.wheel}") for w in hw.drives.inner]
         eds = hw.drives.eds
+        options = hw.can.options()
     elif args.can:
         interface, channel = parse_can_spec(args.can)
         bitrate = args.bitrate
@@ -243,42 +244,39 @@ def probe_motors(args: argparse.Namespace) -> int:
             raise DriverError(f"--nodes {args.nodes!r}: expected node ids like 1,2,3,4") from None
     else:
         raise DriverError("probe motors: give --can INTERFACE:CHANNEL --nodes 1,2 or --hardware")
-    network = connect_network(interface, channel, bitrate)
-    missing = []
+    network = connect_network(interface, channel, bitrate, **options)
+    missing, still_faulted = [], []
     try:
         for node_id, role in nodes:
-            node = canopen.RemoteNode(node_id, str(eds) if eds else velocity_drive_od(node_id))
-            network.add_node(node)
+            status = probe_drive(network, node_id, eds, clear_faults=args.clear_faults)
             name = f"node {node_id}" + (f" ({role})" if role else "")
-            record: dict[str, Any] = {"node": node_id, "wheel": role, "answering": False}
-            try:
-                record["device_type"] = f"0x{node.sdo[0x1000].raw:08X}"
-                sw = node.sdo[0x6041].raw
-                record["statusword"] = f"0x{sw:04X}"
-                record["state"] = next(
-                    (s for s, v in STATUSWORDS.items() if sw & 0x6F == v & 0x6F), "UNKNOWN"
-                )
-                record["heartbeat_ms"] = node.sdo[0x1017].raw
-                record["error_code"] = f"0x{node.sdo[0x603F].raw:04X}"
-                record["answering"] = True
-            except canopen.SdoCommunicationError:
-                missing.append(name)
-            except canopen.SdoAbortedError as exc:
-                record["answering"] = True
-                record["abort"] = str(exc)
-            if record["answering"]:
+            record: dict[str, Any] = {"node": node_id, "wheel": role, **status.to_dict()}
+            if status.answering:
                 text = (
                     f"{name}: answering, device type {record.get('device_type')}, "
                     f"{record.get('state', '?')} (statusword {record.get('statusword', '?')}), "
                     f"error code {record.get('error_code', '?')}"
                 )
+                if status.reset_from is not None:
+                    text += f", after a fault reset (statusword was {record['fault_reset_from']})"
+                if status.faulted:
+                    text += f" ({record.get('fault', 'no error code')})"
+                    if args.clear_faults:
+                        still_faulted.append(f"{name} is still in FAULT, {status.fault()}")
+                    else:
+                        text += " (`gh-bt probe motors --clear-faults` resets it)"
             else:
+                missing.append(name)
                 text = f"{name}: NOT ANSWERING"
             _emit(args, record, text)
         if missing:
             raise DriverError(
                 f"{', '.join(missing)} not answering on {interface}:{channel} at {bitrate} bit/s "
                 "(check power, node id, bitrate and termination)"
+            )
+        if still_faulted:
+            raise DriverError(
+                "; ".join(still_faulted) + " (the cause remains: see the drive manual)"
             )
         return 0
     finally:
@@ -372,6 +370,11 @@ def register(subparsers: Any) -> None:
     p.add_argument("--can", metavar="IF:CH", help="e.g. socketcan:can0")
     p.add_argument("--bitrate", type=int, default=1_000_000)
     p.add_argument("--nodes", default="1,2,3,4", help="node ids, e.g. 1,2,3,4")
+    p.add_argument(
+        "--clear-faults",
+        action="store_true",
+        help="reset drives that are in FAULT (they end in SWITCH ON DISABLED; nothing moves)",
+    )
     p.set_defaults(func=probe_motors)
 
     p = sub.add_parser("camera", help="RealSense depth frames (live or a recording)")

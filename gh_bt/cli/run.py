@@ -1,15 +1,12 @@
-"""``gh-bt run``, ``validate``, ``show`` and ``behaviours``: the mission executive's commands.
+"""``gh-bt run``: run a mission, in the simulator by default.
 
 ::
 
     gh-bt run MISSION.yaml [--world W.yaml] [--condition day|night] [--seed N] [--log F.jsonl]
               [--plot F.png] [--json] [--controller pid|bangbang] [--robot sim|hardware]
               [--hardware HW.yaml] [--camera-bag FILE] [--time-limit S]
-    gh-bt validate MISSION.yaml ...
-    gh-bt show MISSION.yaml [--format ascii|unicode|dot]
-    gh-bt behaviours [--json | --markdown]
 
-``run`` exits 0 when the mission succeeded and 1 when it failed or was stopped (the summary says
+It exits 0 when the mission succeeded and 1 when it failed or was stopped (the summary says
 where and why); bad input exits 2 with one line on stderr (the CLI's contract).
 """
 
@@ -25,7 +22,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from gh_bt.errors import ConfigError, GhBtError, Location
+from gh_bt.errors import ConfigError, Location
+
+__all__ = ["LiveView", "format_summary", "register"]
 
 
 def register(subparsers: Any) -> None:
@@ -52,87 +51,6 @@ def register(subparsers: Any) -> None:
     run.add_argument("--time-limit", type=float, help="stop after this many seconds (robot clock)")
     run.add_argument("--no-live", action="store_true", help="no live tree view on a terminal")
     run.set_defaults(func=cmd_run)
-
-    val = subparsers.add_parser("validate", help="check mission files without running them")
-    val.add_argument("missions", nargs="+", help="mission YAML files")
-    val.set_defaults(func=cmd_validate)
-
-    show = subparsers.add_parser("show", help="print a mission's tree")
-    show.add_argument("mission", help="mission YAML file")
-    show.add_argument("--format", choices=("ascii", "unicode", "dot"), default="unicode")
-    show.set_defaults(func=cmd_show)
-
-    beh = subparsers.add_parser("behaviours", help="list the behaviour types and their parameters")
-    group = beh.add_mutually_exclusive_group()
-    group.add_argument("--json", action="store_true", help="as JSON")
-    group.add_argument("--markdown", action="store_true", help="as Markdown (docs/missions.md)")
-    beh.set_defaults(func=cmd_behaviours)
-
-
-# -- validate / show / behaviours ----------------------------------------------------------------
-def cmd_validate(args: argparse.Namespace) -> int:
-    from gh_bt.trees import load_mission
-
-    failed = 0
-    for path in args.missions:
-        try:
-            mission = load_mission(path)
-        except GhBtError as exc:
-            print(f"gh-bt: error: {exc}", file=sys.stderr)
-            failed += 1
-            continue
-        print(f"ok  {path}: {mission.summary_line()}")
-    return 2 if failed else 0
-
-
-def build_for_display(mission: Any) -> Any:
-    """The mission's py_trees tree built on a manual clock (for show and the benchmark)."""
-
-    from gh_bt.behaviours.base import MissionContext
-    from gh_bt.clock import ManualClock
-    from gh_bt.description import RobotDescription
-    from gh_bt.executive import gains_for
-
-    ctx = MissionContext(
-        clock=ManualClock(),
-        description=RobotDescription.load(mission.robot),
-        layout=mission.layout,
-        params=mission.params,
-        gains=gains_for(mission),
-    )
-    return mission.build(ctx)
-
-
-def cmd_show(args: argparse.Namespace) -> int:
-    import py_trees
-
-    from gh_bt.trees import load_mission
-
-    mission = load_mission(args.mission)
-    root = build_for_display(mission)
-    if args.format == "dot":
-        graph = py_trees.display.dot_tree(root)
-        graph.set_name(json.dumps(mission.name))  # a quoted DOT ID: any mission name is valid
-        print(graph.to_string())
-    elif args.format == "ascii":
-        print(mission.summary_line())
-        print(py_trees.display.ascii_tree(root))
-    else:
-        print(mission.summary_line())
-        print(py_trees.display.unicode_tree(root))
-    return 0
-
-
-def cmd_behaviours(args: argparse.Namespace) -> int:
-    from gh_bt.trees.docs import registry_json, registry_markdown, registry_text
-
-    if args.json:
-        print(json.dumps(registry_json(), indent=2))
-    elif args.markdown:
-        sys.stdout.write(registry_markdown())
-    else:
-        sys.stdout.write(registry_text())
-    return 0
 
 
 # -- run -----------------------------------------------------------------------------------------

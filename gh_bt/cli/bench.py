@@ -1,0 +1,73 @@
+"""``gh-bt bench``: how fast the parts of one tick are, on this machine, against baselines.
+
+::
+
+    gh-bt bench [--json] [--quick] [--mission M] [--rtf-mission M]
+
+What is measured and against which baseline: :mod:`gh_bt.evaluation.bench`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+__all__ = ["format_report", "register"]
+
+DEFAULT_MISSION = "missions/thesis.yaml"
+QUICK_RTF_MISSION = "missions/single_rail.yaml"
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "bench",
+        help="benchmark perception, the tree tick, the simulator step and the real-time factor",
+        description="How fast the parts of one tick are, on this machine, against baselines "
+        "measured in the same run.",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions (a rough figure)")
+    p.add_argument(
+        "--mission", default=DEFAULT_MISSION, help=f"mission for the tree tick ({DEFAULT_MISSION})"
+    )
+    p.add_argument(
+        "--rtf-mission",
+        help=f"mission for the real-time factor (default --mission; {QUICK_RTF_MISSION} with --quick)",
+    )
+    p.set_defaults(func=cmd_bench)
+
+
+def format_report(doc: dict[str, Any]) -> str:
+    m = doc["machine"]
+    lines = [
+        f"machine: {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), {m['platform']}, "
+        f"Python {m['python']}, numpy {m['numpy']}, load average {m['load_average']} "
+        "(other jobs slow every figure down)",
+        f"  {'benchmark':<44} {'median':>11}  {'baseline':<36} {'median':>11}  {'ratio':>7}",
+    ]
+    for r in doc["results"]:
+        if "realtime_factor" in r:
+            lines.append(
+                f"  {r['name']:<44} {r['realtime_factor']:>9.1f} x real time "
+                f"({r['sim_time_s']:.1f} s simulated in {r['wall_time_s']:.1f} s, {r['status']})"
+            )
+            continue
+        line = f"  {r['name']:<44} {r['median_ms']:>8.3f} ms"
+        if "baseline" in r:
+            ratio = "-" if r["ratio"] is None else f"{r['ratio']:.2f}x"
+            line += f"  {r['baseline']:<36} {r['baseline_median_ms']:>8.3f} ms  {ratio:>7}"
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from gh_bt.evaluation.bench import run_all
+
+    rtf = args.rtf_mission or (QUICK_RTF_MISSION if args.quick else args.mission)
+    doc = run_all(args.mission, quick=args.quick, rtf_mission=rtf)
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        print(format_report(doc))
+    return 0
