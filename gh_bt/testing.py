@@ -261,6 +261,9 @@ class FakePerception:
             edge is always seen).
     """
 
+    #: its stand-in frames carry no real pixels: the executive does not check them
+    reads_pixels = False
+
     def __init__(
         self,
         robot: FakeRobot,
