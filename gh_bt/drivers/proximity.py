@@ -33,6 +33,7 @@ from typing import Protocol
 import can
 import serial
 
+from gh_bt.drivers.reader import LatestReading
 from gh_bt.errors import DriverError
 
 log = logging.getLogger(__name__)
@@ -260,7 +261,7 @@ class ProximityReading:
         }
 
 
-class ProximitySensor:
+class ProximitySensor(LatestReading[ProximityReading]):
     """Polls an :class:`InputBackend` at ``poll_hz`` in a thread and debounces it.
 
     Args:
@@ -279,14 +280,12 @@ class ProximitySensor:
         poll_hz: float = 200.0,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
+        super().__init__(clock)
         self.backend = backend
         self.active_level = active_level
-        self.clock = clock
         self.poll_s = 1.0 / poll_hz
         self.debouncer = Debouncer(debounce_s)
         self.error: str | None = None
-        self._lock = threading.Lock()
-        self._latest: ProximityReading | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="proximity", daemon=True)
         self._thread.start()
@@ -312,18 +311,6 @@ class ProximitySensor:
                 self.error = str(exc)
                 log.error("proximity: %s", exc)
                 return
-
-    def latest(self) -> ProximityReading | None:
-        with self._lock:
-            return self._latest
-
-    def age(self, now: float | None = None) -> float:
-        """Seconds since the input was last observed (inf when never)."""
-
-        reading = self.latest()
-        if reading is None:
-            return float("inf")
-        return (self.clock() if now is None else now) - reading.stamp
 
     def close(self) -> None:
         self._stop.set()

@@ -35,6 +35,7 @@ from collections.abc import Callable
 import can
 import serial
 
+from gh_bt.drivers.reader import LatestReading
 from gh_bt.drivers.tf03_protocol import (
     CAN_BITRATE,
     CAN_SENSOR_RX_ID,
@@ -121,7 +122,7 @@ log = logging.getLogger(__name__)
 # -- readers -----------------------------------------------------------------------------------
 
 
-class TF03Reader(abc.ABC):
+class TF03Reader(LatestReading[LidarReading], abc.ABC):
     """Latest reading with its age, a queue of recent readings, and command round trips.
 
     Subclasses feed :meth:`_publish` from their device thread.
@@ -134,11 +135,9 @@ class TF03Reader(abc.ABC):
         clock: Callable[[], float] = time.monotonic,
         history: int = 1000,
     ) -> None:
+        super().__init__(clock)
         self.over_range_cm = over_range_cm
         self.min_strength = min_strength
-        self.clock = clock
-        self._lock = threading.Lock()
-        self._latest: LidarReading | None = None
         self._readings: queue.Queue[LidarReading] = queue.Queue(maxsize=history)
         self._replies: queue.Queue[bytes] = queue.Queue()
         self._pending = threading.Event()
@@ -146,19 +145,7 @@ class TF03Reader(abc.ABC):
         self._thread: threading.Thread | None = None
         self.error: str | None = None
 
-    # -- what users read ---------------------------------------------------------------------
-    def latest(self) -> LidarReading | None:
-        with self._lock:
-            return self._latest
-
-    def age(self, now: float | None = None) -> float:
-        """Seconds since the latest reading (inf when there has been none)."""
-
-        reading = self.latest()
-        if reading is None:
-            return float("inf")
-        return (self.clock() if now is None else now) - reading.stamp
-
+    # -- what users read, besides latest() and age() ----------------------------------------
     def is_stale(self, max_age_s: float, now: float | None = None) -> bool:
         return self.age(now) > max_age_s
 

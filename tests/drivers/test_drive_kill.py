@@ -24,6 +24,7 @@ import pytest
 
 from gh_bt.drivers.fakes import FakeTF03
 from tests.drivers.can_bridge import CanBridge
+from tests.drivers.conftest import eventually
 from tests.drivers.drive_emulator import DriveEmulator
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -41,15 +42,6 @@ drives:
 lidar: {{port: {lidar}}}
 proximity: {{port: "loop://", line: cts, active_level: high}}
 """
-
-
-def wait_for(predicate, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 @pytest.fixture
@@ -84,7 +76,7 @@ def test_drives_stop_within_consumer_time_after_gh_bt_is_killed(shared_bus, tmp_
         line = proc.stdout.readline().strip() if ready else ""
         assert line == "driving", proc.stderr.read() if proc.poll() is not None else line
         outer = [drives[i] for i in (1, 2, 3, 4)]
-        assert wait_for(lambda: all(d.actual != 0 for d in outer), 5.0)
+        assert eventually(lambda: all(d.actual != 0 for d in outer), 5.0)
         time.sleep(0.5)  # a steady run: gh-bt commands, heartbeats flow both ways
         assert all(d.state == "OPERATION ENABLED" and d.actual != 0 for d in outer)
         t_kill = time.monotonic()
@@ -94,7 +86,7 @@ def test_drives_stop_within_consumer_time_after_gh_bt_is_killed(shared_bus, tmp_
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert wait_for(lambda: all(d.actual == 0 for d in outer), 2.0)
+    assert eventually(lambda: all(d.actual == 0 for d in outer), 2.0)
     delays = {}
     for d in outer:
         stopped = d.stopped_since(t_kill)
@@ -102,7 +94,7 @@ def test_drives_stop_within_consumer_time_after_gh_bt_is_killed(shared_bus, tmp_
         delays[d.node_id] = stopped - t_kill
         assert any("heartbeat event: node 127" in e for _, e in d.events)
         assert any("abort connection option 3" in e for _, e in d.events)  # quick stop
-    assert wait_for(lambda: all(d.state == "SWITCH ON DISABLED" for d in outer), 1.0)
+    assert eventually(lambda: all(d.state == "SWITCH ON DISABLED" for d in outer), 1.0)
     print(
         f"SIGKILL to stopped: median {1000 * statistics.median(delays.values()):.0f} ms, "
         f"max {1000 * max(delays.values()):.0f} ms (consumer heartbeat {1000 * CONSUMER_S:.0f} ms)"

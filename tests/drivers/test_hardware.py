@@ -22,6 +22,7 @@ from gh_bt.drivers.motors import DriveUnits
 from gh_bt.errors import ConfigError, DriverError
 from gh_bt.messages import BodyVelocity, WheelSet
 from gh_bt.robot import Robot
+from tests.drivers.conftest import eventually
 
 HW = """\
 robot: thesis
@@ -141,15 +142,6 @@ def rig(tmp_path):
     r = Rig(tmp_path)
     yield r
     r.close()
-
-
-def eventually(predicate, timeout=1.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 UNITS = DriveUnits("0.1rpm", gear_ratio=15)

@@ -23,6 +23,7 @@ from gh_bt.drivers.motors import (
 )
 from gh_bt.errors import DriverError
 from gh_bt.messages import WheelSet
+from tests.drivers.conftest import eventually
 from tests.drivers.drive_emulator import DriveEmulator, DriveTimings
 
 UNITS = DriveUnits("counts_per_s", counts_per_rev=4096, gear_ratio=20.0)
@@ -76,17 +77,6 @@ def bench():
     b.drives.start()
     yield b
     b.close()
-
-
-def eventually(predicate, timeout=1.0) -> bool:
-    """True once ``predicate()`` holds (frames cross the virtual bus asynchronously)."""
-
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.005)
-    return True
 
 
 def expected_units(config: DriveBusConfig, wheel_set: WheelSet, speeds) -> dict[int, int]:

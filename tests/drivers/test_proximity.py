@@ -18,15 +18,7 @@ from gh_bt.drivers.proximity import (
     SerialLineInput,
 )
 from gh_bt.errors import DriverError
-
-
-def wait_for(predicate, timeout=1.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.005)
-    return predicate()
+from tests.drivers.conftest import eventually
 
 
 def test_debouncer_rejects_bounce_and_keeps_real_edges():
@@ -58,16 +50,16 @@ def test_modem_line_backend_with_both_active_levels():
     port.rts = True  # sensor output high: no metal (pull-up)
     backend = ModemLineInput(port, "cts")
     with ProximitySensor(backend, active_level=False, debounce_s=0.02, poll_hz=500) as sensor:
-        assert wait_for(lambda: sensor.latest() is not None and sensor.latest().on_rail is False)
+        assert eventually(lambda: sensor.latest() is not None and sensor.latest().on_rail is False)
         port.rts = False  # NPN pulls the line down: metal under the sensor
-        assert wait_for(lambda: sensor.latest().on_rail is True)
+        assert eventually(lambda: sensor.latest().on_rail is True)
         r = sensor.latest()
         assert r.raw is False and r.changed_at is not None
         assert sensor.age() < 0.1
     port2 = serial.serial_for_url("loop://", timeout=0.05)
     port2.rts = True
     with ProximitySensor(ModemLineInput(port2, "cts"), active_level=True, debounce_s=0.02) as s2:
-        assert wait_for(lambda: s2.latest() is not None and s2.latest().on_rail is True)
+        assert eventually(lambda: s2.latest() is not None and s2.latest().on_rail is True)
 
 
 def test_short_glitch_does_not_flip_state():
@@ -76,7 +68,7 @@ def test_short_glitch_does_not_flip_state():
     with ProximitySensor(
         ModemLineInput(port, "cts"), active_level=False, debounce_s=0.2, poll_hz=500
     ) as sensor:
-        assert wait_for(lambda: sensor.latest() is not None and sensor.latest().on_rail is False)
+        assert eventually(lambda: sensor.latest() is not None and sensor.latest().on_rail is False)
         port.rts = False
         time.sleep(0.03)
         port.rts = True
@@ -101,9 +93,9 @@ def test_can_io_module_backend_and_staleness():
             module.send(can.Message(arbitration_id=0x185, is_extended_id=False, data=[0b100, 0]))
             module.send(can.Message(arbitration_id=0x186, is_extended_id=False, data=[0, 0]))
             time.sleep(0.01)
-        assert wait_for(lambda: sensor.latest() is not None and sensor.latest().on_rail is True)
+        assert eventually(lambda: sensor.latest() is not None and sensor.latest().on_rail is True)
         module.send(can.Message(arbitration_id=0x185, is_extended_id=False, data=[0b011, 0]))
-        assert wait_for(lambda: sensor.latest().on_rail is False)
+        assert eventually(lambda: sensor.latest().on_rail is False)
         time.sleep(0.15)  # module goes quiet: the reading ages
         assert sensor.age() > 0.1
         assert backend.frames == 6
@@ -122,11 +114,11 @@ def test_microcontroller_line_protocol_on_pty():
     sensor = ProximitySensor(backend, active_level=False, debounce_s=0.02, poll_hz=500)
     try:
         os.write(master, b"# greenhouse io v1\r\nP1\nP1\n\xff\xfegarbage\n")
-        assert wait_for(lambda: sensor.latest() is not None and sensor.latest().on_rail is False)
+        assert eventually(lambda: sensor.latest() is not None and sensor.latest().on_rail is False)
         for _ in range(5):
             os.write(master, b"P0\n")
             time.sleep(0.01)
-        assert wait_for(lambda: sensor.latest().on_rail is True)
+        assert eventually(lambda: sensor.latest().on_rail is True)
         assert backend.bad_lines == 1 and backend.lines >= 7
     finally:
         sensor.close()
