@@ -83,6 +83,11 @@ class BodyVelocity:
 ZERO_VELOCITY = BodyVelocity()
 
 
+#: Start of the reason perception gives when the aisle edge lies below the camera's view (nearer
+#: than the nearest floor it sees): :attr:`RailMeasurement.edge_not_in_view` says so.
+EDGE_NOT_IN_VIEW = "aisle edge not in view"
+
+
 @dataclass(frozen=True)
 class RailMeasurement:
     """What perception finds in one depth frame (the thesis's /correction_result).
@@ -116,3 +121,11 @@ class RailMeasurement:
     boundary_distance_m: float | None = None
     roi_depth_m: float | None = None
     reason: str = ""
+
+    @property
+    def edge_not_in_view(self) -> bool:
+        """True when the aisle edge lies below the camera's view, nearer than the nearest floor
+        it sees (the X-correction then backs up to bring it into view). Perception says so in
+        ``reason`` (:data:`EDGE_NOT_IN_VIEW`)."""
+
+        return EDGE_NOT_IN_VIEW in self.reason

@@ -47,6 +47,7 @@ from gh_bt.description import RobotDescription
 from gh_bt.errors import GhBtError
 from gh_bt.estimation.sensitivity import cx_gain_px_per_m, vx_gain_px_per_rad
 from gh_bt.messages import (
+    EDGE_NOT_IN_VIEW,
     ZERO_VELOCITY,
     BodyVelocity,
     Correction,
@@ -55,7 +56,6 @@ from gh_bt.messages import (
     SensorSnapshot,
     WheelSet,
 )
-from gh_bt.perception.boundary import EDGE_NOT_IN_VIEW
 from gh_bt.trees.loader import loads_mission
 from gh_bt.trees.mission import Layout, Mission
 from gh_bt.trees.model import MissionParams

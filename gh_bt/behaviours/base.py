@@ -24,18 +24,39 @@ tick only: an action that stops writing (because it ended or was halted) stops t
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from abc import ABCMeta, abstractmethod
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import py_trees
 from py_trees.common import Access, Status
 
+from gh_bt.behaviours.events import Event, Marks
 from gh_bt.clock import Clock
 from gh_bt.description import RobotDescription
 from gh_bt.messages import ZERO_VELOCITY, BodyVelocity, Correction, RailMeasurement
+
+__all__ = [
+    "BLACKBOARD_KEYS",
+    "CAMERA_INFO",
+    "CORRECTION_REQUEST",
+    "CORRECTION_RESULT",
+    "DEPTH_IMAGE",
+    "FRONT_RANGE",
+    "ON_RAIL",
+    "RAIL_INDEX",
+    "VELOCITY_COMMAND",
+    "WHEEL_SET",
+    "WHEEL_SET_REQUEST",
+    "Action",
+    "Condition",
+    "CorrectionResult",
+    "MissionBehaviour",
+    "MissionContext",
+    "finite_or_none",
+]
 
 ON_RAIL = "/on_rail"
 FRONT_RANGE = "/front_range"
@@ -88,11 +109,13 @@ class MissionContext:
         clock: the executive's clock; behaviours call only ``clock.now()``.
         description: the robot description (limits, geometry, camera).
         layout: the greenhouse layout (:class:`gh_bt.trees.mission.Layout`).
-        params: the mission parameters (:class:`gh_bt.trees.mission.MissionParams`).
+        params: the mission parameters (:class:`gh_bt.trees.model.MissionParams`).
         gains: tuned controller gains (see :mod:`gh_bt.control.laws`).
-        events: mission events in order (dicts with ``t`` and ``event``), drained by the
-            executive into its log and summary.
+        events: mission events in order (:class:`~gh_bt.behaviours.events.Event`), handed out
+            by the executive to its observers (rail records, log) after every tick.
         active: the actions running now; the governor checks the sensors they need.
+        marks: what one behaviour leaves for a later one
+            (:class:`~gh_bt.behaviours.events.Marks`).
     """
 
     clock: Clock
@@ -100,15 +123,15 @@ class MissionContext:
     layout: Any
     params: Any
     gains: Any = None
-    events: list[dict[str, Any]] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
     active: set[Any] = field(default_factory=set)
-    #: when (robot clock, s) the last motion of a kind ended, e.g. ``rail_escaped``
-    marks: dict[str, float] = field(default_factory=dict)
+    marks: Marks = field(default_factory=Marks)
 
-    def emit(self, event: str, **data: Any) -> None:
-        """Record a mission event (rail started/done, aligned, recovery, ...)."""
+    def emit(self, event: Event) -> None:
+        """Record a mission event (rail started/done, aligned, recovery, ...), stamped with the
+        clock's time now."""
 
-        self.events.append({"t": round(self.clock.now(), 4), "event": event, **data})
+        self.events.append(dataclasses.replace(event, t=round(self.clock.now(), 4)))
 
     def frame_rate_hz(self, default: float) -> float:
         """Depth frames per second the running actions want (the highest), else ``default``."""
@@ -311,6 +334,3 @@ class Condition(MissionBehaviour):
         ok, message = self.check()
         self.feedback_message = message
         return Status.SUCCESS if ok else Status.FAILURE
-
-
-Emit = Callable[..., None]

@@ -23,6 +23,7 @@ from gh_bt.behaviours.base import (
     Action,
     MissionContext,
 )
+from gh_bt.behaviours.events import Shifted, WheelsChanged
 from gh_bt.behaviours.schema import Param, register, seconds, speed
 from gh_bt.messages import WheelSet
 
@@ -89,7 +90,7 @@ class SetWheels(Action):
 
     def step(self, now: float) -> Status:
         if self.get(WHEEL_SET) is self.wheels:
-            self.ctx.emit("wheels", node=self.name, wheels=self.wheels.value)
+            self.ctx.emit(WheelsChanged(node=self.name, wheels=self.wheels.value))
             return self.succeed(f"on the {self.wheels.value} wheels")
         self.drive()
         if self.elapsed() < self.settle_s - 1e-9:
@@ -199,7 +200,7 @@ class ShiftToNextRail(_DeadReckoned):
         )
 
     def on_done(self) -> None:
-        self.ctx.emit("shifted", node=self.name, distance_m=round(self.distance, 3))
+        self.ctx.emit(Shifted(node=self.name, distance_m=round(self.distance, 3)))
 
 
 @register(

@@ -25,6 +25,7 @@ from gh_bt.behaviours.base import (
     finite_or_none,
 )
 from gh_bt.behaviours.corrections.align_y import entry_offset_m
+from gh_bt.behaviours.events import RailEnd, RailEntered, RailEscaped
 from gh_bt.behaviours.motion import RANGE_NOISE_ALLOWANCE_M, RESPONSE_LATENCY_S, _Ramp
 from gh_bt.behaviours.schema import Param, register, seconds, speed
 from gh_bt.control.braking import stopping_speed
@@ -115,9 +116,7 @@ class EnterRail(Action):
         if self.get(ON_RAIL) is True:
             self.on_since = now if self.on_since is None else self.on_since
             if now - self.on_since >= self.debounce_s:
-                self.ctx.emit(
-                    "rail_entered", node=self.name, distance_m=round(self.ramp.travelled, 3)
-                )
+                self.ctx.emit(RailEntered(node=self.name, distance_m=round(self.ramp.travelled, 3)))
                 return self.succeed(f"on the rail after {self.ramp.travelled:.2f} m")
         else:
             self.on_since = None
@@ -287,10 +286,11 @@ class TraverseRail(Action):
         self.at_end = self.at_end + 1 if rng <= self.end_distance_m else 0
         if self.at_end >= 2:
             self.ctx.emit(
-                "rail_end",
-                node=self.name,
-                front_range_m=round(rng, 3),
-                distance_m=round(self.ramp.travelled, 3),
+                RailEnd(
+                    node=self.name,
+                    front_range_m=round(rng, 3),
+                    distance_m=round(self.ramp.travelled, 3),
+                )
             )
             return self.succeed(f"rail end at {rng:.2f} m")
         # a stray reading (garbage on the wire, a leaf in the beam) does not move the median of
@@ -375,10 +375,8 @@ class EscapeRail(Action):
         if self.get(ON_RAIL) is False:
             self.off_since = now if self.off_since is None else self.off_since
             if now - self.off_since >= self.debounce_s:
-                self.ctx.emit(
-                    "rail_escaped", node=self.name, distance_m=round(self.ramp.travelled, 3)
-                )
-                self.ctx.marks["rail_escaped"] = now
+                self.ctx.emit(RailEscaped(node=self.name, distance_m=round(self.ramp.travelled, 3)))
+                self.ctx.marks.rail_escaped = now
                 return self.succeed(f"off the rail after {self.ramp.travelled:.2f} m")
         else:
             self.off_since = None

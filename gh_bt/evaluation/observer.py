@@ -53,6 +53,7 @@ from py_trees.common import Status
 from gh_bt.behaviours.corrections.align_y import AlignY
 from gh_bt.behaviours.corrections.align_yaw import AlignYaw
 from gh_bt.behaviours.corrections.approach_edge import ApproachEdge
+from gh_bt.behaviours.events import RailEntered
 from gh_bt.behaviours.rail import EnterRail, EscapeRail
 from gh_bt.evaluation.metrics import RailSample
 from gh_bt.executive.observer import TickObserver
@@ -267,7 +268,7 @@ class RunTruth(TickObserver):
 
     def on_event(self, ex: Any, event: Any) -> None:
         rail = ex.current_rail
-        if event["event"] == "rail_entered" and rail is not None:
+        if isinstance(event, RailEntered) and rail is not None:
             offset = self.entry_offset_m(rail)
             if offset is not None:
                 ex.rails[rail].truth_entry_offset_m = round(offset, 4)

@@ -15,6 +15,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import IO, Any
 
+from gh_bt.behaviours.events import Event
 from gh_bt.executive.observer import Tick, TickObserver
 from gh_bt.messages import BodyVelocity, RailMeasurement
 
@@ -109,8 +110,8 @@ class LogObserver(TickObserver):
         if tick.reasons:
             write({"t": t, "type": "governor", "reasons": list(tick.reasons)})
 
-    def on_event(self, ex: Any, event: Any) -> None:
-        self.log.write({"type": "event", **event})
+    def on_event(self, ex: Any, event: Event) -> None:
+        self.log.write({"type": "event", **event.to_dict()})
 
     def on_end(self, ex: Any, summary: Any) -> None:
         self.log.write({"t": round(ex.clock.now(), 4), "type": "end", **summary.to_dict()})

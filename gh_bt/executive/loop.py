@@ -46,6 +46,7 @@ from gh_bt.behaviours.base import (
     CorrectionResult,
     MissionContext,
 )
+from gh_bt.behaviours.events import RailDone, RailFailed, RailStarted
 from gh_bt.errors import GhBtError
 from gh_bt.executive.frames import FrameCheck
 from gh_bt.executive.governor import Governor, GovernorLimits, stale_inputs
@@ -322,7 +323,7 @@ class Executive:
         for obs in self.observers:
             obs.on_start(self)
         if self._implicit_rail:
-            self.ctx.emit("rail_started", rail=0)
+            self.ctx.emit(RailStarted(rail=0))
         try:
             next_t = t0
             while True:
@@ -349,9 +350,9 @@ class Executive:
         finally:
             if self._implicit_rail:
                 if status_text == "success":
-                    self.ctx.emit("rail_done", rail=0)
+                    self.ctx.emit(RailDone(rail=0))
                 else:
-                    self.ctx.emit("rail_failed", rail=0, reason=reason)
+                    self.ctx.emit(RailFailed(rail=0, reason=reason))
             self._shutdown()
         summary = self._summary(
             status_text, reason, self.clock.now() - t0, time.perf_counter() - wall0

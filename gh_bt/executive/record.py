@@ -10,6 +10,16 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from gh_bt.behaviours.events import (
+    AlignedY,
+    AlignedYaw,
+    Event,
+    RailDone,
+    RailEntered,
+    RailFailed,
+    RailStarted,
+    RecoveryAttempt,
+)
 from gh_bt.executive.observer import TickObserver
 
 __all__ = ["RailBook", "RailRecord", "RunSummary"]
@@ -120,34 +130,32 @@ class RailBook(TickObserver):
         self.rails = [RailRecord(i) for i in range(rails)]
         #: the rail being driven (index), None before the first
         self.current_rail: int | None = None
-        self._last_entry: dict[str, Any] = {}
+        self._last_entry: AlignedY | None = None
         self._last_yaw: float | None = None
 
     @property
     def done(self) -> int:
         return sum(1 for r in self.rails if r.result == "done")
 
-    def on_event(self, ex: Any, event: dict[str, Any]) -> None:
-        kind = event["event"]
-        rail = event.get("rail")
-        known = rail is not None and rail < len(self.rails)
-        if kind == "rail_started" and known:
-            self.current_rail = rail
-            rec = self.rails[rail]
-            rec.result, rec._start = "running", event["t"]
-        elif kind in ("rail_done", "rail_failed") and known:
-            rec = self.rails[rail]
-            rec.result = "done" if kind == "rail_done" else "failed"
-            rec.time_s = round(event["t"] - rec._start, 3)
-            rec.reason = event.get("reason", "")
-        elif kind == "aligned_y":
+    def on_event(self, ex: Any, event: Event) -> None:
+        if isinstance(event, RailStarted) and event.rail < len(self.rails):
+            self.current_rail = event.rail
+            rec = self.rails[event.rail]
+            rec.result, rec._start = "running", event.t
+        elif isinstance(event, RailDone | RailFailed) and event.rail < len(self.rails):
+            rec = self.rails[event.rail]
+            rec.result = "done" if isinstance(event, RailDone) else "failed"
+            rec.time_s = round(event.t - rec._start, 3)
+            rec.reason = event.reason if isinstance(event, RailFailed) else ""
+        elif isinstance(event, AlignedY):
             self._last_entry = event
-        elif kind == "aligned_yaw":
-            self._last_yaw = event.get("yaw_deg")
-        elif kind == "rail_entered" and self.current_rail is not None:
+        elif isinstance(event, AlignedYaw):
+            self._last_yaw = event.yaw_deg
+        elif isinstance(event, RailEntered) and self.current_rail is not None:
             rec = self.rails[self.current_rail]
-            rec.entry_offset_m = self._last_entry.get("lateral_offset_m")
-            rec.entry_offset_px = self._last_entry.get("error")
+            last = self._last_entry
+            rec.entry_offset_m = last.lateral_offset_m if last is not None else None
+            rec.entry_offset_px = last.error if last is not None else None
             rec.entry_yaw_deg = self._last_yaw
-        elif kind == "recovery" and self.current_rail is not None:
+        elif isinstance(event, RecoveryAttempt) and self.current_rail is not None:
             self.rails[self.current_rail].recoveries += 1

@@ -14,11 +14,8 @@ import math
 
 import numpy as np
 
+from gh_bt.messages import EDGE_NOT_IN_VIEW
 from gh_bt.perception.params import PerceptionParams
-
-#: Start of the reason given when the aisle edge lies below the camera's view (too near): the
-#: X-correction then backs up to bring it into view, as the thesis's X law does.
-EDGE_NOT_IN_VIEW = "aisle edge not in view"
 
 
 def roi_depth(

@@ -10,13 +10,15 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-from typing import Any
 
 import py_trees
 from py_trees.common import Access, Status
 
 from gh_bt.behaviours.base import RAIL_INDEX
+from gh_bt.behaviours.events import Emit, RailDone, RailFailed, RailStarted, RecoveryAttempt
 from gh_bt.clock import Clock
+
+__all__ = ["ClockTimeout", "ForEachRail", "Recovery", "failure_reason"]
 
 
 class ClockTimeout(py_trees.decorators.Decorator):
@@ -53,8 +55,8 @@ class ForEachRail(py_trees.decorators.Decorator):
     """Run the child once for every rail, from ``first`` to ``rails - 1``.
 
     The current index is written to ``/rail_index`` before the child runs for that rail, and
-    ``events`` (a callable ``emit(kind, **data)``, see :class:`MissionContext`) is told when a
-    rail starts, is done or fails.
+    ``emit`` (:meth:`MissionContext.emit`) is told when a rail starts, is done or fails
+    (:class:`~gh_bt.behaviours.events.RailStarted`, ``RailDone``, ``RailFailed``).
 
     * SUCCESS when the child has succeeded for the last rail.
     * FAILURE as soon as the child fails for any rail.
@@ -66,7 +68,7 @@ class ForEachRail(py_trees.decorators.Decorator):
         name: str,
         child: py_trees.behaviour.Behaviour,
         rails: int,
-        emit: Any,
+        emit: Emit,
         first: int = 0,
     ):
         super().__init__(name=name, child=child)
@@ -84,15 +86,15 @@ class ForEachRail(py_trees.decorators.Decorator):
     def _start_rail(self) -> None:
         self.bb.set(RAIL_INDEX, self.index)
         self.feedback_message = f"rail {self.index + 1} of {self.rails}"
-        self.emit("rail_started", rail=self.index)
+        self.emit(RailStarted(rail=self.index))
 
     def update(self) -> Status:
         status = self.decorated.status
         if status == Status.FAILURE:
-            self.emit("rail_failed", rail=self.index, reason=failure_reason(self.decorated))
+            self.emit(RailFailed(rail=self.index, reason=failure_reason(self.decorated)))
             return Status.FAILURE
         if status == Status.SUCCESS:
-            self.emit("rail_done", rail=self.index)
+            self.emit(RailDone(rail=self.index))
             self.index += 1
             if self.index >= self.rails:
                 self.feedback_message = f"all {self.rails} rails done"
@@ -103,7 +105,7 @@ class ForEachRail(py_trees.decorators.Decorator):
 
     def terminate(self, new_status: Status) -> None:
         if new_status == Status.INVALID and self.status == Status.RUNNING:
-            self.emit("rail_failed", rail=self.index, reason="halted")
+            self.emit(RailFailed(rail=self.index, reason="halted"))
 
 
 def failure_reason(node: py_trees.behaviour.Behaviour) -> str:
@@ -139,7 +141,7 @@ class Recovery(py_trees.composites.Selector):
         child: py_trees.behaviour.Behaviour,
         recover: py_trees.behaviour.Behaviour,
         retries: int,
-        emit: Any = None,
+        emit: Emit | None = None,
     ):
         super().__init__(name, memory=True, children=[child, recover])
         self.retries = int(retries)
@@ -173,7 +175,7 @@ class Recovery(py_trees.composites.Selector):
             self.used += 1
             self.feedback_message = f"recovering ({self.used} of {self.retries})"
             if self.emit is not None:
-                self.emit("recovery", node=self.name, attempt=self.used, of=self.retries)
+                self.emit(RecoveryAttempt(node=self.name, attempt=self.used, of=self.retries))
             self.current_child = recover
         yield from recover.tick()
         if recover.status == Status.FAILURE:

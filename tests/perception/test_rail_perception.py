@@ -10,9 +10,8 @@ import pytest
 
 from gh_bt.camera import CameraModel, Mount
 from gh_bt.errors import ImageError
-from gh_bt.messages import Correction, DepthFrame
+from gh_bt.messages import EDGE_NOT_IN_VIEW, Correction, DepthFrame
 from gh_bt.perception import RailPerception
-from gh_bt.perception.boundary import EDGE_NOT_IN_VIEW
 from tests.perception import scenes
 
 CAM = scenes.CAMERA

@@ -11,6 +11,7 @@ from typing import Any
 
 from gh_bt.behaviours.base import MissionContext
 from gh_bt.behaviours.corrections.base import CorrectionAction, common_params
+from gh_bt.behaviours.events import AlignedY
 from gh_bt.behaviours.schema import Param, register, speed
 from gh_bt.control.laws import error_gain
 from gh_bt.estimation.sensitivity import cx_error_px
@@ -62,6 +63,7 @@ class AlignY(CorrectionAction):
     """
 
     correction = Correction.Y
+    aligned = AlignedY
 
     def __init__(
         self,

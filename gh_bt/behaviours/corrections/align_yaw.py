@@ -7,6 +7,7 @@ from typing import Any
 
 from gh_bt.behaviours.base import MissionContext
 from gh_bt.behaviours.corrections.base import CorrectionAction, common_params
+from gh_bt.behaviours.events import AlignedYaw
 from gh_bt.behaviours.schema import DEG, Param, register
 from gh_bt.estimation.sensitivity import vx_error_px
 from gh_bt.messages import Correction, RailMeasurement
@@ -57,6 +58,7 @@ class AlignYaw(CorrectionAction):
     """
 
     correction = Correction.YAW
+    aligned = AlignedYaw
 
     def __init__(
         self,

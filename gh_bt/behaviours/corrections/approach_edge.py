@@ -7,9 +7,9 @@ from typing import Any
 
 from gh_bt.behaviours.base import MissionContext
 from gh_bt.behaviours.corrections.base import CorrectionAction, common_params
+from gh_bt.behaviours.events import AlignedX
 from gh_bt.behaviours.schema import Param, register
 from gh_bt.messages import Correction, RailMeasurement
-from gh_bt.perception.boundary import EDGE_NOT_IN_VIEW
 
 __all__ = ["ApproachEdge"]
 
@@ -87,6 +87,7 @@ class ApproachEdge(CorrectionAction):
     """
 
     correction = Correction.X
+    aligned = AlignedX
 
     unit = "m"
 
@@ -126,7 +127,7 @@ class ApproachEdge(CorrectionAction):
         # The prior holds right after a rail escape only, not on a retry (the robot has moved
         # since): each escape is used once.
         self.prior = False
-        escaped = self.ctx.marks.get("rail_escaped")
+        escaped = self.ctx.marks.rail_escaped
         if self.expect == "after_escape" and escaped is not None and escaped != self._used:
             self.prior = True
             self._used = escaped
@@ -152,7 +153,7 @@ class ApproachEdge(CorrectionAction):
         # The edge below the view is nearer than the nearest floor seen (or a reading says it is
         # farther than it can be): back up at the X-correction's speed until it comes into view
         # (bounded by timeout_s).
-        if EDGE_NOT_IN_VIEW in m.reason or self.implausible:
+        if m.edge_not_in_view or self.implausible:
             return -self.spec.speed
         return None
 

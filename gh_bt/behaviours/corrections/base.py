@@ -15,6 +15,7 @@ from typing import Any
 from py_trees.common import Status
 
 from gh_bt.behaviours.base import CAMERA_INFO, Action, MissionContext
+from gh_bt.behaviours.events import Aligned, AlignedY
 from gh_bt.behaviours.schema import Param, seconds
 from gh_bt.control.laws import LawSpec, make_law
 from gh_bt.messages import Correction, RailMeasurement
@@ -67,6 +68,8 @@ class CorrectionAction(Action):
     """
 
     correction = Correction.Y
+    #: the event it emits on success
+    aligned: type[Aligned] = AlignedY
     needs = frozenset({"depth"})
     #: unit of the error, for messages
     unit = "px"
@@ -190,21 +193,26 @@ class CorrectionAction(Action):
                 self.settled_since = now
             if now - self.settled_since >= self.hold_s:
                 self.ctx.emit(
-                    f"aligned_{self.correction.value}",
-                    node=self.name,
-                    error=_r(self.law.value),
-                    lateral_offset_m=_r(
-                        self.last_measurement.lateral_offset_m if self.last_measurement else None
-                    ),
-                    yaw_deg=_r(
-                        math.degrees(self.last_measurement.yaw_rad)
-                        if self.last_measurement and self.last_measurement.yaw_rad is not None
-                        else None
-                    ),
-                    boundary_distance_m=_r(
-                        self.last_measurement.boundary_distance_m if self.last_measurement else None
-                    ),
-                    duration_s=_r(self.elapsed()),
+                    self.aligned(
+                        node=self.name,
+                        error=_r(self.law.value),
+                        lateral_offset_m=_r(
+                            self.last_measurement.lateral_offset_m
+                            if self.last_measurement
+                            else None
+                        ),
+                        yaw_deg=_r(
+                            math.degrees(self.last_measurement.yaw_rad)
+                            if self.last_measurement and self.last_measurement.yaw_rad is not None
+                            else None
+                        ),
+                        boundary_distance_m=_r(
+                            self.last_measurement.boundary_distance_m
+                            if self.last_measurement
+                            else None
+                        ),
+                        duration_s=_r(self.elapsed()),
+                    )
                 )
                 return self.succeed(
                     f"aligned: error {self.law.value:.3g} {self.unit} for {self.hold_s:g} s"

@@ -54,7 +54,7 @@ class LyingPerception(FakePerception):
 
     def measure(self, frame, want=None):
         m = super().measure(frame, want)
-        if m.boundary_distance_m is None and "not in view" in m.reason:
+        if m.boundary_distance_m is None and m.edge_not_in_view:
             m = dataclasses.replace(
                 m, boundary_distance_m=self.robot.boundary_distance_m + 0.8, reason=""
             )
@@ -70,7 +70,7 @@ def test_after_an_escape_a_reading_far_from_the_expected_edge_is_ignored(gains_f
         perception = LyingPerception(robot, nearest_edge_m=1.2)
         node = f"approach_edge: {{target_m: 1.5, expect: {expect}}}"
         h = Harness(node, robot=robot, params=params, perception=perception)
-        h.ctx.marks["rail_escaped"] = 0.0
+        h.ctx.marks.rail_escaped = 0.0
         assert h.tick(4000, until="done")[-1] is Status.SUCCESS
         return robot
 
@@ -84,7 +84,7 @@ def test_the_escape_prior_is_used_once_not_on_a_retry(gains_file):
     params = MissionParams(controller="pid", gains=str(gains_file))
     robot = FakeRobot(x=-1.3)
     h = Harness("approach_edge: {target_m: 1.5, expect: after_escape}", robot=robot, params=params)
-    h.ctx.marks["rail_escaped"] = 0.0
+    h.ctx.marks.rail_escaped = 0.0
     h.tick(2)
     assert h.root.prior
     h.halt()
