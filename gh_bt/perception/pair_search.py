@@ -20,11 +20,27 @@ from gh_bt.perception.params import PerceptionParams
 __all__ = ["PairGuess", "search_grid", "search_pair"]
 
 _BIN_M = 0.01
+#: Bins of a pipe's window: 6 cm, or the pipe's diameter plus 1 cm when that is wider.
 _WINDOW_BINS = 6
 #: Slope step of the pair search's fan (deg). The wide first step of the fit corrects the guess
 #: by up to half a step easily (its Tukey scale is at least 9 cm); a 1-degree fan gave no better
 #: fit (lateral RMSE 1.51 / 1.68 mm against 1.38 / 1.63 mm, seeds 7 / 11) for twice the histogram.
 _SLOPE_STEP_DEG = 2.0
+
+
+#: Where the pipe band starts lower than this above the floor (m; pipes at 10 cm start at
+#: 6.5 cm), its points must also stand ``_FLOOR_SIGMAS`` times their height noise above the
+#: fitted floor, or the floor's noise would fill the histogram.
+_FLOOR_CLEAR_M = 0.03
+_FLOOR_SIGMAS = 2.5
+#: Pipes whose tops stand higher than this (m; the thesis's: 0.126 m) are seen at grazing angles
+#: from a camera 0.40-0.55 m high: their tops give fewer points than the vertical faces of
+#: hanging leaves and the canopy at the same height. For them, the points standing more than
+#: ``_RIDGE_CLEAR_M`` (plus three times their height noise) and less than ``_RIDGE_REACH_M``
+#: above the pipe tops are counted against each window: a pipe is a ridge, a face is not.
+_RIDGE_SEARCH_TOP_M = 0.15
+_RIDGE_CLEAR_M = 0.04
+_RIDGE_REACH_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -62,12 +78,33 @@ def search_pair(
     hi_h += params.pipe_height_m + r + 0.02
     sel = h < hi_h
     sel &= h > lo_h
+    if lo_h < _FLOOR_CLEAR_M:  # pipes near the floor: keep the floor's own noise out
+        sel &= h > sigma * _FLOOR_SIGMAS
     # (points too far to the side for any slope of the fan land in the histogram's outer bins,
     # which are dropped, so they need no test of their own)
     band = np.flatnonzero(sel)
     if band.size < 4:
         return iter(())
-    bx, by = qx[band], qy[band]
+    win = _window_counts(qx[band], qy[band], g)
+    if g.ridge:  # what stands well above the pipe band is no pipe: leaves, the canopy face
+        top = params.pipe_height_m + r
+        tall = sigma * 3.0
+        tall += top + _RIDGE_CLEAR_M
+        tall = h > tall
+        tall &= h < top + _RIDGE_REACH_M
+        above = np.flatnonzero(tall)
+        if above.size:
+            win -= _window_counts(qx[above], qy[above], g)
+            np.maximum(win, 0, out=win)
+    left = np.take(win, g.partner_flat)  # the window a gauge to the left of each
+    score = np.minimum(win, left)
+    score *= g.allowed
+    return _peaks(score, g, max_candidates)
+
+
+def _window_counts(bx: np.ndarray, by: np.ndarray, g: _SearchGrid) -> np.ndarray:
+    """Per slope and offset window: how many of the points ``(bx, by)`` fall in it, (K, n_win)."""
+
     # bin index + 1 per slope and point; 0 and n_bins + 1 collect what falls outside
     off = g.slopes_bins[:, None] * bx[None, :]
     np.subtract(by * np.float32(1.0 / _BIN_M), off, out=off)
@@ -79,11 +116,8 @@ def search_pair(
     hist = np.bincount(b.ravel(), minlength=g.slopes.size * n_row).reshape(g.slopes.size, n_row)
     cs = np.zeros((g.slopes.size, g.n_bins + 1), np.int64)
     np.cumsum(hist[:, 1:-1], axis=1, out=cs[:, 1:])
-    win = cs[:, _WINDOW_BINS:] - cs[:, :-_WINDOW_BINS]  # win[k, j] = sum hist[k, j:j+W]
-    left = np.take(win, g.partner_flat)  # the window a gauge to the left of each
-    score = np.minimum(win, left)
-    score *= g.allowed
-    return _peaks(score, g, max_candidates)
+    wb = g.window_bins
+    return cs[:, wb:] - cs[:, :-wb]  # win[k, j] = sum hist[k, j:j+W]
 
 
 def _peaks(score: np.ndarray, g: _SearchGrid, max_candidates: int) -> Iterator[PairGuess]:
@@ -107,6 +141,8 @@ def _peaks(score: np.ndarray, g: _SearchGrid, max_candidates: int) -> Iterator[P
 class _SearchGrid:
     """The slope fan and offset bins of :func:`search_pair`, fixed for given parameters."""
 
+    window_bins: int  # bins of a pipe's window (a pipe's width)
+    ridge: bool  # points well above the band count against a window (pipes standing high)
     slopes: np.ndarray
     slopes_bins: np.ndarray  # (K,) float32 slopes / bin width
     half_span: float
@@ -125,14 +161,16 @@ def search_grid(params: PerceptionParams) -> _SearchGrid:
     slopes = np.tan(np.linspace(-params.max_yaw, params.max_yaw, n_slopes))
     half_span = params.max_lateral_m + params.gauge_m / 2.0 + 0.1
     n_bins = int(math.ceil(2.0 * half_span / _BIN_M))
-    n_win = n_bins + 1 - _WINDOW_BINS
+    wb = max(_WINDOW_BINS, round((params.pipe_diameter_m + 0.01) / _BIN_M))
+    n_win = n_bins + 1 - wb
     gap = np.rint(params.gauge_m * np.sqrt(1.0 + slopes * slopes) / _BIN_M).astype(np.int64)
     j = np.arange(n_win)[None, :]
     jl = j + gap[:, None]
-    centre = -half_span + (j + _WINDOW_BINS / 2.0 + gap[:, None] / 2.0) * _BIN_M
+    centre = -half_span + (j + wb / 2.0 + gap[:, None] / 2.0) * _BIN_M
     allowed = ((jl < n_win) & (np.abs(centre) <= params.max_lateral_m)).astype(np.int64)
+    ridge = params.pipe_height_m + params.pipe_radius_m > _RIDGE_SEARCH_TOP_M
     return _SearchGrid(
-        slopes, (slopes / _BIN_M).astype(np.float32), half_span, n_bins,
+        wb, ridge, slopes, (slopes / _BIN_M).astype(np.float32), half_span, n_bins,
         (np.arange(n_slopes) * (n_bins + 2))[:, None],
         np.minimum(jl, n_win - 1) + (np.arange(n_slopes) * n_win)[:, None], allowed, centre,
     )  # fmt: skip

@@ -44,7 +44,7 @@ class PerceptionParams:
         fine_row_density_m: rows along each predicted pipe image are taken every
             ``round(fine_row_density_m / z)`` rows (1..8), z the optical depth (m) at which the
             row sees the level floor at pipe height: sparse near, dense far, where each pixel
-            carries less information (see ``rail_perception.window_rows``).
+            carries less information (see ``windows.window_rows``).
         fine_samples_per_row: pixels sampled per row across each pipe's window.
         fine_margin_m: the window spans the pipe diameter plus this margin either side (m).
 

@@ -29,6 +29,16 @@ from gh_bt.perception.params import PerceptionParams
 _TUKEY = 4.685
 #: Largest correction of the pipe height relative to the fitted floor (m).
 _DH_MAX = 0.025
+#: How far (m) below lying on the fitted floor a pipe axis may be corrected to: the floor fit's
+#: own error. Without this bound a pipe that lies on the floor could be fitted half sunk into it,
+#: where a cylinder's top matches the floor itself.
+_FLOOR_SINK_M = 0.005
+#: Pipes whose lowest point is less than this above the floor (m; the thesis's: 7.5 cm) are
+#: fitted only on the rays whose hit is distinguishable from the floor behind it: the floor
+#: lies more than the Tukey scale behind the hit along the ray. Elsewhere the floor looks like
+#: the pipe (far away the depth noise is larger than the pipe's height) and holds a displaced
+#: model in place.
+_LOW_PIPE_M = 0.05
 #: Over-relaxation of the fine Gauss-Newton steps after the first. The Tukey weights change with
 #: the fit, so the iteration approaches its fixed point linearly: each step about 0.3-0.4 times
 #: the previous one (measured on the evaluation frames). A step scaled by 1.3 (below the
@@ -310,6 +320,8 @@ def _gauss_newton(
     r = params.pipe_radius_m
     ox = float(origin[0])
     prior_dh = 1.0 / (0.02**2)
+    dh_lo = max(-_DH_MAX, r - params.pipe_height_m - _FLOOR_SINK_M)
+    low = params.pipe_height_m - r < _LOW_PIPE_M
     # work rows, reused every iteration (no temporaries); t is scratch
     work = np.empty((N_COEF + 13, n), DTYPE)
     res = work[:N_COEF]  # the rows A..W0 of _ray_coefficients
@@ -338,6 +350,13 @@ def _gauss_newton(
         np.sqrt(disc, out=sq)
         np.subtract(bn, sq, out=lam)
         lam /= a
+        if low:  # the floor behind the hit, (W + height) / -dz further, must stand out
+            np.multiply(lam, res[DZR], out=t)
+            t += res[W0]
+            t += params.pipe_height_m + dh
+            t *= inv_tk
+            t += res[DZR]
+            ok &= t > 0.0
         np.subtract(z, lam, out=e)
         np.multiply(e, inv_tk, out=w)
         np.multiply(w, w, out=w)
@@ -369,7 +388,7 @@ def _gauss_newton(
         om = _OVER_RELAX if (not wide and it >= 2) else 1.0
         c += om * step[0]
         m += om * step[1]
-        dh = min(max(dh + om * step[2], -_DH_MAX), _DH_MAX)
+        dh = min(max(dh + om * step[2], dh_lo), _DH_MAX)
         if it >= 2 and abs(step[0]) < 2e-5 and abs(step[1]) < 1e-5:
             break
     px = lam * dx

@@ -167,7 +167,7 @@ def test_pipe_windows_follow_the_projected_pipe_axes() -> None:
     floor = FloorPlane.from_coeffs(0.0, 0.0, 0.0)
     guess = PairGuess(c=0.05, m=0.03, score=100)
     depth = np.full((CAM.height, CAM.width), 2000, np.uint16)
-    pix = rp._pipe_windows(depth, floor, guess, qx_min=1.2, noise_scale=1.0)
+    pix = rp.windows.sample(depth, floor, guess, qx_min=1.2, noise_scale=1.0)
     assert pix is not None and 0 < pix.split < pix.data.shape[1]
     p = rp.params
     # the floor frame is the robot frame here: each pixel's ray, scaled to its row's depth on the
