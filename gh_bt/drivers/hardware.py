@@ -5,7 +5,8 @@ wheel drives, the TF-03 LiDAR (UART or CAN), the proximity input and the RealSen
 or a recording). Body velocities go through :mod:`gh_bt.control.kinematics` for the active wheel
 set and are scaled down, direction kept, to the wheels' maximum speed.
 
-Safety: the drives' watchdog stops the robot when commands stop arriving; any drive fault stops
+Safety: the drives' watchdog stops the robot when commands stop arriving; the drives stop by
+themselves when this process or the bus dies (they watch its heartbeat); any drive fault stops
 every drive and raises :class:`~gh_bt.errors.DriverError` from :meth:`command`; a LiDAR reading
 older than ``lidar.max_age_s`` is reported as no range with its old stamp, so the executive's
 governor sees it as stale; ``stop()`` never raises.
