@@ -371,9 +371,9 @@ class Harness:
         ctx = context(self.robot, layout, params)
         if isinstance(node, py_trees.behaviour.Behaviour):
             tree = node
-            ctx = getattr(node, "ctx", None) or ctx  # built with context(robot)
+            # built with context(robot): the executive shares that context (and its blackboard)
+            ctx = next((n.ctx for n in node.iterate() if hasattr(n, "ctx")), ctx)
         else:
-            py_trees.blackboard.Blackboard.clear()
             tree = None if isinstance(node, str) else node(ctx)
         self.ctx = ctx
         self.perception = perception if perception is not None else FakePerception(self.robot)

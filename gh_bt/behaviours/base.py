@@ -20,12 +20,17 @@ key                        value                                    written by
 
 The executive resets ``/velocity_command`` to zero before every tick, so a command lives for one
 tick only: an action that stops writing (because it ended or was halted) stops the robot.
+
+Each mission run keeps its keys in a blackboard namespace of its own
+(:attr:`MissionContext.namespace`): behaviours and the executive read and write them by topic
+name through a :class:`Board`, and two runs in one process never see each other's values.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import uuid
 from abc import ABCMeta, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any
@@ -51,6 +56,7 @@ __all__ = [
     "WHEEL_SET",
     "WHEEL_SET_REQUEST",
     "Action",
+    "Board",
     "Condition",
     "CorrectionResult",
     "MissionBehaviour",
@@ -101,6 +107,36 @@ class CorrectionResult:
     received: float
 
 
+def new_namespace() -> str:
+    """A blackboard namespace no other mission run uses."""
+
+    return f"/gh_bt_{uuid.uuid4().hex[:12]}"
+
+
+class Board:
+    """One py_trees blackboard client in a run's namespace, used by the thesis's topic names.
+
+    ``register_key``, ``get`` and ``set`` take a topic name (``/on_rail``) and act on that key
+    inside the client's namespace (``/gh_bt_<id>/on_rail``).
+    """
+
+    def __init__(self, client: py_trees.blackboard.Client):
+        self.client = client
+
+    @staticmethod
+    def _key(topic: str) -> str:
+        return topic.lstrip("/")
+
+    def register_key(self, topic: str, access: Access) -> None:
+        self.client.register_key(self._key(topic), access=access)
+
+    def get(self, topic: str) -> Any:
+        return self.client.get(self._key(topic))
+
+    def set(self, topic: str, value: Any) -> None:
+        self.client.set(self._key(topic), value)
+
+
 @dataclass
 class MissionContext:
     """Services the executive hands to every behaviour it builds.
@@ -116,6 +152,7 @@ class MissionContext:
         active: the actions running now; the governor checks the sensors they need.
         marks: what one behaviour leaves for a later one
             (:class:`~gh_bt.behaviours.events.Marks`).
+        namespace: the run's blackboard namespace (see :class:`Board`).
     """
 
     clock: Clock
@@ -126,6 +163,15 @@ class MissionContext:
     events: list[Event] = field(default_factory=list)
     active: set[Any] = field(default_factory=set)
     marks: Marks = field(default_factory=Marks)
+    namespace: str = field(default_factory=new_namespace)
+
+    def board(self, owner: py_trees.behaviour.Behaviour | None, name: str) -> Board:
+        """A blackboard client named ``name`` in this run's namespace, attached to ``owner``
+        (a behaviour, so py_trees' introspection sees it) or free (the executive's)."""
+
+        if owner is None:
+            return Board(py_trees.blackboard.Client(name=name, namespace=self.namespace))
+        return Board(owner.attach_blackboard_client(name=name, namespace=self.namespace))
 
     def emit(self, event: Event) -> None:
         """Record a mission event (rail started/done, aligned, recovery, ...), stamped with the
@@ -172,7 +218,7 @@ class MissionBehaviour(py_trees.behaviour.Behaviour, metaclass=ABCMeta):
     def __init__(self, name: str, ctx: MissionContext):
         super().__init__(name)
         self.ctx = ctx
-        self.bb = self.attach_blackboard_client(name=name)
+        self.bb = ctx.board(self, name)
 
     def read(self, *keys: str) -> None:
         for key in keys:

@@ -33,13 +33,13 @@ import py_trees
 from py_trees.common import Access, Status
 
 from gh_bt.behaviours.base import (
+    BLACKBOARD_KEYS,
     CAMERA_INFO,
     CORRECTION_REQUEST,
     CORRECTION_RESULT,
     DEPTH_IMAGE,
     FRONT_RANGE,
     ON_RAIL,
-    RAIL_INDEX,
     VELOCITY_COMMAND,
     WHEEL_SET,
     WHEEL_SET_REQUEST,
@@ -122,26 +122,14 @@ class Executive:
             params=mission.params,
             gains=gains_for(mission),
         )
-        py_trees.blackboard.Blackboard.clear()
-        self.bb = py_trees.blackboard.Client(name="executive")
-        for key in (
-            ON_RAIL,
-            FRONT_RANGE,
-            CAMERA_INFO,
-            DEPTH_IMAGE,
-            CORRECTION_RESULT,
-            WHEEL_SET,
-            VELOCITY_COMMAND,
-            RAIL_INDEX,
-            CORRECTION_REQUEST,
-            WHEEL_SET_REQUEST,
-        ):
+        # the run's keys live in the context's namespace: other runs in this process do not
+        # see them (see close())
+        self.bb = self.ctx.board(None, "executive")
+        for key in BLACKBOARD_KEYS:
             self.bb.register_key(key, access=Access.WRITE)
-        self.bb.set(CORRECTION_REQUEST, None)
-        self.bb.set(WHEEL_SET_REQUEST, None)
-        self.bb.set(CORRECTION_RESULT, None)
+        for key in (CORRECTION_REQUEST, WHEEL_SET_REQUEST, CORRECTION_RESULT, DEPTH_IMAGE):
+            self.bb.set(key, None)
         self.bb.set(CAMERA_INFO, robot.camera)
-        self.bb.set(DEPTH_IMAGE, None)
         self.root = tree if tree is not None else mission.build(self.ctx)
         self.nodes = list(self.root.iterate())
         self._last_status = {id(n): Status.INVALID for n in self.nodes}
@@ -360,7 +348,25 @@ class Executive:
         summary.cpu_time_s = time.process_time() - cpu0
         for obs in self.observers:
             obs.on_end(self, summary)
+        self.close()
         return summary
+
+    def close(self) -> None:
+        """Take the run's keys off the blackboard (py_trees' blackboard is one per process):
+        every client of the tree and the executive's own is unregistered. :meth:`run` calls it
+        at the end; after it the executive cannot tick again."""
+
+        bb = py_trees.blackboard
+        for node in self.nodes:
+            for client in node.blackboards:
+                if client.unique_identifier in bb.Blackboard.clients:
+                    client.unregister(clear=True)
+        client = self.bb.client
+        if client.unique_identifier in bb.Blackboard.clients:
+            client.unregister(clear=True)
+        prefix = self.ctx.namespace + bb.Blackboard.separator
+        for key in [k for k in bb.Blackboard.storage if k.startswith(prefix)]:
+            bb.Blackboard.unset(key)
 
     def _shutdown(self) -> None:
         try:

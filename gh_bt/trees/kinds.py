@@ -141,7 +141,7 @@ KINDS: dict[str, NodeKind] = {
             "for_each_rail", DECORATOR,
             "Runs the child once per rail of the layout, publishing `/rail_index`.",
             (Param("first", "integer", 0, min=0, description="0-based index of the first rail"),),
-            build=lambda name, o, c, ctx: ForEachRail(name, c[0], ctx.layout.rails, ctx.emit, o["first"]),
+            build=lambda name, o, c, ctx: ForEachRail(name, c[0], ctx, o["first"]),
         ),
         NodeKind(
             "inverter", DECORATOR, "Swaps SUCCESS and FAILURE.",

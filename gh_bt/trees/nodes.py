@@ -14,7 +14,7 @@ from collections.abc import Iterator
 import py_trees
 from py_trees.common import Access, Status
 
-from gh_bt.behaviours.base import RAIL_INDEX
+from gh_bt.behaviours.base import RAIL_INDEX, MissionContext
 from gh_bt.behaviours.events import Emit, RailDone, RailFailed, RailStarted, RecoveryAttempt
 from gh_bt.clock import Clock
 
@@ -54,8 +54,9 @@ class ClockTimeout(py_trees.decorators.Decorator):
 class ForEachRail(py_trees.decorators.Decorator):
     """Run the child once for every rail, from ``first`` to ``rails - 1``.
 
-    The current index is written to ``/rail_index`` before the child runs for that rail, and
-    ``emit`` (:meth:`MissionContext.emit`) is told when a rail starts, is done or fails
+    ``rails`` is the layout's (``ctx.layout.rails``). The current index is written to
+    ``/rail_index`` before the child runs for that rail, and the context's
+    :meth:`~gh_bt.behaviours.base.MissionContext.emit` is told when a rail starts, is done or fails
     (:class:`~gh_bt.behaviours.events.RailStarted`, ``RailDone``, ``RailFailed``).
 
     * SUCCESS when the child has succeeded for the last rail.
@@ -67,16 +68,15 @@ class ForEachRail(py_trees.decorators.Decorator):
         self,
         name: str,
         child: py_trees.behaviour.Behaviour,
-        rails: int,
-        emit: Emit,
+        ctx: MissionContext,
         first: int = 0,
     ):
         super().__init__(name=name, child=child)
-        self.rails = int(rails)
+        self.rails = int(ctx.layout.rails)
         self.first = int(first)
-        self.emit = emit
+        self.emit: Emit = ctx.emit
         self.index = self.first
-        self.bb = self.attach_blackboard_client(name=name)
+        self.bb = ctx.board(self, name)
         self.bb.register_key(RAIL_INDEX, access=Access.WRITE)
 
     def initialise(self) -> None:

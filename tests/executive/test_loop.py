@@ -149,3 +149,27 @@ def test_a_failing_mission_stops_safely_and_says_where_and_why():
     assert s.status == "failure"
     assert s.reason.startswith("align_yaw: lost")  # the first step of single_rail
     assert robot.command_v.is_zero
+
+
+# -- two executives in one process --------------------------------------------------------------
+def test_two_executives_in_one_process_keep_their_blackboards_apart():
+    import py_trees
+
+    mission = _mission("single_rail.yaml").with_controller("bangbang")
+    near = FakeRobot(mission.layout, x=-1.5, lateral_offset_m=0.02)
+    far = FakeRobot(mission.layout, x=-1.5, lateral_offset_m=-0.08)
+    a = Executive(mission, near, perception=FakePerception(near))
+    b = Executive(mission, far, perception=FakePerception(far))
+    assert a.ctx.namespace != b.ctx.namespace
+    for _ in range(40):  # interleaved ticks, as a ROS 2 node beside a simulator would run them
+        a.step()
+        near.clock.sleep_until(near.clock.now() + mission.tick_period_s)
+        b.step()
+        far.clock.sleep_until(far.clock.now() + mission.tick_period_s)
+    ra = a.bb.get("/correction_result").measurement.cx_error_px
+    rb = b.bb.get("/correction_result").measurement.cx_error_px
+    assert ra != rb  # each tree saw its own robot's rail
+    sa, sb = a.run(), b.run()
+    assert sa.ok and sb.ok
+    left = [k for k in py_trees.blackboard.Blackboard.storage if k.startswith(a.ctx.namespace)]
+    assert left == []  # a finished run takes its keys off the process's blackboard
