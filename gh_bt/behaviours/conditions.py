@@ -23,8 +23,18 @@ from gh_bt.behaviours.base import (
     MissionContext,
     finite_or_none,
 )
-from gh_bt.behaviours.schema import Param, register, seconds
+from gh_bt.behaviours.schema import Param, metres, register, seconds
 from gh_bt.messages import Correction, WheelSet
+
+__all__ = [
+    "AlignedWithin",
+    "IsLastRail",
+    "OffRail",
+    "OnRail",
+    "RailDetected",
+    "RailEndWithin",
+    "WheelsAre",
+]
 
 
 @register(
@@ -53,12 +63,12 @@ class OffRail(Condition):
     "rail_end_within",
     "condition",
     "SUCCESS when the 1D LiDAR's front range is at most distance_m.",
-    params=(Param("distance_m", "number", unit="m", min=0.0, exclusive_min=True, inherit="rail_end_distance_m", description="the distance d"),),
+    params=(metres("distance_m", None, "the distance d", inherit="rail_end_distance_m"),),
 )  # fmt: skip
 class RailEndWithin(Condition):
     """SUCCESS when ``/front_range`` <= ``distance_m``; FAILURE when farther or unknown."""
 
-    def __init__(self, name: str, ctx: MissionContext, *, distance_m):  # type: ignore[no-untyped-def]
+    def __init__(self, name: str, ctx: MissionContext, *, distance_m: float):
         super().__init__(name, ctx)
         self.distance_m = distance_m
 
@@ -94,7 +104,7 @@ class IsLastRail(Condition):
 class WheelsAre(Condition):
     """SUCCESS when ``/wheel_set`` is ``wheels``; FAILURE otherwise."""
 
-    def __init__(self, name: str, ctx: MissionContext, *, wheels):  # type: ignore[no-untyped-def]
+    def __init__(self, name: str, ctx: MissionContext, *, wheels: str):
         super().__init__(name, ctx)
         self.wheels = WheelSet(wheels)
 
@@ -138,7 +148,7 @@ class _Measured(Action):
     params=(
         Param("correction", "choice", choices=("y", "yaw", "x"), description="which error: y (CXerror px), yaw (VXerror px), x (boundary distance - target_m, m)"),
         Param("tolerance", "number", min=0.0, exclusive_min=True, description="largest |error| (px for y and yaw, m for x)"),
-        Param("target_m", "number", unit="m", min=0.0, exclusive_min=True, inherit="edge_distance_m", description="boundary target for x"),
+        metres("target_m", None, "boundary target for x", inherit="edge_distance_m"),
         seconds("timeout_s", 3.0, "FAILURE when no measurement comes within this time"),
     ),
     needs=("depth",),
@@ -148,8 +158,15 @@ class AlignedWithin(_Measured):
     nothing was found, or on ``timeout_s``. Terminate: zero velocity, request withdrawn."""
 
     def __init__(
-        self, name: str, ctx: MissionContext, *, correction, tolerance, target_m, timeout_s
-    ):  # type: ignore[no-untyped-def]
+        self,
+        name: str,
+        ctx: MissionContext,
+        *,
+        correction: str,
+        tolerance: float,
+        target_m: float,
+        timeout_s: float,
+    ):
         self.correction = Correction(correction)
         super().__init__(name, ctx, timeout_s)
         self.tolerance = tolerance
@@ -182,7 +199,7 @@ class RailDetected(_Measured):
     """SUCCESS when the first fresh measurement finds the rail pair with enough confidence;
     FAILURE otherwise or on ``timeout_s``. Terminate: zero velocity, request withdrawn."""
 
-    def __init__(self, name: str, ctx: MissionContext, *, min_confidence, timeout_s):  # type: ignore[no-untyped-def]
+    def __init__(self, name: str, ctx: MissionContext, *, min_confidence: float, timeout_s: float):
         super().__init__(name, ctx, timeout_s)
         self.min_confidence = min_confidence
 

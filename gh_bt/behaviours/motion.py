@@ -27,8 +27,20 @@ from gh_bt.behaviours.events import Shifted, WheelsChanged
 from gh_bt.behaviours.schema import Param, register, seconds, speed
 from gh_bt.messages import WheelSet
 
+__all__ = [
+    "MOVE_TIMEOUT",
+    "RANGE_NOISE_ALLOWANCE_M",
+    "RESPONSE_LATENCY_S",
+    "SETTLE",
+    "Move",
+    "Ramp",
+    "SetWheels",
+    "ShiftToNextRail",
+    "Wait",
+]
 
-class _Ramp:
+
+class Ramp:
     """Dead-reckoned 1-D motion with an acceleration limit (for shift, move and escape)."""
 
     def __init__(self, accel: float):
@@ -58,6 +70,10 @@ class _Ramp:
 
 
 SETTLE = seconds("settle_s", 0.6, "wait at rest at the end so the drive has caught up")
+MOVE_TIMEOUT = seconds(
+    "timeout_s", None, "fail when not done within this time", optional=True,
+    derived="3 x distance / speed + 20 s",
+)  # fmt: skip
 #: command-to-wheel latency (s) allowed for when checking that the LiDAR follows the motion
 RESPONSE_LATENCY_S = 0.1
 #: two TF-03 readings differ by about 4 cm (1 sigma) in noise; the check allows 2.5 sigma
@@ -83,7 +99,9 @@ class SetWheels(Action):
     wanted set (at once if it already does). FAILURE: ``timeout_s``. Terminate: zero velocity; the request stays.
     """
 
-    def __init__(self, name: str, ctx: MissionContext, *, wheels, settle_s, timeout_s):  # type: ignore[no-untyped-def]
+    def __init__(
+        self, name: str, ctx: MissionContext, *, wheels: str, settle_s: float, timeout_s: float
+    ):
         super().__init__(name, ctx, timeout_s)
         self.wheels = WheelSet(wheels)
         self.settle_s = settle_s
@@ -115,14 +133,14 @@ class _DeadReckoned(Action):
         speed: float,
         settle_s: float,
         timeout_s: float | None,
-    ):  # type: ignore[no-untyped-def]
+    ):
         if timeout_s is None:
             timeout_s = 3.0 * abs(distance) / speed + 20.0
         super().__init__(name, ctx, timeout_s)
         self.distance = distance
         self.speed = speed
         self.settle_s = settle_s
-        self.ramp = _Ramp(0.8 * ctx.description.limits.accel_m_s2)
+        self.ramp = Ramp(0.8 * ctx.description.limits.accel_m_s2)
         self.done_at: float | None = None
 
     def start(self) -> None:
@@ -164,7 +182,7 @@ class _DeadReckoned(Action):
         speed("speed_m_s", "speed_y_m_s", "largest sideways speed"),
         Param("direction", "choice", "auto", choices=("auto", "left", "right"), description="auto: layout.next_rail"),
         SETTLE,
-        Param("timeout_s", "number", unit="s", min=0.0, exclusive_min=True, optional=True, derived="3 x distance / speed + 20 s", description="fail when not done within this time"),
+        MOVE_TIMEOUT,
     ),
     thesis="Fig. 2-22 step 7",
 )  # fmt: skip
@@ -182,12 +200,12 @@ class ShiftToNextRail(_DeadReckoned):
         name: str,
         ctx: MissionContext,
         *,
-        distance_m,
-        speed_m_s,
-        direction,
-        settle_s,
-        timeout_s,
-    ):  # type: ignore[no-untyped-def]
+        distance_m: float | None,
+        speed_m_s: float,
+        direction: str,
+        settle_s: float,
+        timeout_s: float | None,
+    ):
         side = ctx.layout.side if direction == "auto" else (1 if direction == "left" else -1)
         distance = distance_m if distance_m is not None else ctx.layout.rail_pitch_m
         super().__init__(
@@ -212,7 +230,7 @@ class ShiftToNextRail(_DeadReckoned):
         Param("distance_m", "number", unit="m", min=-20.0, max=20.0, description="signed distance (+ forward / left)"),
         Param("speed_m_s", "number", 0.15, unit="m/s", min=0.0, exclusive_min=True, max=1.45, description="largest speed"),
         SETTLE,
-        Param("timeout_s", "number", unit="s", min=0.0, exclusive_min=True, optional=True, derived="3 x distance / speed + 20 s", description="fail when not done within this time"),
+        MOVE_TIMEOUT,
     ),
 )  # fmt: skip
 class Move(_DeadReckoned):
@@ -220,8 +238,16 @@ class Move(_DeadReckoned):
     ``timeout_s`` (or y motion on the inner wheels). Terminate: zero velocity."""
 
     def __init__(
-        self, name: str, ctx: MissionContext, *, axis, distance_m, speed_m_s, settle_s, timeout_s
-    ):  # type: ignore[no-untyped-def]
+        self,
+        name: str,
+        ctx: MissionContext,
+        *,
+        axis: str,
+        distance_m: float,
+        speed_m_s: float,
+        settle_s: float,
+        timeout_s: float | None,
+    ):
         self.axis = axis
         super().__init__(
             name, ctx, distance=distance_m, speed=speed_m_s, settle_s=settle_s, timeout_s=timeout_s
@@ -237,7 +263,7 @@ class Move(_DeadReckoned):
 class Wait(Action):
     """Hold zero velocity for ``seconds``. SUCCESS after that; never fails. Terminate: zero."""
 
-    def __init__(self, name: str, ctx: MissionContext, *, seconds):  # type: ignore[no-untyped-def]
+    def __init__(self, name: str, ctx: MissionContext, *, seconds: float):
         super().__init__(name, ctx, None)
         self.seconds = seconds
 

@@ -5,7 +5,7 @@ Terminate contract (every action here): on SUCCESS, FAILURE or halt the robot is
 (zero ``/velocity_command``); the guided entry also withdraws its correction request.
 
 Distances without a sensor (the escape's slow-down point, where the guided entry stops moving
-sideways) are dead reckoning: :class:`gh_bt.behaviours.motion._Ramp`, the integral of the
+sideways) are dead reckoning: :class:`gh_bt.behaviours.motion.Ramp`, the integral of the
 commanded speed.
 """
 
@@ -26,11 +26,50 @@ from gh_bt.behaviours.base import (
 )
 from gh_bt.behaviours.corrections.align_y import entry_offset_m
 from gh_bt.behaviours.events import RailEnd, RailEntered, RailEscaped
-from gh_bt.behaviours.motion import RANGE_NOISE_ALLOWANCE_M, RESPONSE_LATENCY_S, _Ramp
-from gh_bt.behaviours.schema import Param, register, seconds, speed
+from gh_bt.behaviours.motion import RANGE_NOISE_ALLOWANCE_M, RESPONSE_LATENCY_S, Ramp
+from gh_bt.behaviours.schema import Param, metres, pixels, register, seconds, speed
 from gh_bt.control.braking import stopping_speed
 from gh_bt.control.laws import LawSpec, error_gain, make_law
 from gh_bt.messages import Correction, WheelSet
+
+__all__ = ["EnterRail", "EscapeRail", "TraverseRail", "rail_time_limit", "rail_timeout"]
+
+
+class _Held:
+    """How long a reading has held without a break (the proximity sensor's debounce)."""
+
+    def __init__(self) -> None:
+        self.since: float | None = None
+
+    def reset(self) -> None:
+        self.since = None
+
+    def seconds(self, holds: bool, now: float) -> float | None:
+        """How long it has held at ``now`` (0 on its first tick); None while it does not."""
+
+        if not holds:
+            self.since = None
+            return None
+        if self.since is None:
+            self.since = now
+        return now - self.since
+
+
+def rail_timeout(description: str) -> Param:
+    """``timeout_s`` of a run along the whole rail (see :func:`rail_time_limit`)."""
+
+    return seconds(
+        "timeout_s", None, description, optional=True, derived="3 x rail_length / speed + 30 s"
+    )
+
+
+def rail_time_limit(ctx: MissionContext, speed_m_s: float, timeout_s: float | None) -> float:
+    """``timeout_s``, or when it is None the time of a run along the whole rail at
+    ``speed_m_s``: 3 x rail_length / speed + 30 s."""
+
+    if timeout_s is None:
+        return 3.0 * ctx.layout.rail_length_m / speed_m_s + 30.0
+    return timeout_s
 
 
 @register(
@@ -43,14 +82,14 @@ from gh_bt.messages import Correction, WheelSet
             derived="entry_speed_m_s, else slow_factor x speed_x_m_s", description="entry speed (the thesis's 0.1 x speed_x)",
         ),
         seconds("debounce_s", 0.1, "the sensor must say on-rail this long"),
-        Param("max_distance_m", "number", 4.0, unit="m", min=0.0, exclusive_min=True, description="fail when no rail was found within this distance"),
+        metres("max_distance_m", 4.0, "fail when no rail was found within this distance"),
         seconds("timeout_s", 90.0, "fail when not on the rail within this time"),
         Param("guide", "boolean", False, description="with the PID: keep lining up (vy) on the predicted entry offset while approaching the pipe ends"),
         Param("guide_stop_m", "number", 0.15, unit="m", min=0.0, description="stop guiding when the front axle is this far (dead-reckoned) from the pipe ends"),
         Param("controller", "choice", choices=("pid", "bangbang"), inherit="controller", description="control law: the guidance runs with pid only"),
         speed("guide_speed_m_s", "speed_y_m_s", "largest sideways speed of the guidance (the thesis's speed_y)"),
-        Param("guide_tolerance_px", "number", unit="px", min=0.0, exclusive_min=True, inherit="y_tolerance_px", description="the Y-correction's T the guidance's PID works with (it integrates within 5 T)"),
-        Param("edge_distance_m", "number", unit="m", min=0.0, exclusive_min=True, max=10.0, inherit="edge_distance_m", description="distance from the robot origin to the pipe ends (the aisle edge) at the start, as approach_edge left it"),
+        pixels("guide_tolerance_px", None, "the Y-correction's T the guidance's PID works with (it integrates within 5 T)", inherit="y_tolerance_px"),
+        metres("edge_distance_m", None, "distance from the robot origin to the pipe ends (the aisle edge) at the start, as approach_edge left it", max=10.0, inherit="edge_distance_m"),
     ),
     needs=("on_rail",),
     extra_needs=("depth",),
@@ -91,8 +130,8 @@ class EnterRail(Action):
         self.speed = speed_m_s if speed_m_s is not None else ctx.params.entry_speed
         self.debounce_s = debounce_s
         self.max_distance_m = max_distance_m
-        self.ramp = _Ramp(ctx.description.limits.accel_m_s2)
-        self.on_since: float | None = None
+        self.ramp = Ramp(ctx.description.limits.accel_m_s2)
+        self.on_rail = _Held()
         self.guide: _EntryGuide | None = None
         if guide and controller == "pid":
             if guide_speed_m_s is None or guide_tolerance_px is None or edge_distance_m is None:
@@ -106,20 +145,17 @@ class EnterRail(Action):
 
     def start(self) -> None:
         self.ramp.reset(self.started)
-        self.on_since = None
+        self.on_rail.reset()
         if self.guide is not None:
             self.guide.start(self)
 
     def step(self, now: float) -> Status:
         if self.get(WHEEL_SET) is WheelSet.INNER:
             return self.fail("already on the inner wheels; enter_rail drives on the outer wheels")
-        if self.get(ON_RAIL) is True:
-            self.on_since = now if self.on_since is None else self.on_since
-            if now - self.on_since >= self.debounce_s:
-                self.ctx.emit(RailEntered(node=self.name, distance_m=round(self.ramp.travelled, 3)))
-                return self.succeed(f"on the rail after {self.ramp.travelled:.2f} m")
-        else:
-            self.on_since = None
+        held = self.on_rail.seconds(self.get(ON_RAIL) is True, now)
+        if held is not None and held >= self.debounce_s:
+            self.ctx.emit(RailEntered(node=self.name, distance_m=round(self.ramp.travelled, 3)))
+            return self.succeed(f"on the rail after {self.ramp.travelled:.2f} m")
         if self.ramp.travelled > self.max_distance_m:
             return self.fail(
                 f"no rail under the proximity sensor after {self.ramp.travelled:.2f} m"
@@ -197,12 +233,12 @@ class _EntryGuide:
     "On the rail: forward on the inner wheels until the 1D LiDAR says the rail end is within end_distance_m.",
     params=(
         speed("speed_m_s", "speed_x_m_s", "rail speed (the thesis's speed_x)", max=1.45),
-        Param("end_distance_m", "number", unit="m", min=0.0, exclusive_min=True, inherit="rail_end_distance_m", description="stop when the front range is at most this (LiDAR to the rail-end wall)"),
+        metres("end_distance_m", None, "stop when the front range is at most this (LiDAR to the rail-end wall)", inherit="rail_end_distance_m"),
         Param("decel_fraction", "number", 0.6, min=0.05, max=1.0, description="slow down for the end at this fraction of the robot's decel limit"),
         Param("creep_m_s", "number", 0.05, unit="m/s", min=0.0, exclusive_min=True, description="slowest approach speed near the end"),
         seconds("off_rail_s", 0.3, "fail when the proximity sensor says off-rail this long"),
         seconds("lost_timeout_s", None, "fail when the LiDAR gives no range this long", inherit="lost_timeout_s"),
-        Param("timeout_s", "number", unit="s", min=0.0, exclusive_min=True, optional=True, derived="3 x rail_length / speed + 30 s", description="fail when the end is not reached within this time"),
+        rail_timeout("fail when the end is not reached within this time"),
     ),
     needs=("on_rail", "front_range"),
     thesis="Fig. 2-22 step 3",
@@ -229,17 +265,15 @@ class TraverseRail(Action):
         name: str,
         ctx: MissionContext,
         *,
-        speed_m_s,
-        end_distance_m,
-        decel_fraction,
-        creep_m_s,
-        off_rail_s,
-        lost_timeout_s,
-        timeout_s,
-    ):  # type: ignore[no-untyped-def]
-        if timeout_s is None:
-            timeout_s = 3.0 * ctx.layout.rail_length_m / speed_m_s + 30.0
-        super().__init__(name, ctx, timeout_s)
+        speed_m_s: float,
+        end_distance_m: float,
+        decel_fraction: float,
+        creep_m_s: float,
+        off_rail_s: float,
+        lost_timeout_s: float,
+        timeout_s: float | None,
+    ):
+        super().__init__(name, ctx, rail_time_limit(ctx, speed_m_s, timeout_s))
         self.speed = speed_m_s
         self.end_distance_m = end_distance_m
         lim = ctx.description.limits
@@ -247,8 +281,8 @@ class TraverseRail(Action):
         self.creep = min(creep_m_s, speed_m_s)
         self.off_rail_s = off_rail_s
         self.lost_timeout_s = lost_timeout_s
-        self.ramp = _Ramp(lim.accel_m_s2)
-        self.off_since: float | None = None
+        self.ramp = Ramp(lim.accel_m_s2)
+        self.off_rail = _Held()
         self.last_range_t = 0.0
         self.at_end = 0
         self.layout_range_m = ctx.layout.rail_length_m + 1.0
@@ -258,7 +292,7 @@ class TraverseRail(Action):
 
     def start(self) -> None:
         self.ramp.reset(self.started)
-        self.off_since = None
+        self.off_rail.reset()
         self.last_range_t = self.started
         self.at_end = 0
         self.check = None
@@ -267,12 +301,9 @@ class TraverseRail(Action):
     def step(self, now: float) -> Status:
         if self.get(WHEEL_SET) is not WheelSet.INNER:
             return self.fail("not on the inner (rail) wheels; run set_wheels inner first")
-        if self.get(ON_RAIL) is False:
-            self.off_since = now if self.off_since is None else self.off_since
-            if now - self.off_since >= self.off_rail_s:
-                return self.fail("the proximity sensor says off the rail (derailed?)")
-        else:
-            self.off_since = None
+        off = self.off_rail.seconds(self.get(ON_RAIL) is False, now)
+        if off is not None and off >= self.off_rail_s:
+            return self.fail("the proximity sensor says off the rail (derailed?)")
         rng = finite_or_none(self.get(FRONT_RANGE))
         if rng is None:
             if now - self.last_range_t > self.lost_timeout_s:
@@ -328,7 +359,7 @@ class TraverseRail(Action):
         Param("slow_speed_m_s", "number", unit="m/s", min=0.0, exclusive_min=True, optional=True, derived="0.3 x speed_m_s", description="speed for the last metres before the rail start"),
         Param("slow_after_m", "number", unit="m", min=0.0, optional=True, derived="rail_length_m - 3 m", description="dead-reckoned distance after which it slows down"),
         seconds("debounce_s", 0.1, "the sensor must say off-rail this long"),
-        Param("timeout_s", "number", unit="s", min=0.0, exclusive_min=True, optional=True, derived="3 x rail_length / speed + 30 s", description="fail when not off the rail within this time"),
+        rail_timeout("fail when not off the rail within this time"),
     ),
     needs=("on_rail",),
     thesis="Fig. 2-22 step 4",
@@ -346,15 +377,13 @@ class EscapeRail(Action):
         name: str,
         ctx: MissionContext,
         *,
-        speed_m_s,
-        slow_speed_m_s,
-        slow_after_m,
-        debounce_s,
-        timeout_s,
-    ):  # type: ignore[no-untyped-def]
-        if timeout_s is None:
-            timeout_s = 3.0 * ctx.layout.rail_length_m / speed_m_s + 30.0
-        super().__init__(name, ctx, timeout_s)
+        speed_m_s: float,
+        slow_speed_m_s: float | None,
+        slow_after_m: float | None,
+        debounce_s: float,
+        timeout_s: float | None,
+    ):
+        super().__init__(name, ctx, rail_time_limit(ctx, speed_m_s, timeout_s))
         self.speed = speed_m_s
         self.slow_speed = min(
             speed_m_s, slow_speed_m_s if slow_speed_m_s is not None else 0.3 * speed_m_s
@@ -364,22 +393,19 @@ class EscapeRail(Action):
         )
         self.debounce_s = debounce_s
         lim = ctx.description.limits
-        self.ramp = _Ramp(min(lim.accel_m_s2, lim.decel_m_s2))
-        self.off_since: float | None = None
+        self.ramp = Ramp(min(lim.accel_m_s2, lim.decel_m_s2))
+        self.off_rail = _Held()
 
     def start(self) -> None:
         self.ramp.reset(self.started)
-        self.off_since = None
+        self.off_rail.reset()
 
     def step(self, now: float) -> Status:
-        if self.get(ON_RAIL) is False:
-            self.off_since = now if self.off_since is None else self.off_since
-            if now - self.off_since >= self.debounce_s:
-                self.ctx.emit(RailEscaped(node=self.name, distance_m=round(self.ramp.travelled, 3)))
-                self.ctx.marks.rail_escaped = now
-                return self.succeed(f"off the rail after {self.ramp.travelled:.2f} m")
-        else:
-            self.off_since = None
+        off = self.off_rail.seconds(self.get(ON_RAIL) is False, now)
+        if off is not None and off >= self.debounce_s:
+            self.ctx.emit(RailEscaped(node=self.name, distance_m=round(self.ramp.travelled, 3)))
+            self.ctx.marks.rail_escaped = now
+            return self.succeed(f"off the rail after {self.ramp.travelled:.2f} m")
         target = self.speed if self.ramp.travelled < self.slow_after else self.slow_speed
         if self.ramp.v > target:  # slowing down: at the deceleration the ramp allows
             dt = 0.0 if self.ramp.last_t is None else now - self.ramp.last_t

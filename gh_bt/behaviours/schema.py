@@ -31,6 +31,8 @@ __all__ = [
     "SENSORS",
     "BehaviourType",
     "Param",
+    "metres",
+    "pixels",
     "register",
     "seconds",
     "speed",
@@ -158,6 +160,24 @@ def seconds(name: str, default: float | None, description: str, **kw: Any) -> Pa
 
     return Param(
         name, "number", default, unit="s", min=0.0, exclusive_min=True,
+        description=description, **kw,
+    )  # fmt: skip
+
+
+def metres(name: str, default: float | None, description: str, **kw: Any) -> Param:
+    """A distance parameter in m: finite and strictly positive."""
+
+    return Param(
+        name, "number", default, unit="m", min=0.0, exclusive_min=True,
+        description=description, **kw,
+    )  # fmt: skip
+
+
+def pixels(name: str, default: float | None, description: str, **kw: Any) -> Param:
+    """An image-error parameter in px (a tolerance T): finite and strictly positive."""
+
+    return Param(
+        name, "number", default, unit="px", min=0.0, exclusive_min=True,
         description=description, **kw,
     )  # fmt: skip
 

@@ -12,7 +12,7 @@ from typing import Any
 from gh_bt.behaviours.base import MissionContext
 from gh_bt.behaviours.corrections.base import CorrectionAction, common_params
 from gh_bt.behaviours.events import AlignedY
-from gh_bt.behaviours.schema import Param, register, speed
+from gh_bt.behaviours.schema import metres, pixels, register, speed
 from gh_bt.control.laws import error_gain
 from gh_bt.estimation.sensitivity import cx_error_px
 from gh_bt.messages import Correction, RailMeasurement
@@ -26,24 +26,13 @@ __all__ = ["AlignY", "entry_offset_m", "square_cx_offset_px"]
     "Y-correction: move sideways on the mecanum wheels until the rail pair is centred (|CXerror| < T).",
     params=(
         speed("speed_m_s", "speed_y_m_s", "largest sideways speed (the thesis's speed_y)"),
-        Param(
-            "tolerance_px",
-            "number",
-            unit="px",
-            min=0.0,
-            exclusive_min=True,
-            inherit="y_tolerance_px",
-            description="T: aligned when |CXerror| < T",
-        ),
-        Param(
+        pixels("tolerance_px", None, "T: aligned when |CXerror| < T", inherit="y_tolerance_px"),
+        metres(
             "edge_distance_m",
-            "number",
-            unit="m",
-            min=0.0,
-            exclusive_min=True,
+            None,
+            "pid: the aisle edge distance to predict the entry offset with when perception gives none",
             max=10.0,
             inherit="edge_distance_m",
-            description="pid: the aisle edge distance to predict the entry offset with when perception gives none",
         ),
         *common_params(40.0),
     ),

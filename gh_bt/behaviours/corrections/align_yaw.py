@@ -8,7 +8,7 @@ from typing import Any
 from gh_bt.behaviours.base import MissionContext
 from gh_bt.behaviours.corrections.base import CorrectionAction, common_params
 from gh_bt.behaviours.events import AlignedYaw
-from gh_bt.behaviours.schema import DEG, Param, register
+from gh_bt.behaviours.schema import DEG, Param, pixels, register
 from gh_bt.estimation.sensitivity import vx_error_px
 from gh_bt.messages import Correction, RailMeasurement
 
@@ -31,15 +31,7 @@ __all__ = ["AlignYaw", "square_vx_offset_px"]
             si_scale=DEG,
             description="largest yaw rate (the thesis's speed_yaw)",
         ),
-        Param(
-            "tolerance_px",
-            "number",
-            unit="px",
-            min=0.0,
-            exclusive_min=True,
-            inherit="yaw_tolerance_px",
-            description="T: square when |VXerror| < T",
-        ),
+        pixels("tolerance_px", None, "T: square when |VXerror| < T", inherit="yaw_tolerance_px"),
         *common_params(40.0),
     ),
     needs=("depth",),

@@ -8,7 +8,7 @@ from typing import Any
 from gh_bt.behaviours.base import MissionContext
 from gh_bt.behaviours.corrections.base import CorrectionAction, common_params
 from gh_bt.behaviours.events import AlignedX
-from gh_bt.behaviours.schema import Param, register
+from gh_bt.behaviours.schema import Param, metres, register
 from gh_bt.messages import Correction, RailMeasurement
 
 __all__ = ["ApproachEdge"]
@@ -19,15 +19,12 @@ __all__ = ["ApproachEdge"]
     "action",
     "X-correction: drive along x on the mecanum wheels until the ground boundary is target_m ahead.",
     params=(
-        Param(
+        metres(
             "target_m",
-            "number",
-            unit="m",
-            min=0.0,
-            exclusive_min=True,
+            None,
+            "wanted distance from the robot origin to the aisle edge ahead",
             max=10.0,
             inherit="edge_distance_m",
-            description="wanted distance from the robot origin to the aisle edge ahead",
         ),
         Param(
             "speed_m_s",
@@ -39,14 +36,11 @@ __all__ = ["ApproachEdge"]
             derived="x_speed_m_s, else slow_factor x speed_x_m_s",
             description="largest speed (the thesis's 0.1 x speed_x)",
         ),
-        Param(
+        metres(
             "tolerance_m",
-            "number",
-            unit="m",
-            min=0.0,
-            exclusive_min=True,
+            None,
+            "stop when |distance - target| < tolerance",
             inherit="x_tolerance_m",
-            description="stop when |distance - target| < tolerance",
         ),
         Param(
             "expect",
@@ -55,14 +49,8 @@ __all__ = ["ApproachEdge"]
             choices=("none", "after_escape"),
             description="where the edge should be at the start: after_escape = under the proximity sensor (the pipe ends), then moved by the distance driven; readings farther than gate_m from that are ignored",
         ),
-        Param(
-            "gate_m",
-            "number",
-            0.25,
-            unit="m",
-            min=0.0,
-            exclusive_min=True,
-            description="largest difference between a reading and the expected edge distance",
+        metres(
+            "gate_m", 0.25, "largest difference between a reading and the expected edge distance"
         ),
         *common_params(60.0),
     ),
