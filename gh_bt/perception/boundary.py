@@ -1,7 +1,7 @@
 """The ground boundary (aisle edge) and the thesis's ROI depth figure.
 
 Beside the working path, the floor is open concrete up to the aisle edge; past it the crop canopy
-stands from the floor up. Perception looks at the bands ``canopy_clearance_m`` to
+stands from the floor up. Perception looks at the bands ``canopy_inner_m`` to
 ``canopy_outer_m`` either side of the rail centreline (outside the pipes and the hanging leaves),
 splits their points into floor (height within the noise of the fitted floor) and canopy (raised
 well above it), and finds the front face of the canopy along the rail direction: the aisle edge.
@@ -72,7 +72,7 @@ def estimate_boundary(
     lat_all -= np.float32(c * inv_s)
     h = q[2]
     alat = np.abs(lat_all)
-    band = alat >= params.canopy_clearance_m
+    band = alat >= params.canopy_inner_m
     band &= alat <= params.canopy_outer_m
     high = h > 0.15 + 2.0 * sigma
     high &= h < 1.5
@@ -91,7 +91,7 @@ def estimate_boundary(
     # view, what lies "in front" of the nearest canopy seen is canopy seen from above (low parts,
     # floor through gaps), not a clean floor strip.
     front = front_surface(a, sg)
-    band &= alat >= FLOOR_CHECK_LAT_M
+    band &= alat >= params.floor_check_lat_m
     near = np.flatnonzero(band)
     if near.size:
         along = along_all[near]
@@ -138,9 +138,9 @@ FLOOR_BEFORE_EDGE_M = 0.05
 MIN_FLOOR_STRIP_M = 0.12
 #: Largest share of that strip that may be something other than floor.
 FLOOR_STRIP_CLUTTER = 0.03
-#: ... looked for this far (m) or farther from the rail centreline, clear of the working path's
-#: own floor strip beside the pipes (which runs on past the edge).
-FLOOR_CHECK_LAT_M = 0.45
+#: (The strip is looked for ``PerceptionParams.floor_check_lat_m`` or farther from the rail
+#: centreline, clear of the working path's own floor strip beside the pipes, which runs on past
+#: the edge.)
 
 #: Mean of a standard normal truncated to [-3, 1]: (phi(-3) - phi(1)) / (Phi(1) - Phi(-3)).
 _TRUNC_MEAN = -0.28277

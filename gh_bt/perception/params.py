@@ -17,6 +17,14 @@ from gh_bt.geometry import THESIS_RAIL_GEOMETRY, RailGeometry
 
 __all__ = ["PerceptionParams"]
 
+#: The canopy band starts at least this far (m) beyond the pipes' outer surface (the thesis's
+#: band, 0.32 m out, starts 19.5 mm beyond its pipes).
+_CANOPY_BEYOND_PIPES_M = 0.015
+#: ... and open floor is looked for at least this far beyond it (the thesis's: 0.45 m out,
+#: 0.1495 m beyond its pipes; a canopy face lies about 0.12 m beyond the pipes, plus its
+#: jitter).
+_FLOOR_CHECK_BEYOND_PIPES_M = 0.145
+
 
 @dataclass(frozen=True)
 class PerceptionParams:
@@ -30,6 +38,10 @@ class PerceptionParams:
             On rails whose pipes reach within 15 mm of it, the search starts 15 mm beyond the
             pipes' outer surface instead (``canopy_inner_m``).
         canopy_outer_m: outer lateral limit of that search band (m).
+        floor_check_m: open floor in front of the canopy is looked for this far or farther
+            from the rail centreline, clear of the working path's own floor strip (m); on rails
+            whose pipes' outer surface lies more than 0.305 m out, 0.145 m beyond it instead
+            (``floor_check_lat_m``).
 
     Search range:
         max_lateral_m: largest |lateral offset| of a rail pair that is looked for (m).
@@ -68,6 +80,7 @@ class PerceptionParams:
     geometry: RailGeometry = THESIS_RAIL_GEOMETRY
     canopy_clearance_m: float = 0.32
     canopy_outer_m: float = 1.10
+    floor_check_m: float = 0.45
 
     max_lateral_m: float = 0.60
     max_yaw: float = math.radians(8.0)
@@ -124,6 +137,24 @@ class PerceptionParams:
     @property
     def pipe_radius_m(self) -> float:
         return self.geometry.pipe_radius_m
+
+    @property
+    def pipe_outer_m(self) -> float:
+        """Lateral distance from the rail centreline to the pipes' outer surface (m)."""
+
+        return self.geometry.gauge_m / 2.0 + self.geometry.pipe_radius_m
+
+    @property
+    def canopy_inner_m(self) -> float:
+        """Where the canopy band beside the working path starts (m from the centreline)."""
+
+        return max(self.canopy_clearance_m, self.pipe_outer_m + _CANOPY_BEYOND_PIPES_M)
+
+    @property
+    def floor_check_lat_m(self) -> float:
+        """Where open floor in front of the canopy is looked for (m from the centreline)."""
+
+        return max(self.floor_check_m, self.pipe_outer_m + _FLOOR_CHECK_BEYOND_PIPES_M)
 
     def sigma(self, z):  # type: ignore[no-untyped-def]
         """Depth noise (m) at optical depth ``z`` (m); works on floats and arrays."""

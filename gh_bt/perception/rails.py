@@ -27,6 +27,9 @@ from gh_bt.perception.pair_search import PairGuess
 from gh_bt.perception.params import PerceptionParams
 
 _TUKEY = 4.685
+#: Pipe diameters (m) between which :func:`fine_iterations` grows from 3 to 8.
+_THICK_PIPE_M = 0.051
+_THIN_PIPE_M = 0.030
 #: Largest correction of the pipe height relative to the fitted floor (m).
 _DH_MAX = 0.025
 #: How far (m) below lying on the fitted floor a pipe axis may be corrected to: the floor fit's
@@ -202,12 +205,30 @@ def _ray_coefficients(
     return coef
 
 
+def fine_iterations(params: PerceptionParams) -> int:
+    """Fine Gauss-Newton steps of the fit: 3 for pipes 51 mm across or thicker, up to 8 for
+    30 mm ones.
+
+    The fine steps use only the rays that pass near the model pipe, so a thinner pipe holds a
+    displaced model less firmly and the fit approaches its fixed point more slowly: on 30 mm
+    pipes three steps left the lateral offset at 6.4 mm RMSE where six gave 2.6 mm and eight
+    2.4 mm (simulator frames of the perception evaluation). The count grows linearly from the
+    thesis's 51 mm to 30 mm.
+    """
+
+    d = params.pipe_diameter_m
+    if d >= _THICK_PIPE_M:
+        return 3
+    share = (_THICK_PIPE_M - d) / (_THICK_PIPE_M - _THIN_PIPE_M)
+    return 3 + min(5, math.ceil(5.0 * share - 1e-9))
+
+
 def fit_pair_rays(
     pix: PipePixels,
     start: PairGuess | PairFit,
     params: PerceptionParams,
     *,
-    iterations: int = 3,
+    iterations: int | None = None,
     margin_m: float = 0.006,
 ) -> PairFit:
     """Refine the pair by comparing measured depth with the depth the model predicts per pixel.
@@ -220,14 +241,17 @@ def fit_pair_rays(
 
     From a coarse ``PairGuess`` one step on every third pixel with a wide noise scale (at
     least 2 cm, so a guess a few centimetres off still finds its pipes) comes first; only rays
-    that hit the model cylinders take part in a step. Then ``iterations`` fine steps on the
-    pixels whose ray passes within ``margin_m`` of the pipe's surface. Only rays that hit take
+    that hit the model cylinders take part in a step. Then ``iterations`` fine steps (by
+    default :func:`fine_iterations`) on the pixels whose ray passes within ``margin_m`` of the
+    pipe's surface. Only rays that hit take
     part, so the margin only has to cover how far the fine steps move the pipes (a few
     millimetres): 6 mm measured the same as 12 mm on the evaluation frames (lateral RMSE
     1.40 / 1.63 mm against 1.38 / 1.63 mm, seeds 7 / 11) with a sixth fewer pixels.
     """
 
     c, m = start.c, start.m
+    if iterations is None:
+        iterations = fine_iterations(params)
     dh = start.dh if isinstance(start, PairFit) else 0.0
     if isinstance(start, PairGuess):
         half = np.ascontiguousarray(pix.data[:, ::_WIDE_STRIDE])  # (strided rows compute slowly)

@@ -148,7 +148,7 @@ def roi_pixels(
 
     The ROI is the band of rows ``ref_row +/- roi_half_height_px`` (every second row and column),
     restricted to the pixels whose ray meets the nominal floor ``z = 0`` at least
-    ``canopy_clearance_m`` to the side of the robot's x axis: the floor beside the working path
+    ``canopy_inner_m`` to the side of the robot's x axis: the floor beside the working path
     where, past the aisle edge, the crop canopy stands. Its median depth falls as the canopy comes
     into it.
     """
@@ -162,7 +162,7 @@ def roi_pixels(
     with np.errstate(divide="ignore", invalid="ignore"):
         depth_floor = np.where(dz < -1e-6, -tz / dz, np.inf)
     y_floor = ty + depth_floor * ry[vv, uu]
-    sel = np.isfinite(depth_floor) & (np.abs(y_floor) >= params.canopy_clearance_m)
+    sel = np.isfinite(depth_floor) & (np.abs(y_floor) >= params.canopy_inner_m)
     if not sel.any():
         sel = np.ones_like(sel)
     return (vv[sel] * w + uu[sel]).astype(np.intp)

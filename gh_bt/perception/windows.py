@@ -4,7 +4,7 @@ A pipe axis is a straight 3-D line, so its pinhole image is a straight line too 
 row, the point of the axis a row sees follows in closed form: no projection of sample points
 and no interpolation. Rows are taken about evenly along the pipe (dense far away, sparse near,
 :func:`window_rows`), and a fixed number of columns per row across a window of the pipe's width
-plus a margin.
+plus a margin (widened for a camera close above the pipes, :data:`SLANT_DROP_M`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,16 @@ from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rails import DTYPE, DX, DX2, DY2, DZ, N_ROWS, SIGMA, PipePixels, Z
 from gh_bt.perception.tables import CameraTables
 
-__all__ = ["PipeWindows", "window_rows"]
+__all__ = ["SLANT_DROP_M", "PipeWindows", "window_rows"]
+
+#: A camera less than this (m) above the pipe centres sees the pipes at grazing angles: their
+#: images run more across the rows than down them, and a row's window of the pipe's width
+#: would cover only part of the pipe. For such a camera each row's window is widened, and its
+#: samples multiplied, by ``sqrt(1 + (du/dv)^2)`` (the pipe image's slope du/dv, capped at
+#: ``_SLANT_MAX``): what a row crosses of a strip of the pipe's width. The thesis's cameras
+#: stand 0.30-0.45 m above its pipe centres.
+SLANT_DROP_M = 0.25
+_SLANT_MAX = 6.0
 
 
 class PipeWindows:
@@ -46,6 +55,7 @@ class PipeWindows:
         self._win_rows_list = self._win_rows.tolist()
         self._rot = camera.mount.rotation
         self._trans = camera.mount.translation
+        self._slant = float(camera.mount.z) - params.pipe_height_m < SLANT_DROP_M
 
     def sample(
         self,
@@ -128,10 +138,22 @@ class PipeWindows:
         np.multiply(yn[n_l:], ux1[1], out=ur[n_l:])
         ur[n_l:] += ux0[1]
         # columns: a fixed number per row, spread over the pipe's width plus the margin
-        cstep = ((p.pipe_radius_m + p.fine_margin_m) * k.fx / self._half_k) / zr
+        kk = self._k
+        if self._slant:
+            # a line of image slope du/dv is sqrt(1 + (du/dv)^2) times as wide along a row
+            f = [min(math.sqrt(1.0 + (u1 / k.fy) ** 2), _SLANT_MAX) for u1 in ux1]
+            n_half = self._half_k * math.ceil(max(f))
+            kk = np.arange(-n_half, n_half + 1.0)
+            cstep = np.empty(rows.size)
+            cstep[:n_l] = f[0]
+            cstep[n_l:] = f[1]
+            cstep *= (p.pipe_radius_m + p.fine_margin_m) * k.fx / n_half
+            cstep /= zr
+        else:
+            cstep = ((p.pipe_radius_m + p.fine_margin_m) * k.fx / self._half_k) / zr
         np.ceil(cstep, out=cstep)
         np.maximum(cstep, 1.0, out=cstep)
-        cols = np.multiply.outer(cstep, self._k)
+        cols = np.multiply.outer(cstep, kk)
         cols += np.rint(ur)[:, None]
         ci = cols.astype(np.intp).ravel()
         flat = (rows * k.width)[:, None] + ci.reshape(cols.shape)
@@ -140,7 +162,7 @@ class PipeWindows:
         good = d != 0
         good &= ci.view(np.uintp) < k.width  # (negative columns wrap to huge values)
         good = np.flatnonzero(good)
-        n_l = int(np.searchsorted(good, n_l * self._k.size))
+        n_l = int(np.searchsorted(good, n_l * kk.size))
         data = np.empty((N_ROWS, good.size), DTYPE)
         tb = self.tables
         rays = data[DX : DZ + 1]
@@ -148,7 +170,7 @@ class PipeWindows:
             # pinhole: the optical ray of pixel (v, u) is (xn[u], yn[v], 1), no table gather
             opt = data[DX2 : DY2 + 1]  # scratch rows, filled by from_rays below
             np.take(self._xn32, ci[good], out=opt[0])
-            np.take(yn.astype(DTYPE), good // self._k.size, out=opt[1])
+            np.take(yn.astype(DTYPE), good // kk.size, out=opt[1])
             opt[2] = 1.0
             np.matmul(a_mat.T.astype(DTYPE), opt, out=rays)  # floor.rotation.T @ R_cam
         else:
