@@ -32,6 +32,7 @@ import dataclasses
 import math
 import uuid
 from abc import ABCMeta, abstractmethod
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -172,6 +173,20 @@ class MissionContext:
         if owner is None:
             return Board(py_trees.blackboard.Client(name=name, namespace=self.namespace))
         return Board(owner.attach_blackboard_client(name=name, namespace=self.namespace))
+
+    def release(self, behaviours: Iterable[py_trees.behaviour.Behaviour], *boards: Board) -> None:
+        """Unregister the clients of ``behaviours`` and ``boards`` and remove every key left in
+        this run's namespace: py_trees' blackboard is one per process, and a finished run must
+        not keep its frames there."""
+
+        store = py_trees.blackboard.Blackboard
+        clients = [c for b in behaviours for c in b.blackboards] + [b.client for b in boards]
+        for client in clients:
+            if client.unique_identifier in store.clients:
+                client.unregister(clear=True)
+        prefix = self.namespace + store.separator
+        for key in [k for k in store.storage if k.startswith(prefix)]:
+            store.unset(key)
 
     def emit(self, event: Event) -> None:
         """Record a mission event (rail started/done, aligned, recovery, ...), stamped with the

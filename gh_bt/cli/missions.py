@@ -58,18 +58,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def build_for_display(mission: Any) -> Any:
     """The mission's py_trees tree built on a manual clock (for show and the benchmark)."""
 
-    from gh_bt.behaviours.base import MissionContext
     from gh_bt.clock import ManualClock
     from gh_bt.description import RobotDescription
-    from gh_bt.executive import gains_for
 
-    ctx = MissionContext(
-        clock=ManualClock(),
-        description=RobotDescription.load(mission.robot),
-        layout=mission.layout,
-        params=mission.params,
-        gains=gains_for(mission),
-    )
+    ctx = mission.context(ManualClock(), RobotDescription.load(mission.robot))
     return mission.build(ctx)
 
 

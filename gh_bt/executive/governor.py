@@ -38,7 +38,6 @@ __all__ = ["SENSORS", "Decision", "Governor", "GovernorLimits", "stale_inputs"]
 
 #: The sensors whose age the governor checks, in the order it reports them.
 SENSORS: tuple[str, ...] = ("on_rail", "front_range", "depth")
-_AGE_SLACK_S = 1e-9
 
 
 @dataclass(frozen=True)
@@ -70,10 +69,11 @@ class GovernorLimits:
 
     def is_fresh(self, sensor: str, age_s: float) -> bool:
         """The one staleness rule: data is fresh while its age is at most the sensor's limit
-        (with 1 ns of slack for clock arithmetic). Everything that asks whether a reading may
-        still be used -- the governor, the executive's blackboard, the audit -- asks this."""
+        (no slack: an age that clock arithmetic puts a hair above the limit is stale, the safe
+        side). Everything that asks whether a reading may still be used -- the governor, the
+        executive's blackboard, the audit -- asks this."""
 
-        return age_s <= self.max_age_s(sensor) + _AGE_SLACK_S
+        return age_s <= self.max_age_s(sensor)
 
 
 @dataclass(frozen=True)

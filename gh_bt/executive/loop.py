@@ -1,18 +1,12 @@
 """The executive: ticks a mission tree on the robot's clock, with the safety governor in the loop.
 
-One tick (:meth:`Executive.step`), the way the thesis's ROS 2 graph flows (Fig. 2-21):
-
-1. read the sensors (``robot.read(depth=...)``: a depth frame only while a correction is
-   requested, at most at the running correction's ``frame_rate_hz``, by default
-   ``params.perception_rate_hz``) and publish them on the blackboard (``/on_rail``,
-   ``/front_range``, ...); a reading older than the governor's limit is published as None;
-2. run only the requested perception (``perception.measure(frame, want)``) on a frame that
-   :class:`~gh_bt.executive.frames.FrameCheck` accepts, and publish the ``/correction_result``;
-3. zero ``/velocity_command`` and tick the tree once;
-4. apply a wheel-set request; pass the command through the
-   :class:`~gh_bt.executive.governor.Governor`; send it to the robot;
-5. hand the :class:`~gh_bt.executive.observer.Tick` and the tick's mission events to the
-   observers (the rail records, the JSON log, the truth observer, live views).
+One tick (:meth:`Executive.step`), the way the thesis's ROS 2 graph flows (Fig. 2-21): read the
+sensors and publish them on the blackboard (a reading older than the governor's limit as None);
+answer the correction request (:mod:`gh_bt.executive.corrector`); zero ``/velocity_command`` and
+tick the tree once; apply a wheel-set request; pass the command through the
+:class:`~gh_bt.executive.governor.Governor` to the robot; hand the
+:class:`~gh_bt.executive.observer.Tick` and the tick's mission events to the observers (the rail
+records, the JSON log, the truth observer, live views).
 
 :meth:`Executive.run` repeats that at ``tick_rate_hz`` on ``robot.clock`` (the simulator's clock
 advances the world when slept on; the hardware's is the wall) until the tree succeeds or fails,
@@ -23,11 +17,10 @@ the tree halted and ``robot.stop()``. It returns a :class:`~gh_bt.executive.reco
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import IO, Any, Protocol
+from typing import IO, Any
 
 import py_trees
 from py_trees.common import Access, Status
@@ -43,33 +36,23 @@ from gh_bt.behaviours.base import (
     VELOCITY_COMMAND,
     WHEEL_SET,
     WHEEL_SET_REQUEST,
-    CorrectionResult,
     MissionContext,
 )
 from gh_bt.behaviours.events import RailDone, RailFailed, RailStarted
 from gh_bt.errors import GhBtError
-from gh_bt.executive.frames import FrameCheck
+from gh_bt.executive.corrector import Corrector, Perception
 from gh_bt.executive.governor import Governor, GovernorLimits, stale_inputs
 from gh_bt.executive.log import LogObserver
 from gh_bt.executive.observer import StatusChange, Tick, TickObserver, WheelChange
-from gh_bt.executive.record import RailBook, RunSummary
-from gh_bt.messages import ZERO_VELOCITY, BodyVelocity, Correction, DepthFrame, RailMeasurement
+from gh_bt.executive.record import RailBook, RunSummary, summarize
+from gh_bt.messages import ZERO_VELOCITY, BodyVelocity
 from gh_bt.robot import Robot
 from gh_bt.trees.mission import Mission
 from gh_bt.trees.nodes import ForEachRail, failure_reason
 
-__all__ = ["Executive", "Perception", "gains_for", "run_mission"]
+__all__ = ["Executive", "run_mission"]
 
 log = logging.getLogger(__name__)
-
-
-class Perception(Protocol):
-    """What the executive calls for a correction (``gh_bt.perception.RailPerception`` is one).
-
-    ``reads_pixels`` (default True when absent) says whether it reads the frame's pixels; the
-    executive checks the frames of those that do (:mod:`gh_bt.executive.frames`)."""
-
-    def measure(self, frame: DepthFrame, want: Correction | None = None) -> RailMeasurement: ...
 
 
 class Executive:
@@ -109,19 +92,11 @@ class Executive:
 
             perception = RailPerception(robot.camera)
         self.perception = perception
-        self.frames = FrameCheck(
-            robot.camera, enabled=bool(getattr(perception, "reads_pixels", True))
-        )
+        self.corrector = Corrector(perception, robot.camera)
         self.governor = Governor(
             robot.description, governor_limits, rail_length_m=mission.layout.rail_length_m
         )
-        self.ctx = ctx or MissionContext(
-            clock=self.clock,
-            description=robot.description,
-            layout=mission.layout,
-            params=mission.params,
-            gains=gains_for(mission),
-        )
+        self.ctx = ctx or mission.context(self.clock, robot.description)
         # the run's keys live in the context's namespace: other runs in this process do not
         # see them (see close())
         self.bb = self.ctx.board(None, "executive")
@@ -139,14 +114,9 @@ class Executive:
             self.observers.append(LogObserver(log))
         self.on_tick = on_tick
         self.ticks = 0
-        self.corrections = 0
-        self._seq = 0
-        self._last_frame: tuple[int, float] | None = None
         #: non-zero commands sent while a sensor the running actions need was stale (an audit
         #: of the governor from the data stamps; must stay 0)
         self.unsafe_commands = 0
-        self._depth_stamp: float | None = None
-        self._last_depth_t = -math.inf
         self.last_command = ZERO_VELOCITY
         self.last_reasons: tuple[str, ...] = ()
         self._stop_reason: str | None = None
@@ -155,22 +125,20 @@ class Executive:
         self._implicit_rail = not any(isinstance(n, ForEachRail) for n in self.nodes)
 
     @property
-    def rails(self) -> list[Any]:
-        """The :class:`~gh_bt.executive.record.RailRecord` of every rail of the layout."""
-
+    def rails(self) -> list[Any]:  # the RailRecord of every rail of the layout
         return self.book.rails
 
     @property
-    def current_rail(self) -> int | None:
-        """The rail being driven (0-based), None before the first."""
-
+    def current_rail(self) -> int | None:  # the rail being driven (0-based), None before
         return self.book.current_rail
 
     @property
-    def rejected_frames(self) -> dict[str, int]:
-        """Depth frames not used, by kind of rejection (:mod:`gh_bt.executive.frames`)."""
+    def rejected_frames(self) -> dict[str, int]:  # depth frames not used, by kind
+        return self.corrector.frames.rejected
 
-        return self.frames.rejected
+    @property
+    def corrections(self) -> int:  # correction results computed so far
+        return self.corrector.corrections
 
     # -- control ---------------------------------------------------------------------------
     def estop(self, reason: str = "e-stop") -> None:
@@ -190,11 +158,8 @@ class Executive:
         now = self.clock.now()
         bb = self.bb
         request = bb.get(CORRECTION_REQUEST)
-        period = 1.0 / self.ctx.frame_rate_hz(self.mission.params.perception_rate_hz)
-        want_depth = request is not None and now - self._last_depth_t >= period - 1e-9
-        if want_depth:
-            self._last_depth_t = now
-        snap = self.robot.read(depth=want_depth)
+        rate_hz = self.ctx.frame_rate_hz(self.mission.params.perception_rate_hz)
+        snap = self.robot.read(depth=self.corrector.wants_frame(request, now, rate_hz))
         # stale data is no data: behaviours see None once a reading is older than the
         # governor's limit (a LiDAR that stopped answering must not look like a stuck range)
         lim = self.governor.limits
@@ -203,25 +168,12 @@ class Executive:
         bb.set(ON_RAIL, snap.on_rail if fresh_rail else None)
         bb.set(FRONT_RANGE, snap.front_range_m if fresh_range else None)
         bb.set(WHEEL_SET, snap.wheel_set)
-        rejected, correction = None, None
-        frame = snap.depth if request is not None else None
-        if frame is not None:
-            rejected = self.frames.why_unusable(frame, self._last_frame)
-            if rejected is not None:
-                frame = None
-        if frame is not None:
-            key = (frame.seq, frame.stamp)
-            bb.set(DEPTH_IMAGE, frame)
-            if key != self._last_frame:
-                self._last_frame = key
-                m = self.perception.measure(frame, request)
-                self._seq += 1
-                self.corrections += 1
-                bb.set(CORRECTION_RESULT, CorrectionResult(request, m, self._seq, now))
-                self._depth_stamp = m.stamp
-                correction = (request, m)
-        elif request is None:
-            self._depth_stamp = None
+        answer = self.corrector.answer(request, snap.depth, now)
+        if answer.frame is not None:
+            bb.set(DEPTH_IMAGE, answer.frame)
+        if answer.result is not None:
+            bb.set(CORRECTION_RESULT, answer.result)
+        depth_stamp = self.corrector.depth_stamp
         bb.set(VELOCITY_COMMAND, ZERO_VELOCITY)
         self.root.tick_once()
         self.ticks += 1
@@ -233,12 +185,12 @@ class Executive:
             command,
             snap,
             needs=needs,
-            depth_stamp=self._depth_stamp,
+            depth_stamp=depth_stamp,
             tree_failed=status == Status.FAILURE,
             now=now,
         )
         sent, reasons = decision.command, decision.reasons
-        stale = stale_inputs(snap, needs, self._depth_stamp, now, lim)
+        stale = stale_inputs(snap, needs, depth_stamp, now, lim)
         if stale and not sent.is_zero:
             self.unsafe_commands += 1
             log.error("unsafe command %s sent on stale %s", sent, ", ".join(s[0] for s in stale))
@@ -253,8 +205,8 @@ class Executive:
         tick = Tick(
             t=now,
             snapshot=snap,
-            frame_rejected=rejected,
-            correction=correction,
+            frame_rejected=answer.rejected,
+            correction=None if answer.result is None else (request, answer.result.measurement),
             wheels=wheels,
             status_changes=self._status_changes(),
             requested=command if isinstance(command, BodyVelocity) else None,
@@ -342,9 +294,8 @@ class Executive:
                 else:
                     self.ctx.emit(RailFailed(rail=0, reason=reason))
             self._shutdown()
-        summary = self._summary(
-            status_text, reason, self.clock.now() - t0, time.perf_counter() - wall0
-        )
+        summary = summarize(self, status_text, reason, self.clock.now() - t0)
+        summary.wall_time_s = time.perf_counter() - wall0
         summary.cpu_time_s = time.process_time() - cpu0
         for obs in self.observers:
             obs.on_end(self, summary)
@@ -352,21 +303,10 @@ class Executive:
         return summary
 
     def close(self) -> None:
-        """Take the run's keys off the blackboard (py_trees' blackboard is one per process):
-        every client of the tree and the executive's own is unregistered. :meth:`run` calls it
-        at the end; after it the executive cannot tick again."""
+        """Take the run's keys off the process's blackboard (:meth:`run` does it at the end;
+        after it the executive cannot tick again)."""
 
-        bb = py_trees.blackboard
-        for node in self.nodes:
-            for client in node.blackboards:
-                if client.unique_identifier in bb.Blackboard.clients:
-                    client.unregister(clear=True)
-        client = self.bb.client
-        if client.unique_identifier in bb.Blackboard.clients:
-            client.unregister(clear=True)
-        prefix = self.ctx.namespace + bb.Blackboard.separator
-        for key in [k for k in bb.Blackboard.storage if k.startswith(prefix)]:
-            bb.Blackboard.unset(key)
+        self.ctx.release(self.nodes, self.bb)
 
     def _shutdown(self) -> None:
         try:
@@ -380,37 +320,6 @@ class Executive:
             log.exception("robot.stop() raised")
         self.last_command = ZERO_VELOCITY
         self._hand_out_events()
-
-    def _summary(self, status: str, reason: str, sim_s: float, wall_s: float) -> RunSummary:
-        return RunSummary(
-            mission=self.mission.name,
-            status=status,
-            reason=reason,
-            rails_total=self.mission.layout.rails,
-            rails_done=self.book.done,
-            sim_time_s=sim_s,
-            wall_time_s=wall_s,
-            ticks=self.ticks,
-            controller=self.mission.params.controller,
-            rails=self.book.rails,
-            interventions=dict(self.governor.counts),
-            corrections=self.corrections,
-            unsafe_commands=self.unsafe_commands,
-            rejected_frames=dict(self.frames.rejected),
-        )
-
-
-def gains_for(mission: Mission) -> Any:
-    """The tuned PID gains the mission uses (None when no node runs the PID controller)."""
-
-    uses_pid = mission.params.controller == "pid" or any(
-        n.options.get("controller") == "pid" for n in mission.tree.iterate()
-    )
-    if not uses_pid:
-        return None
-    from gh_bt.control.laws import load_gains
-
-    return load_gains(mission.params.gains, mission.source)
 
 
 def run_mission(

@@ -22,7 +22,7 @@ from gh_bt.behaviours.events import (
 )
 from gh_bt.executive.observer import TickObserver
 
-__all__ = ["RailBook", "RailRecord", "RunSummary"]
+__all__ = ["RailBook", "RailRecord", "RunSummary", "summarize"]
 
 
 @dataclass
@@ -159,3 +159,26 @@ class RailBook(TickObserver):
             rec.entry_yaw_deg = self._last_yaw
         elif isinstance(event, RecoveryAttempt) and self.current_rail is not None:
             self.rails[self.current_rail].recoveries += 1
+
+
+def summarize(ex: Any, status: str, reason: str, sim_time_s: float) -> RunSummary:
+    """The summary of executive ``ex``'s run so far (``wall_time_s`` and ``cpu_time_s`` are
+    the caller's to set; observers add what they know at the end)."""
+
+    mission = ex.mission
+    return RunSummary(
+        mission=mission.name,
+        status=status,
+        reason=reason,
+        rails_total=mission.layout.rails,
+        rails_done=ex.book.done,
+        sim_time_s=sim_time_s,
+        wall_time_s=0.0,
+        ticks=ex.ticks,
+        controller=mission.params.controller,
+        rails=ex.book.rails,
+        interventions=dict(ex.governor.counts),
+        corrections=ex.corrections,
+        unsafe_commands=ex.unsafe_commands,
+        rejected_frames=dict(ex.rejected_frames),
+    )

@@ -13,7 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gh_bt.behaviours.base import MissionContext
+from gh_bt.clock import Clock
 from gh_bt.config import Section
+from gh_bt.description import RobotDescription
 from gh_bt.trees.build import build_tree
 from gh_bt.trees.kinds import NodeSpec
 from gh_bt.trees.model import MissionParams
@@ -96,6 +99,30 @@ class Mission:
         """A fresh py_trees tree for this mission, bound to the :class:`MissionContext`."""
 
         return build_tree(self.tree, ctx)
+
+    def gains(self) -> Any:
+        """The tuned PID gains the mission uses (None when no node runs the PID controller)."""
+
+        uses_pid = self.params.controller == "pid" or any(
+            n.options.get("controller") == "pid" for n in self.tree.iterate()
+        )
+        if not uses_pid:
+            return None
+        from gh_bt.control.laws import load_gains
+
+        return load_gains(self.params.gains, self.source)
+
+    def context(self, clock: Clock, description: RobotDescription) -> MissionContext:
+        """The services a tree of this mission needs (clock, robot, layout, parameters, gains),
+        in a blackboard namespace of its own."""
+
+        return MissionContext(
+            clock=clock,
+            description=description,
+            layout=self.layout,
+            params=self.params,
+            gains=self.gains(),
+        )
 
     def summary_line(self) -> str:
         lay = self.layout

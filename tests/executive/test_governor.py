@@ -89,7 +89,7 @@ def test_governor_has_no_fresh_range_no_forward_motion_on_the_rail():
 def test_one_staleness_rule_for_the_governor_the_blackboard_and_the_audit():
     lim = GovernorLimits()
     assert lim.is_fresh("on_rail", lim.on_rail_max_age_s)  # at the limit: still fresh
-    assert not lim.is_fresh("on_rail", lim.on_rail_max_age_s + 1e-6)
+    assert not lim.is_fresh("on_rail", lim.on_rail_max_age_s + 1e-12)
     snap = _snap(age=0.3)  # on-rail and range readings 0.3 s old
     stale = stale_inputs(snap, frozenset({"on_rail", "front_range", "depth"}), 9.9, 10.0, lim)
     assert [s[0] for s in stale] == ["on_rail", "front_range"]

@@ -76,7 +76,7 @@ def run(
         status = ex.step()
         t = robot.clock.now()
         snap = robot.read()  # the same clock time: what this tick's snapshot said
-        depth = ex._depth_stamp
+        depth = ex.corrector.depth_stamp
         ticks.append(
             Tick(
                 t,

@@ -65,14 +65,14 @@ def test_depth_fault_zeroes_the_correction_in_the_tick_the_frame_gets_too_old(fa
     stale = [
         k
         for k in ticks
-        if "depth" in k.needs and k.depth_age > LIM.depth_max_age_s and k.t > fault.start_s
+        if "depth" in k.needs and not LIM.is_fresh("depth", k.depth_age) and k.t > fault.start_s
     ]
     assert stale, "the fault never made the depth data stale"
     for k in stale:  # every tick on stale depth sends zero, with the reason logged
         assert k.sent.is_zero
         if not k.requested.is_zero:
             assert any(r.startswith("stale depth") for r in k.reasons)
-    i = _first(ticks, lambda k: k.t > fault.start_s and k.depth_age > LIM.depth_max_age_s)
+    i = _first(ticks, lambda k: k.t > fault.start_s and not LIM.is_fresh("depth", k.depth_age))
     assert ticks[i].sent.is_zero and not ticks[i - 1].sent.is_zero  # moving, then zero at once
     assert ticks[i].t < fault.start_s + LIM.depth_max_age_s + 0.2  # noticed within a tick or two
     assert ticks[-1].status is Status.SUCCESS  # it recovered once fresh frames came back
@@ -118,12 +118,16 @@ def test_proximity_flicker_does_not_end_the_traverse():
 def test_lidar_timeout_zeroes_in_the_tick_the_range_gets_too_old():
     robot = sim_robot(Fault("lidar_timeout", start_s=3.0, duration_s=2.0), on_rail=True)
     h, ticks = run(RETRIED_TRAVERSE, robot, 60.0)
-    i = _first(ticks, lambda k: k.range_age > LIM.front_range_max_age_s)
+    i = _first(ticks, lambda k: not LIM.is_fresh("front_range", k.range_age))
     assert 3.0 + LIM.front_range_max_age_s <= ticks[i].t <= 3.0 + LIM.front_range_max_age_s + 0.06
     assert not ticks[i - 1].sent.is_zero and ticks[i].sent.is_zero
-    assert any(r.startswith("stale front_range") for r in ticks[i].reasons)
+    # one staleness rule: in that tick the tree already sees no range, and where it still asks
+    # for motion the governor zeroes it with the reason
+    assert ticks[i].requested.is_zero or any(
+        r.startswith("stale front_range") for r in ticks[i].reasons
+    )
     for k in ticks:
-        if k.range_age > LIM.front_range_max_age_s:
+        if not LIM.is_fresh("front_range", k.range_age):
             assert k.sent.is_zero
     # stopped while blind: at rest before the LiDAR came back
     blind_end = _first(ticks, lambda k: k.t >= 4.9)

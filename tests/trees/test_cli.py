@@ -93,8 +93,8 @@ def test_run_refuses_bad_arguments_with_exit_2(capsys, args):
 def test_live_view_redraws_the_tree_on_a_terminal_and_prints_progress_otherwise():
     import io
 
-    from gh_bt.executive import Executive
     from gh_bt.cli.run import LiveView
+    from gh_bt.executive import Executive
     from gh_bt.testing import FakePerception, FakeRobot
     from gh_bt.trees import loads_mission
 
