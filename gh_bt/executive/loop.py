@@ -97,8 +97,7 @@ class Executive:
             robot.description, governor_limits, rail_length_m=mission.layout.rail_length_m
         )
         self.ctx = ctx or mission.context(self.clock, robot.description)
-        # the run's keys live in the context's namespace: other runs in this process do not
-        # see them (see close())
+        # the run's keys, in the context's namespace (other runs do not see them; see close())
         self.bb = self.ctx.board(None, "executive")
         for key in BLACKBOARD_KEYS:
             self.bb.register_key(key, access=Access.WRITE)
