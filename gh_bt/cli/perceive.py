@@ -3,7 +3,7 @@
     gh-bt perceive FRAME.png [FRAME.png ...] --camera camera.yaml [--json]
 
 One result per image. With ``--json`` one JSON object per line with exactly the keys of
-:data:`JSON_KEYS` (null where not found); without it a table with the reason for anything not
+:data:`gh_bt.perception.report.MEASUREMENT_KEYS` (after ``file``) (null where not found); without it a table with the reason for anything not
 found. ``latency_ms`` is the perception step alone (decoding excluded).
 """
 
@@ -11,27 +11,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from gh_bt.messages import RailMeasurement
-
-JSON_KEYS = (
-    "file",
-    "rail_found",
-    "cx_px",
-    "cx_error_px",
-    "vx_px",
-    "vx_error_px",
-    "lateral_offset_m",
-    "yaw_deg",
-    "boundary_distance_m",
-    "roi_depth_m",
-    "latency_ms",
-)
 
 #: --correction: which correction to measure for (all: every figure)
 _CORRECTIONS = ("all", "x", "y", "yaw")
@@ -56,24 +41,12 @@ def register(subparsers: Any) -> None:
 
 
 def result_record(file: str, m: RailMeasurement, latency_s: float) -> dict[str, Any]:
-    """The JSON record of one measurement (keys :data:`JSON_KEYS`, None where not found)."""
+    """The JSON record of one measurement: ``file``, then the keys of
+    :data:`gh_bt.perception.report.MEASUREMENT_KEYS` (None where not found)."""
 
-    def r(v: float | None, nd: int) -> float | None:
-        return None if v is None else round(float(v), nd)
+    from gh_bt.perception.report import measurement_record
 
-    return {
-        "file": file,
-        "rail_found": bool(m.rail_found),
-        "cx_px": r(m.cx_px, 3),
-        "cx_error_px": r(m.cx_error_px, 3),
-        "vx_px": r(m.vx_px, 3),
-        "vx_error_px": r(m.vx_error_px, 3),
-        "lateral_offset_m": r(m.lateral_offset_m, 5),
-        "yaw_deg": None if m.yaw_rad is None else round(math.degrees(m.yaw_rad), 4),
-        "boundary_distance_m": r(m.boundary_distance_m, 4),
-        "roi_depth_m": r(m.roi_depth_m, 4),
-        "latency_ms": round(latency_s * 1e3, 3),
-    }
+    return {"file": file, **measurement_record(m, latency_s)}
 
 
 def _cell(v: Any, fmt: str) -> str:

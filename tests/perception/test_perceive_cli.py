@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 from gh_bt.cli import main
-from gh_bt.cli.perceive import JSON_KEYS
 from gh_bt.perception.image_io import write_depth_png
+from gh_bt.perception.report import MEASUREMENT_KEYS
 from tests.perception import scenes
 
+JSON_KEYS = ("file", *MEASUREMENT_KEYS)
 CAMERA_FILE = "gh_bt/data/cameras/d435i.yaml"
 
 
