@@ -9,13 +9,9 @@ in the order they were given; an observer only reads (it never commands the robo
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from gh_bt.messages import BodyVelocity, Correction, RailMeasurement, SensorSnapshot, WheelSet
-
-if TYPE_CHECKING:
-    from gh_bt.executive.loop import Executive
-    from gh_bt.executive.record import RunSummary
 
 __all__ = ["StatusChange", "Tick", "TickObserver", "WheelChange"]
 
@@ -66,17 +62,22 @@ class Tick:
 
 
 class TickObserver:
-    """Base of the executive's observers; every hook does nothing unless overridden."""
+    """Base of the executive's observers; every hook does nothing unless overridden.
 
-    def on_start(self, ex: Executive) -> None:
+    ``ex`` is the :class:`~gh_bt.executive.loop.Executive` (its ``mission``, ``robot``,
+    ``clock``, ``rails``, ``current_rail``, ...), ``summary`` its
+    :class:`~gh_bt.executive.record.RunSummary` (this module imports neither: they import it).
+    """
+
+    def on_start(self, ex: Any) -> None:
         """The run starts (before the first tick)."""
 
-    def on_tick(self, ex: Executive, tick: Tick) -> None:
+    def on_tick(self, ex: Any, tick: Tick) -> None:
         """A tick ended (before its events are handed out)."""
 
-    def on_event(self, ex: Executive, event: Any) -> None:
+    def on_event(self, ex: Any, event: Any) -> None:
         """A mission event (rail started, aligned, entered, ...), in the order emitted."""
 
-    def on_end(self, ex: Executive, summary: RunSummary) -> None:
+    def on_end(self, ex: Any, summary: Any) -> None:
         """The run ended: the robot is stopped and ``summary`` is complete but for what
         observers add (called in order, so a later observer sees what an earlier one added)."""

@@ -9,7 +9,7 @@ and scratch buffers are the renderer's); the textures come from :mod:`gh_bt.sim.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import cv2
 import numpy as np
@@ -26,9 +26,6 @@ from gh_bt.sim.texture import (
     RAIL_RES_M,
 )
 
-if TYPE_CHECKING:
-    from gh_bt.sim.render import _View
-
 __all__ = ["FLOOR_LEAF_RANGE_M", "RAIL_LEAF_LIFT_M", "Vegetation"]
 
 FLOOR_LEAF_RANGE_M = 3.0  # fallen leaves are drawn only this close (invisible beyond)
@@ -36,13 +33,16 @@ RAIL_LEAF_LIFT_M = 0.004
 
 
 class Vegetation:
-    """The canopy and the leaves, traced for :class:`~gh_bt.sim.render.DepthRenderer`."""
+    """The canopy and the leaves, traced for :class:`~gh_bt.sim.render.DepthRenderer`.
+
+    ``v`` in every method is the renderer's per-frame view of one pose (heading, camera origin).
+    """
 
     # the renderer's state these methods read (set in DepthRenderer.__init__)
     world: Any
     camera: Any
 
-    def _floor_leaf_mask(self, v: _View) -> None:
+    def _floor_leaf_mask(self, v: Any) -> None:
         """Fill ``self._fl_leaf`` (uint8 0/1, rows from ``_fl_row0``) with the floor texture
         seen through each pixel, for this pose.
 
@@ -108,7 +108,7 @@ class Vegetation:
 
     def _canopy(
         self,
-        v: _View,
+        v: Any,
         rows: slice,
         z: np.ndarray,
         dx: np.ndarray,
@@ -257,7 +257,7 @@ class Vegetation:
         np.fmin(t_hi, tf, out=t_hi)
         np.copyto(z, t_hi, where=enters)
 
-    def _rail_leaves(self, v: _View, zf: np.ndarray, idx: np.ndarray, pipe: np.ndarray) -> None:
+    def _rail_leaves(self, v: Any, zf: np.ndarray, idx: np.ndarray, pipe: np.ndarray) -> None:
         """Leaves lying on a pipe: flat patches just above its top, wider than the pipe.
 
         ``idx``: candidate pixels, ``pipe``: the pipe of each (see :meth:`_pipe_candidates`)."""
