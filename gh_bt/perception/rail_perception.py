@@ -28,6 +28,8 @@ from gh_bt.geometry import RailGeometry
 from gh_bt.messages import Correction, DepthFrame, RailMeasurement
 from gh_bt.perception.boundary import estimate_boundary, roi_depth
 from gh_bt.perception.floor import FloorPlane, fit_floor
+from gh_bt.perception.geometry_check import SURVEY_HINT, disagreement, suspect
+from gh_bt.perception.geometry_fit import fit_pair_geometry
 from gh_bt.perception.pair_search import PairGuess, search_grid, search_pair
 from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rails import PairFit, fit_pair_rays
@@ -148,6 +150,7 @@ class RailPerception:
         first_why = ""
         best_conf = -1.0
         qx_min = 0.0
+        geometry_why = ""
         for guess in search_pair(qx, qy, h, sigma_up, p, grid=self._grid):
             if not tried:
                 tried = True
@@ -155,6 +158,9 @@ class RailPerception:
             fit, why = self._fit(depth, floor, guess, qx_min, ns)
             if why:
                 first_why = first_why or why
+                if why.endswith(SURVEY_HINT):  # the frame shows another geometry: no rail
+                    geometry_why = why
+                    break
                 continue
             assert fit is not None
             conf = self._confidence(fit)
@@ -170,7 +176,7 @@ class RailPerception:
                 pair_ok = False
                 first_why = f"rail pair too uncertain (confidence {best_conf:.2f})"
             if not pair_ok and need_rail:
-                reasons.append(first_why)
+                reasons.append(geometry_why or first_why)
         if pair_ok and need_rail:
             assert pair is not None
             fields.update(self._rail_fields(floor, pair, want, best_conf))
@@ -220,6 +226,8 @@ class RailPerception:
                 return fit, f"{name} pipe candidate is not a ridge (something tall stands on it)"
         if abs(fit.c) > p.max_lateral_m + 0.05 or abs(fit.m) > math.tan(p.max_yaw) + 0.02:
             return fit, "rail pair outside the search range"
+        if suspect(fit):  # does the frame show the site's geometry? (docs: geometry_check)
+            return fit, disagreement(fit_pair_geometry(pix, fit, p), fit, p)
         return fit, ""
 
     def _confidence(self, fit: PairFit) -> float:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gh_bt.perception.geometry_step import NO_STEP, GeometryStep, linear_geometry_step
 from gh_bt.perception.lsq import solve3
 from gh_bt.perception.pair_search import PairGuess
 from gh_bt.perception.params import PerceptionParams
@@ -36,6 +37,8 @@ _DH_MAX = 0.025
 #: own error. Without this bound a pipe that lies on the floor could be fitted half sunk into it,
 #: where a cylinder's top matches the floor itself.
 _FLOOR_SINK_M = 0.005
+#: Weight of the prior that holds the height correction near 0 (1 / (2 cm)^2).
+_PRIOR_DH = 1.0 / (0.02**2)
 #: Pipes whose lowest point is less than this above the floor (m; the thesis's: 7.5 cm) are
 #: fitted only on the rays whose hit is distinguishable from the floor behind it: the floor
 #: lies more than the Tukey scale behind the hit along the ray. Elsewhere the floor looks like
@@ -75,6 +78,9 @@ class PairFit:
     dh: float
     pipes: tuple[PipeStats, PipeStats]
     iterations: int
+    #: the geometry the fit's last evaluation points to: one Gauss-Newton step with the gauge,
+    #: the radius and the height free (:func:`~.geometry_step.linear_geometry_step`)
+    free_step: GeometryStep = NO_STEP
 
 
 #: Rows of :attr:`PipePixels.data`: the first ``N_MONO`` are the monomials of the ray-cylinder
@@ -261,9 +267,26 @@ def fit_pair_rays(
         c, m, dh, _, _ = _gauss_newton(pix.origin, half, c, m, dh, params, 1, True)
     near = _near_pipes(pix, c, m, dh, params.pipe_radius_m + margin_m, params)
     pts = pix.take(near)
-    c, m, dh, it, (ok, e, w, px) = _gauss_newton(pts.origin, pts.data, c, m, dh, params,
-                                                 iterations, False)  # fmt: skip
-    raised = _raised_fractions(pix, c, m, dh, params)
+    c, m, dh, it, (ok, e, w, px, rows, sq) = _gauss_newton(
+        pts.origin, pts.data, c, m, dh, params, iterations, False
+    )
+    raised = raised_fractions(pix, c, m, dh, params)
+    stats = pipe_stats(pts, ok, e, w, px, raised)
+    free = linear_geometry_step(rows, sq, e, w, pts.split, m, dh, params.pipe_radius_m, _PRIOR_DH)
+    return PairFit(c, m, dh, stats, it, free)
+
+
+def pipe_stats(
+    pts: PipePixels,
+    ok: np.ndarray,
+    e: np.ndarray,
+    w: np.ndarray,
+    px: np.ndarray,
+    raised: tuple[float, float],
+) -> tuple[PipeStats, PipeStats]:
+    """Per pipe (left, right) the support of a fit from its last evaluation on ``pts``: hits
+    ``ok``, residuals ``e`` (m), weights ``w``, hit x ``px`` (m), and the raised fractions."""
+
     sigma = pts.data[SIGMA]
     r2 = e / sigma
     inlier = w > 0.0
@@ -291,7 +314,7 @@ def fit_pair_rays(
         else:
             extent, rms = 0.0, float("inf")
         stats.append(PipeStats(n, extent, rms, raised[k], agree))
-    return PairFit(c, m, dh, (stats[0], stats[1]), it)
+    return stats[0], stats[1]
 
 
 def _near_pipes(
@@ -319,8 +342,9 @@ def _gauss_newton(
     """Gauss-Newton iterations of the ray-cylinder fit on :class:`PipePixels` data rows.
 
     Returns (c, m, dh, iterations run, state) with the state of the last evaluation: per pixel
-    whether its ray hits its cylinder, the residual ``z - predicted`` (m), the weight, and the
-    hit point's floor-frame x (m). The Tukey scale is the data's ``INV_TK`` row.
+    whether its ray hits its cylinder, the residual ``z - predicted`` (m), the weight, the
+    hit point's floor-frame x (m), the rows ``(U, W, T U) / sq`` and ``sq`` (see below). The
+    Tukey scale is the data's ``INV_TK`` row.
 
     The predicted depth is the nearer root ``lam = (-b - sqrt(a r^2 - cr^2)) / a`` of the
     ray-circle equation (:func:`_ray_coefficients`). Fine steps after the first are scaled by
@@ -343,7 +367,7 @@ def _gauss_newton(
     n = z.size
     r = params.pipe_radius_m
     ox = float(origin[0])
-    prior_dh = 1.0 / (0.02**2)
+    prior_dh = _PRIOR_DH
     dh_lo = max(-_DH_MAX, r - params.pipe_height_m - _FLOOR_SINK_M)
     low = params.pipe_height_m - r < _LOW_PIPE_M
     # work rows, reused every iteration (no temporaries); t is scratch
@@ -417,10 +441,10 @@ def _gauss_newton(
             break
     px = lam * dx
     px += ox
-    return c, m, dh, it, (ok, e, w, px)
+    return c, m, dh, it, (ok, e, w, px, jac[1:4], sq)
 
 
-def _raised_fractions(
+def raised_fractions(
     pix: PipePixels, c: float, m: float, dh: float, params: PerceptionParams
 ) -> tuple[float, float]:
     """Per pipe (left, right): share of the points over its footprint that stand well above it.

@@ -1,0 +1,125 @@
+"""Does a frame show the site's rail geometry? The check that keeps a wrong one from a result.
+
+Perception is told the site's rail (gauge, pipe diameter, pipe-centre height). Told a wrong
+one, its fit can still latch on: one pipe matched near, the other far, the pair twisted, and a
+lateral offset centimetres off. Two checks stop that:
+
+* every accepted pair says which geometry it points to: the first step of a fit with the
+  geometry free, from the fit's last evaluation (:attr:`~.rails.PairFit.free_step`,
+  :mod:`~.geometry_step`). Where that step is larger than the right geometry gives
+  (:func:`suspect`), the pair is fitted again with its geometry free
+  (:func:`~.geometry_fit.fit_pair_geometry`); when the frame's geometry differs from the
+  site's by more than it can be measured to (:func:`disagreement`), the rail is not reported
+  and the reason says what the frame shows;
+* where the configured search finds nothing, the survey's search without a prior on the
+  geometry looks once (:func:`gh_bt.perception.survey.find_pair`); a pair it finds gives the
+  reason in the same words.
+"""
+
+from __future__ import annotations
+
+from gh_bt.geometry import RailGeometry
+from gh_bt.perception.geometry_fit import GeometryFit
+from gh_bt.perception.params import PerceptionParams
+from gh_bt.perception.rails import PairFit
+
+__all__ = [
+    "DIAMETER_TOLERANCE_M",
+    "GAUGE_TOLERANCE_M",
+    "HEIGHT_TOLERANCE_M",
+    "LATERAL_TOLERANCE_M",
+    "SURVEY_HINT",
+    "describe",
+    "disagreement",
+    "suspect",
+]
+
+#: A frame's geometry differs from the site's when it is off by more than this and more than
+#: three of its standard errors (m). Smaller errors of the site's geometry move the lateral
+#: offset by less than 10 mm (simulator frames of the perception evaluation: gauge 3 mm off,
+#: at most 8 mm; diameter 3 mm, 10 mm; height 10 mm, 9 mm).
+GAUGE_TOLERANCE_M = 0.004
+DIAMETER_TOLERANCE_M = 0.006
+HEIGHT_TOLERANCE_M = 0.015
+#: A pair is fitted again with its geometry free when the first free step from it
+#: (:attr:`~.rails.PairFit.free_step`) moves the gauge, diameter or height by more than these
+#: (m; the height counted with the fit's own correction), or any by more than ``_SUSPECT_Z``
+#: standard errors. On the right geometry the step stays under 1.7 mm in gauge, its z under
+#: 2.5 (simulator frames of four sites); a gauge 5 mm off moves it 3-4 mm, z 4.6 or more.
+_SUSPECT_GAUGE_M = 0.002
+_SUSPECT_DIAMETER_M = 0.003
+_SUSPECT_HEIGHT_M = 0.012
+_SUSPECT_OFFSET_M = 0.005
+_SUSPECT_Z = 3.0
+#: A pair whose lateral offset moves by more than this (m) when fitted with its geometry free
+#: is not reported even where the free geometry is within the tolerances: its position
+#: depends on a geometry the frame does not quite show.
+LATERAL_TOLERANCE_M = 0.008
+#: How every reason that blames the site's geometry ends.
+SURVEY_HINT = "run gh-bt survey"
+
+
+def suspect(fit: PairFit) -> bool:
+    """The fixed-geometry fit points to another geometry (cheap: from the fit itself)."""
+
+    st = fit.free_step
+    return (
+        abs(st.gauge) > _SUSPECT_GAUGE_M
+        or abs(st.diameter) > _SUSPECT_DIAMETER_M
+        or abs(fit.dh + st.height) > _SUSPECT_HEIGHT_M
+        or abs(st.offset) > _SUSPECT_OFFSET_M
+        or abs(st.offset) > _SUSPECT_Z * st.sd_offset
+        or abs(st.gauge) > _SUSPECT_Z * st.sd_gauge
+        or abs(st.diameter) > _SUSPECT_Z * st.sd_diameter
+        or abs(st.height) > _SUSPECT_Z * st.sd_height
+    )
+
+
+def disagreement(seen: GeometryFit, fit: PairFit, params: PerceptionParams) -> str:
+    """The reason not to report the rail of ``fit`` when ``seen`` (the same pair fitted with
+    its geometry free) differs from the site's geometry by more than the tolerances (and three
+    of its standard errors), or by more than half of that and puts the pair more than
+    :data:`LATERAL_TOLERANCE_M` (and three standard errors) elsewhere; "" when they agree."""
+
+    site = params.geometry
+    got = seen.geometry
+    sd_g, sd_d, sd_h = seen.std_m
+    off = {
+        "gauge": abs(got.gauge_m - site.gauge_m) / max(GAUGE_TOLERANCE_M, 3.0 * sd_g),
+        "height": abs(got.pipe_height_m - site.pipe_height_m) / max(HEIGHT_TOLERANCE_M, 3.0 * sd_h),
+        "diameter": abs(got.pipe_diameter_m - site.pipe_diameter_m)
+        / max(DIAMETER_TOLERANCE_M, 3.0 * sd_d),
+    }
+    worst = max(off, key=off.__getitem__)
+    moved = abs(seen.c - fit.c) > max(LATERAL_TOLERANCE_M, 3.0 * seen.sd_c)
+    if off[worst] > 1.0 or (moved and off[worst] > 0.5):
+        return describe(got, site, worst)
+    return ""
+
+
+def _metres(a: float, b: float) -> tuple[str, str]:
+    """Both values in metres, to the centimetre when they differ by 15 mm or more, else to
+    the millimetre."""
+
+    nd = 2 if abs(a - b) >= 0.015 else 3
+    return f"{a:.{nd}f}", f"{b:.{nd}f}"
+
+
+def describe(seen: RailGeometry, site: RailGeometry, what: str) -> str:
+    """What the frame shows against what the site file says, for ``what`` in gauge, height,
+    diameter: e.g. "a pipe pair 0.60 m apart, the site file says 0.55 m: run gh-bt survey"."""
+
+    if what == "gauge":
+        a, b = _metres(seen.gauge_m, site.gauge_m)
+        text = f"a pipe pair {a} m apart, the site file says {b} m"
+    elif what == "height":
+        a, b = _metres(seen.pipe_height_m, site.pipe_height_m)
+        text = f"pipe centres {a} m above the floor, the site file says {b} m"
+    elif what == "diameter":
+        text = (
+            f"pipes {1e3 * seen.pipe_diameter_m:.0f} mm across, the site file says "
+            f"{1e3 * site.pipe_diameter_m:.0f} mm"
+        )
+    else:
+        raise ValueError(f"unknown geometry quantity {what!r}")
+    return f"{text}: {SURVEY_HINT}"

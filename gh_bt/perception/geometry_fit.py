@@ -1,0 +1,238 @@
+"""The two-cylinder fit with the rail's geometry free: gauge, pipe radius and pipe height.
+
+:func:`gh_bt.perception.rails.fit_pair_rays` fits a pair of pipes whose gauge, radius and
+height are known, and only the pair's position (``c``, ``m``) and a small height correction
+are free. :func:`fit_pair_geometry` starts from such a fit and frees the geometry too: the
+same per-pixel model (each pixel's ray meets its pipe's cylinder; the measured optical depth is
+compared with the depth of the hit, :func:`gh_bt.perception.rails._ray_coefficients`), the same
+Tukey weights and the same support statistics, with two more unknowns. The survey measures a
+site's geometry with it, and perception checks with it whether a frame agrees with the
+configured geometry.
+
+Derivatives of the predicted depth ``lam`` at the hit (``U``, ``W``, ``T`` and ``sq`` as in
+:func:`gh_bt.perception.rails._gauss_newton`, ``s = sqrt(1 + m^2)``)::
+
+    d lam / d c      = -U / (s sq)          d lam / d m = -T U / (s sq)
+    d lam / d height = -W / sq              d lam / d r = -r / sq
+    d lam / d gauge  = -+U / (2 sq)         (- for the left pipe, + for the right one)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gh_bt.geometry import RailGeometry
+from gh_bt.perception.params import PerceptionParams
+from gh_bt.perception.rails import (
+    _LOW_PIPE_M,
+    AR2,
+    ARG,
+    BN,
+    CR,
+    DT,
+    DU,
+    DX,
+    DZ,
+    DZR,
+    HG,
+    HGDX,
+    HGDZ,
+    INV_TK,
+    INV_VAR,
+    N_MONO,
+    TC,
+    U0,
+    W0,
+    A,
+    PairFit,
+    PipePixels,
+    PipeStats,
+    Z,
+    _near_pipes,
+    _ray_coefficients,
+    pipe_stats,
+    raised_fractions,
+)
+
+__all__ = ["GeometryFit", "fit_pair_geometry"]
+
+#: Limits of the free geometry (m): a little wider than the accepted ranges, so that a value
+#: at a range's end is measured, not clamped.
+_GAUGE_LIMITS = (0.36, 0.74)
+_RADIUS_LIMITS = (0.012, 0.045)
+_HEIGHT_MAX = 0.36
+#: Weak priors (m) towards the start: they only keep the normal equations well posed where a
+#: view says little about a parameter.
+_PRIOR_M = {"gauge": 0.05, "radius": 0.01, "height": 0.03}
+#: The normal equations' standard errors (times the residuals' RMS in noise units) are too
+#: small by this factor: on simulator frames of seven sites (255 fits with the right geometry
+#: as the start) the errors of gauge and diameter over them had a spread of 1.33 and 1.35.
+_SD_INFLATION = 1.5
+
+
+@dataclass(frozen=True)
+class GeometryFit:
+    """A pipe pair fitted with its geometry free (floor frame, m).
+
+    Attributes:
+        c, m: centreline offset at ``qx = 0`` and slope, as in :class:`~.rails.PairFit`.
+        geometry: the fitted gauge, pipe diameter and pipe-centre height above the fitted floor.
+        pipes: support of each pipe (left, right), as the fixed-geometry fit reports it.
+        std_m: standard errors of gauge, diameter and height (m), from the normal equations
+            (calibrated, ``_SD_INFLATION``).
+        rms_sigma: RMS of the inliers' residuals in units of their depth noise.
+        sd_c: standard error of ``c`` (m).
+    """
+
+    c: float
+    m: float
+    geometry: RailGeometry
+    pipes: tuple[PipeStats, PipeStats]
+    std_m: tuple[float, float, float]
+    rms_sigma: float
+    sd_c: float = math.inf
+
+
+def _set_gauge(data: np.ndarray, split: int, gauge_m: float) -> None:
+    """Rewrite the half-gauge rows of pixel data (``HG`` and its products) for ``gauge_m``."""
+
+    data[HG, :split] = gauge_m / 2.0
+    data[HG, split:] = -gauge_m / 2.0
+    np.multiply(data[DX : DZ + 1], data[HG], out=data[HGDX : HGDZ + 1])
+
+
+def fit_pair_geometry(
+    pix: PipePixels,
+    start: PairFit,
+    params: PerceptionParams,
+    *,
+    free_radius: bool = True,
+    rounds: int = 2,
+    iterations: int = 4,
+    margin_m: float = 0.010,
+) -> GeometryFit:
+    """Refine a fitted pair with its gauge, pipe height and (``free_radius``) radius free.
+
+    ``pix`` are the window pixels the fit ``start`` was made on (windows of ``params``'
+    geometry, whose margin covers a geometry a few centimetres off). Each of ``rounds`` rounds
+    takes the pixels whose rays pass within ``margin_m`` of the current model pipes and runs
+    ``iterations`` Gauss-Newton steps with Tukey weights on ``(z - predicted) / sigma``.
+    """
+
+    g = params.gauge_m
+    r = params.pipe_radius_m
+    h = params.pipe_height_m + start.dh
+    c, m = start.c, start.m
+    data = pix.data.copy()  # its half-gauge rows are rewritten as the gauge moves
+    origin = pix.origin
+    split = pix.split
+    g0, r0, h0 = g, r, h
+    n_par = 5 if free_radius else 4
+    prior = np.zeros(n_par)
+    prior[2] = 1.0 / _PRIOR_M["height"] ** 2
+    prior[3] = 1.0 / _PRIOR_M["gauge"] ** 2
+    if free_radius:
+        prior[4] = 1.0 / _PRIOR_M["radius"] ** 2
+    normal = np.eye(n_par)
+    state: tuple[np.ndarray, ...] = ()
+    pts = pix
+    for _ in range(rounds):
+        _set_gauge(data, split, g)
+        cur = params.with_geometry(RailGeometry(g, 2.0 * r, h))
+        full = PipePixels(origin, data, split)
+        pts = full.take(_near_pipes(full, c, m, 0.0, r + margin_m, cur))
+        d = np.array(pts.data, dtype=np.float64)
+        sign = np.where(np.arange(d.shape[1]) < pts.split, 1.0, -1.0)
+        for _ in range(iterations):
+            _set_gauge(d, pts.split, g)
+            state, jac = _evaluate(origin, d, c, m, h, r, params, sign, n_par)
+            ok, e, w, _ = state
+            jw = jac * w
+            normal = jw @ jac.T
+            rhs = jw @ e
+            normal[np.diag_indices(n_par)] += prior
+            rhs[2] -= prior[2] * (h - h0)
+            rhs[3] -= prior[3] * (g - g0)
+            if free_radius:
+                rhs[4] -= prior[4] * (r - r0)
+            try:
+                step = np.linalg.solve(normal, rhs)
+            except np.linalg.LinAlgError:
+                break
+            c += float(step[0])
+            m += float(step[1])
+            h = min(max(h + float(step[2]), r - 0.005), _HEIGHT_MAX)
+            g = min(max(g + float(step[3]), _GAUGE_LIMITS[0]), _GAUGE_LIMITS[1])
+            if free_radius:
+                r = min(max(r + float(step[4]), _RADIUS_LIMITS[0]), _RADIUS_LIMITS[1])
+    _set_gauge(d, pts.split, g)
+    cur = params.with_geometry(RailGeometry(g, 2.0 * r, h))
+    state, jac = _evaluate(origin, d, c, m, h, r, params, sign, n_par)
+    ok, e, w, px = state
+    final = PipePixels(origin, d.astype(pts.data.dtype), pts.split)
+    full = PipePixels(origin, data, split)
+    _set_gauge(data, split, g)
+    stats = pipe_stats(final, ok, e, w, px, raised_fractions(full, c, m, 0.0, cur))
+    norm = e * np.sqrt(d[INV_VAR])  # residuals in units of their depth noise
+    inl = (w > 0.0) & (np.abs(norm) < 2.5)
+    rms = math.sqrt(float(np.mean(norm[inl] ** 2))) if inl.any() else math.inf
+    try:
+        cov = np.linalg.inv((jac * w) @ jac.T + np.diag(prior))
+    except np.linalg.LinAlgError:
+        cov = np.full((n_par, n_par), np.inf)
+    scale = _SD_INFLATION * max(rms, 1.0)
+    sd_g = math.sqrt(max(cov[3, 3], 0.0)) * scale
+    sd_h = math.sqrt(max(cov[2, 2], 0.0)) * scale
+    sd_d = 2.0 * math.sqrt(max(cov[4, 4], 0.0)) * scale if free_radius else 0.0
+    sd_c = math.sqrt(max(cov[0, 0], 0.0)) * scale
+    return GeometryFit(c, m, RailGeometry(g, 2.0 * r, h), stats, (sd_g, sd_d, sd_h), rms, sd_c)
+
+
+def _evaluate(
+    origin: np.ndarray,
+    d: np.ndarray,
+    c: float,
+    m: float,
+    h: float,
+    r: float,
+    params: PerceptionParams,
+    sign: np.ndarray,
+    n_par: int,
+) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+    """The model's state on pixel data ``d`` (float64 rows) and its Jacobian rows: pipes of
+    radius ``r`` with their centres ``h`` above the floor.
+
+    Returns ((hit, residual, weight, hit x), jacobian (n_par, n)): the same hits, residuals
+    and Tukey weights as the fixed-geometry fit, and the derivatives of the predicted depth by
+    ``c, m, height, gauge`` (and ``radius`` when ``n_par`` is 5).
+    """
+
+    coef = _ray_coefficients(origin, c, m, h - params.pipe_height_m, r, params)
+    res = coef.astype(np.float64) @ d[:N_MONO]
+    a, arg, ar2, cr, bn = res[A], res[ARG], res[AR2], res[CR], res[BN]
+    cr2 = cr * cr
+    ok = (cr2 < arg) & (res[DZR] < 0.0)
+    sq = np.sqrt(np.maximum(ar2 - cr2, 1e-12))
+    lam = (bn - sq) / a
+    if h - r < _LOW_PIPE_M:  # as the fixed-geometry fit does
+        above = (res[W0] + lam * res[DZR] + h) * d[INV_TK] + res[DZR]
+        ok &= above > 0.0
+    e = d[Z] - lam
+    u = e * d[INV_TK]
+    w = np.maximum(1.0 - u * u, 0.0) ** 2 * d[INV_VAR] * ok
+    uu = res[U0] + lam * res[DU]
+    ww = res[W0] + lam * res[DZR]
+    tt = res[TC] + lam * res[DT]
+    inv_s = 1.0 / math.sqrt(1.0 + m * m)
+    jac = np.empty((n_par, d.shape[1]))
+    jac[0] = -inv_s * uu / sq
+    jac[1] = jac[0] * tt
+    jac[2] = -ww / sq
+    jac[3] = -0.5 * sign * uu / sq
+    if n_par == 5:
+        jac[4] = -r / sq
+    px = lam * d[DX] + float(origin[0])
+    return (ok, e, w, px), jac
