@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from gh_bt.errors import ConfigError, Location
-from gh_bt.evaluation.trials import CALIBRATION_CHOICES, MOUNT_ERROR_SIGMA_DEG
+from gh_bt.evaluation.options import CALIBRATION_CHOICES, MOUNT_ERROR_SIGMA_DEG
 
 __all__ = [
     "CONDITION_CHOICES",

@@ -30,8 +30,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
-from filterpy.kalman import KalmanFilter
 
 from gh_bt.camera import CameraModel
 from gh_bt.description import RobotDescription
@@ -131,6 +129,12 @@ class ErrorFilter:
         self.command_accel_std = (
             float(command_accel_std) if command_accel_std is not None else self.accel_std / 4.0
         )
+        # filterpy loads scipy.stats (about 2 s of CPU): imported when a filter is made, so
+        # reading a mission (gh-bt validate) does not pay for it.
+        from filterpy.common import Q_discrete_white_noise
+        from filterpy.kalman import KalmanFilter
+
+        self._white_noise = Q_discrete_white_noise
         kf = KalmanFilter(dim_x=2, dim_z=1)
         kf.H = np.array([[1.0, 0.0]])
         kf.R = np.array([[self.measurement_std**2]])
@@ -215,11 +219,11 @@ class ErrorFilter:
                 self.kf.F = np.array([[1.0, lag], [0.0, a]])
                 b = self.command_gain * float(command)
                 u = np.array([[(dt - lag) * b], [(1.0 - a) * b]])
-                self.kf.Q = Q_discrete_white_noise(dim=2, dt=dt, var=self.command_accel_std**2)
+                self.kf.Q = self._white_noise(dim=2, dt=dt, var=self.command_accel_std**2)
                 self.kf.predict(u=np.array([[1.0]]), B=u)
             else:
                 self.kf.F = np.array([[1.0, dt], [0.0, 1.0]])
-                self.kf.Q = Q_discrete_white_noise(dim=2, dt=dt, var=self.accel_std**2)
+                self.kf.Q = self._white_noise(dim=2, dt=dt, var=self.accel_std**2)
                 self.kf.predict()
             remaining -= dt
         self.stamp = float(stamp)

@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gh_bt.evaluation.options import CALIBRATION_CHOICES, MOUNT_ERROR_SIGMA_DEG
+
 _SIM_STREAM = 1
 _POSE_STREAM = 2
 _MOUNT_STREAM = 3
@@ -34,10 +36,6 @@ _CALIBRATION_STREAM = 4
 
 MAX_OFFSET_M = 0.15
 MAX_YAW_DEG = 3.0
-#: which controllers' robots are calibrated before their missions (``--camera-calibration``)
-CALIBRATION_CHOICES = ("pid", "all", "none")
-#: the as-built camera mount yaw error's sigma (deg), ``--mount-error-deg``
-MOUNT_ERROR_SIGMA_DEG = 1.0
 
 
 def name_code(name: str) -> int:
