@@ -5,6 +5,7 @@
     gh-bt run MISSION.yaml [--world W.yaml] [--condition day|night] [--seed N] [--log F.jsonl]
               [--plot F.png] [--json] [--controller pid|bangbang] [--robot sim|hardware]
               [--hardware HW.yaml] [--camera-bag FILE] [--time-limit S]
+              [--record RUN.mcap [--record-overlay on|off]] [--foxglove [HOST:]PORT]
 
 It exits 0 when the mission succeeded and 1 when it failed or was stopped (the summary says
 where and why); bad input exits 2 with one line on stderr (the CLI's contract).
@@ -50,6 +51,24 @@ def register(subparsers: Any) -> None:
     )
     run.add_argument("--time-limit", type=float, help="stop after this many seconds (robot clock)")
     run.add_argument("--no-live", action="store_true", help="no live tree view on a terminal")
+    run.add_argument(
+        "--record",
+        metavar="RUN.mcap",
+        help="record the run as an MCAP file (ROS 2 messages: depth frames, commands, tree, tf)",
+    )
+    run.add_argument(
+        "--record-overlay",
+        choices=("on", "off"),
+        default="on",
+        help="with --record: also record the perception overlay image (default on)",
+    )
+    run.add_argument(
+        "--foxglove",
+        nargs="?",
+        const="127.0.0.1:8765",
+        metavar="[HOST:]PORT",
+        help="serve the run live to the Foxglove app (default 127.0.0.1:8765)",
+    )
     run.set_defaults(func=cmd_run)
 
 
@@ -134,6 +153,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     if args.world is not None and not Path(args.world).exists():
         raise ConfigError("world file not found", Location(args.world))
+    address = _foxglove_address(args)  # a bad address is refused before anything moves
     robot = build_robot(
         RobotOptions(
             args.robot,
@@ -149,19 +169,24 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.json:
         tty = sys.stdout.isatty() and not args.no_live
         live = LiveView(sys.stdout if tty else sys.stderr, tty)
+    recorder = None
     try:
+        recorder = _recorder(args, robot, address)
         ex = Executive(
             mission,
             robot,
             log=args.log,
             on_tick=live,
-            observers=RunTruth.of(robot, path=bool(args.plot)),
+            observers=RunTruth.of(robot, path=bool(args.plot)) + _observers(recorder),
+            perception=_timed_perception(recorder, robot),
         )
         with _estop_on_sigterm(ex):
             summary = ex.run(args.time_limit)
         if live is not None and live.tty:
             live(ex, force=True)  # the final state of the tree
     finally:
+        if recorder is not None:
+            recorder.close()  # the file ends valid on every way out
         with contextlib.suppress(Exception):  # closing must not hide the run's result
             robot.close()
     if args.plot:
@@ -173,6 +198,46 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         print(format_summary(summary))
     return 0 if summary.ok else 1
+
+
+def _foxglove_address(args: argparse.Namespace) -> tuple[str, int] | None:
+    if args.foxglove is None:
+        return None
+    from gh_bt.recording.live import parse_address
+
+    return parse_address(args.foxglove)
+
+
+def _recorder(args: argparse.Namespace, robot: Any, address: tuple[str, int] | None) -> Any:
+    """The recorder of ``--record`` / ``--foxglove`` (None without them); the simulator's true
+    pose goes to it for ``world -> base_link_true``."""
+
+    if args.record is None and address is None:
+        return None
+    from gh_bt.recording.recorder import build_recorder
+
+    truth = getattr(robot, "truth", None)
+    return build_recorder(
+        args.record,
+        overlay=args.record_overlay == "on",
+        foxglove=address,
+        true_pose=None if truth is None else (lambda: truth.pose),
+    )
+
+
+def _observers(recorder: Any) -> list[Any]:
+    return [] if recorder is None else [recorder]
+
+
+def _timed_perception(recorder: Any, robot: Any) -> Any:
+    """The executive's default perception, timed for the recorded ``latency_ms``."""
+
+    if recorder is None:
+        return None
+    from gh_bt.perception.rail_perception import RailPerception
+    from gh_bt.recording.recorder import TimedPerception
+
+    return TimedPerception(RailPerception(robot.camera))
 
 
 def format_summary(s: Any) -> str:
