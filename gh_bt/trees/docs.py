@@ -104,7 +104,7 @@ def registry_markdown() -> str:
         "|---|---|",
         "| `name` | mission name (default: the file name) |",
         "| `description` | free text |",
-        "| `layout` | `rails`, `rail_pitch_m`, `rail_length_m`, `next_rail: left\\|right` (required); the simulator builds its world from it unless `--world` is given |",
+        "| `layout` | `rails`, `rail_pitch_m`, `rail_length_m`, `next_rail: left\\|right` (required; `next_rail` may be left out with one rail); the simulator builds its world from it unless `--world` is given |",
         "| `robot` | robot description: built-in name (`thesis`, the default) or a path |",
         "| `world` | optional simulator world file (path relative to the mission) |",
         "| `params` | mission-wide parameters (below); behaviours inherit their defaults from them |",

@@ -48,10 +48,24 @@ class Layout:
 
     @staticmethod
     def from_section(sec: Section) -> Layout:
+        """The ``layout:`` section. ``next_rail`` may be left out only with one rail: on a
+        greenhouse whose next rail is on the right, a default would drive the wrong way."""
+
+        rails = sec.integer("rails", min=1, max=1000)
+        pitch = sec.number("rail_pitch_m", min=0.5, max=10.0, unit="m")
+        length = sec.number("rail_length_m", min=1.0, max=500.0, unit="m")
+        if rails > 1 and not sec.has("next_rail"):
+            sec.raw("next_rail", None)
+            sec.finish()  # a misspelt next_rail explains the missing one better
+            raise sec.error(
+                "next_rail",
+                f"missing required field 'next_rail' (with {rails} rails, the side on which the "
+                "next rail lies, seen from the robot facing the rails: left or right)",
+            )
         layout = Layout(
-            rails=sec.integer("rails", min=1, max=1000),
-            rail_pitch_m=sec.number("rail_pitch_m", min=0.5, max=10.0, unit="m"),
-            rail_length_m=sec.number("rail_length_m", min=1.0, max=500.0, unit="m"),
+            rails=rails,
+            rail_pitch_m=pitch,
+            rail_length_m=length,
             next_rail=sec.string("next_rail", "left", choices=("left", "right")),
         )
         sec.finish()

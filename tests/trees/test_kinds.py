@@ -57,7 +57,7 @@ def _node(kind: NodeKind, with_options: bool, drop: str = "", slots: bool = True
 
 
 def _load(node: str):
-    layout = "layout: {rails: 2, rail_pitch_m: 1.6, rail_length_m: 10}"
+    layout = "layout: {rails: 2, rail_pitch_m: 1.6, rail_length_m: 10, next_rail: left}"
     return loads_mission(f"{layout}\ntree: {node}\n", "m.yaml")
 
 

@@ -16,7 +16,7 @@ from gh_bt.yamlio import load_yaml
 MISSIONS = sorted((Path(__file__).resolve().parents[2] / "missions").glob("*.yaml"))
 
 GOOD = """\
-layout: {rails: 2, rail_pitch_m: 1.6, rail_length_m: 20}
+layout: {rails: 2, rail_pitch_m: 1.6, rail_length_m: 20, next_rail: left}
 params: {controller: bangbang}
 subtrees:
   change_rail:
@@ -69,7 +69,7 @@ def test_missions_directory_has_the_four_missions():
 
 def _mission(tree: str, extra: str = "") -> str:
     return (
-        "layout: {rails: 2, rail_pitch_m: 1.6, rail_length_m: 20}\n"
+        "layout: {rails: 2, rail_pitch_m: 1.6, rail_length_m: 20, next_rail: left}\n"
         + extra
         + "tree:\n"
         + textwrap.indent(textwrap.dedent(tree), "  ")
