@@ -9,6 +9,10 @@ from :class:`RobotOptions`, whose ``kind`` picks the builder in :data:`ROBOT_KIN
   the mission's ``robot:``, else the thesis robot.
 * ``hardware``: the real robot of a hardware file (:class:`gh_bt.drivers.hardware.HardwareRobot`);
   ``camera_bag`` plays a RealSense recording instead of the live camera.
+* ``ros2``: any robot whose ROS 2 drivers speak the thesis's topics
+  (:class:`gh_bt.ros2.robot.Ros2Robot`, the node ``gh_bt_executive``); ``ros_args`` are what
+  followed ``--ros-args`` (remapping, ``-p use_sim_time:=true``); its description is chosen as
+  for ``sim``. It needs the ``gh-bt[ros2]`` extra.
 
 The options are named after ``gh-bt run``'s, and a bad one is refused with a
 :class:`~gh_bt.errors.ConfigError` that names it. For example::
@@ -45,11 +49,11 @@ class RobotOptions:
     """What robot to build.
 
     Attributes:
-        kind: a key of :data:`ROBOT_KINDS` ("sim" or "hardware").
+        kind: a key of :data:`ROBOT_KINDS` ("sim", "hardware" or "ros2").
         mission: the mission (:class:`gh_bt.trees.Mission`) the robot is for: with ``sim``, its
             robot description and its world file or layout.
         world: ``sim``: a world file or a :class:`~gh_bt.sim.World` (instead of the mission's).
-        description: ``sim``: a robot name, a robot file or a
+        description: ``sim``, ``ros2``: a robot name, a robot file or a
             :class:`~gh_bt.description.RobotDescription` (instead of the mission's).
         condition: ``sim``: the lighting, "day" or "night".
         seed: ``sim``: all of the simulator's randomness (>= 0).
@@ -61,6 +65,8 @@ class RobotOptions:
             inner wheels (a commissioning stand).
         hardware: ``hardware``: the hardware file.
         camera_bag: ``hardware``: a RealSense recording played instead of the live camera.
+        camera_fps: ``sim``: the depth camera's frame rate (Hz; default the simulator's).
+        ros_args: ``ros2``: the ROS 2 arguments (what follows ``--ros-args``).
     """
 
     kind: str = "sim"
@@ -75,6 +81,8 @@ class RobotOptions:
     on_rail: tuple[int, float] | None = None
     hardware: str | Path | None = None
     camera_bag: str | Path | None = None
+    camera_fps: float | None = None
+    ros_args: tuple[str, ...] = ()
 
 
 def build_robot(options: RobotOptions) -> Robot:
@@ -128,6 +136,9 @@ def _build_sim(options: RobotOptions) -> Robot:
     if options.seed < 0:
         raise ConfigError(f"--seed must be >= 0, got {options.seed}", _OPTIONS)
     description = _description(options)
+    fps = options.camera_fps
+    if fps is not None and not (0.0 < fps <= 90.0):
+        raise ConfigError(f"camera rate must be within (0, 90] Hz, got {fps:g}", _OPTIONS)
     robot = SimRobot(
         sim_world(options.mission, options.world),
         description,
@@ -136,6 +147,7 @@ def _build_sim(options: RobotOptions) -> Robot:
         camera=options.camera,
         start=options.start,
         mount_error=options.mount_error,
+        **({} if fps is None else {"camera_fps": float(fps)}),
     )
     if options.on_rail is not None:
         robot.place_on_rail(*options.on_rail)
@@ -153,8 +165,25 @@ def _build_hardware(options: RobotOptions) -> Robot:
     return HardwareRobot.load(options.hardware, camera_recording=bag)
 
 
+def _build_ros2(options: RobotOptions) -> Robot:
+    from gh_bt.ros2 import require_rclpy
+
+    require_rclpy("--robot ros2")
+    description = _description(options)
+    from gh_bt.ros2.robot import Ros2Robot
+    from gh_bt.ros2.session import Session
+
+    session = Session(options.ros_args)
+    try:
+        return Ros2Robot(session, description)
+    except BaseException:
+        session.close()
+        raise
+
+
 #: The robot kinds: ``kind`` -> the function that builds that robot from the options.
 ROBOT_KINDS: dict[str, Callable[[RobotOptions], Robot]] = {
     "sim": _build_sim,
     "hardware": _build_hardware,
+    "ros2": _build_ros2,
 }

@@ -14,8 +14,8 @@ from gh_bt.trees import load_mission
 SINGLE = "missions/single_rail.yaml"
 
 
-def test_the_kinds_are_sim_and_hardware():
-    assert set(ROBOT_KINDS) == {"sim", "hardware"}
+def test_the_kinds_are_sim_hardware_and_ros2():
+    assert set(ROBOT_KINDS) == {"sim", "hardware", "ros2"}
 
 
 def test_a_sim_robot_from_options_is_the_one_built_by_hand():

@@ -3,9 +3,13 @@
 ::
 
     gh-bt run MISSION.yaml [--world W.yaml] [--condition day|night] [--seed N] [--log F.jsonl]
-              [--plot F.png] [--json] [--controller pid|bangbang] [--robot sim|hardware]
+              [--plot F.png] [--json] [--controller pid|bangbang] [--robot sim|hardware|ros2]
               [--hardware HW.yaml] [--camera-bag FILE] [--time-limit S]
               [--record RUN.mcap [--record-overlay on|off]] [--foxglove [HOST:]PORT]
+              [--ros-args ...]
+
+``--robot ros2`` drives a ROS 2 robot as the node ``gh_bt_executive`` (docs/ros2.md); what
+follows ``--ros-args`` goes to ROS 2 (``-r from:=to``, ``-p use_sim_time:=true``).
 
 It exits 0 when the mission succeeded and 1 when it failed or was stopped (the summary says
 where and why); bad input exits 2 with one line on stderr (the CLI's contract).
@@ -42,7 +46,9 @@ def register(subparsers: Any) -> None:
     run.add_argument("--plot", help="draw the driven path over the greenhouse map (PNG)")
     run.add_argument("--json", action="store_true", help="print one final JSON summary")
     run.add_argument("--controller", choices=("pid", "bangbang"), help="override params.controller")
-    run.add_argument("--robot", choices=("sim", "hardware"), default="sim", help="what to drive")
+    run.add_argument(
+        "--robot", choices=("sim", "hardware", "ros2"), default="sim", help="what to drive"
+    )
     run.add_argument("--hardware", help="hardware YAML (with --robot hardware)")
     run.add_argument(
         "--camera-bag",
@@ -68,6 +74,14 @@ def register(subparsers: Any) -> None:
         const="127.0.0.1:8765",
         metavar="[HOST:]PORT",
         help="serve the run live to the Foxglove app (default 127.0.0.1:8765)",
+    )
+    run.add_argument(
+        "--ros-args",
+        nargs=argparse.REMAINDER,
+        default=[],
+        metavar="ARGS",
+        help="with --robot ros2: ROS 2 arguments, last on the line (-r FROM:=TO, "
+        "-p use_sim_time:=true)",
     )
     run.set_defaults(func=cmd_run)
 
@@ -153,6 +167,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     if args.world is not None and not Path(args.world).exists():
         raise ConfigError("world file not found", Location(args.world))
+    if args.ros_args and args.robot != "ros2":
+        raise ConfigError("--ros-args is for --robot ros2", Location("<command line>"))
     address = _foxglove_address(args)  # a bad address is refused before anything moves
     robot = build_robot(
         RobotOptions(
@@ -163,6 +179,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             seed=args.seed,
             hardware=args.hardware,
             camera_bag=args.camera_bag,
+            ros_args=tuple(args.ros_args),
         )
     )
     live = None
@@ -177,7 +194,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             robot,
             log=args.log,
             on_tick=live,
-            observers=RunTruth.of(robot, path=bool(args.plot)) + _observers(recorder),
+            observers=RunTruth.of(robot, path=bool(args.plot))
+            + _observers(recorder)
+            + _ros2_observers(args, robot),
             perception=_timed_perception(recorder, robot),
         )
         with _estop_on_sigterm(ex):
@@ -227,6 +246,16 @@ def _recorder(args: argparse.Namespace, robot: Any, address: tuple[str, int] | N
 
 def _observers(recorder: Any) -> list[Any]:
     return [] if recorder is None else [recorder]
+
+
+def _ros2_observers(args: argparse.Namespace, robot: Any) -> list[Any]:
+    """With ``--robot ros2``: the node's own topics about the run (docs/ros2.md)."""
+
+    if args.robot != "ros2":
+        return []
+    from gh_bt.ros2.observer import ExecutiveTopics
+
+    return [ExecutiveTopics(robot)]
 
 
 def _timed_perception(recorder: Any, robot: Any) -> Any:

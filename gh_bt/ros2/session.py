@@ -1,0 +1,181 @@
+"""One ROS 2 context for one gh-bt command: its arguments, its nodes, its spinning.
+
+:class:`Session` initialises a private rclpy context from the user's ``--ros-args`` (remapping
+``-r from:=to``, parameters ``-p use_sim_time:=true``, ...), without rclpy's signal handlers:
+Ctrl-C stays a ``KeyboardInterrupt`` in the main thread, so the executive can still publish a
+zero velocity before the context goes down. The QoS profiles of every topic are here
+(docs/ros2.md lists them), and the conversions between ROS stamps and seconds.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import queue
+import threading
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from rclpy.signals import SignalHandlerOptions
+
+from gh_bt.ros2 import Ros2Error
+
+__all__ = [
+    "CLOCK_QOS",
+    "COMMAND_QOS",
+    "LATCHED_QOS",
+    "SENSOR_QOS",
+    "STATUS_QOS",
+    "Session",
+    "stamp_msg",
+    "stamp_s",
+]
+
+log = logging.getLogger(__name__)
+
+#: images, camera info, range and on-rail readings: best effort, the newest 5, volatile (a
+#: best-effort subscriber also takes a reliable publisher's messages)
+SENSOR_QOS: QoSProfile = qos_profile_sensor_data
+#: /velocity_command and /wheel_set: reliable, keep the last 10
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=10,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+#: /diagnostics, /rail_pose, /ground_boundary, /ground_truth/pose: reliable, the last 10
+STATUS_QOS = COMMAND_QOS
+#: /gh_bt/tree: reliable and transient-local, so a late subscriber gets the newest tree
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+#: /clock as the simulator publishes it (rclpy's time source subscribes best effort, depth 1)
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+
+def stamp_s(stamp: Any) -> float:
+    """Seconds of a ``builtin_interfaces/Time``."""
+
+    return float(stamp.sec) + float(stamp.nanosec) * 1e-9
+
+
+def stamp_msg(t: float) -> TimeMsg:
+    """The ``builtin_interfaces/Time`` of ``t`` seconds (rounded to the nanosecond)."""
+
+    ns = round(float(t) * 1e9)
+    return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+class Session:
+    """A private rclpy context with its nodes and one executor.
+
+    Args:
+        ros_args: what followed ``--ros-args`` on the command line (remaps, parameters).
+
+    Raises :class:`~gh_bt.ros2.Ros2Error` for arguments rcl refuses.
+    """
+
+    def __init__(self, ros_args: Sequence[str] = ()) -> None:
+        self.context = Context()
+        argv = ["gh-bt", "--ros-args", *ros_args] if ros_args else ["gh-bt"]
+        try:
+            rclpy.init(
+                args=argv, context=self.context, signal_handler_options=SignalHandlerOptions.NO
+            )
+        except Exception as exc:  # rcl's parse errors come as several types
+            raise Ros2Error(f"--ros-args {' '.join(ros_args)}: {exc}".strip()) from None
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.nodes: list[Node] = []
+        self._thread: threading.Thread | None = None
+        self._calls: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
+        self._closed = False
+
+    def node(self, name: str) -> Node:
+        """A node of this context, spun by :attr:`executor`."""
+
+        node = Node(name, context=self.context)
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    @property
+    def ok(self) -> bool:
+        return not self._closed and self.context.ok()
+
+    def spin_once(self, timeout_s: float) -> None:
+        """Run the callbacks that are ready, waiting up to ``timeout_s`` for one."""
+
+        with contextlib.suppress(ExternalShutdownException):
+            self.executor.spin_once(timeout_sec=max(0.0, timeout_s))
+
+    def spin(self) -> None:
+        """Run callbacks until the context is shut down (or Ctrl-C)."""
+
+        while self.ok:
+            while not self._calls.empty():
+                self._calls.get_nowait()()
+            self.spin_once(0.1)
+
+    def call_between_spins(self, fn: Callable[[], None]) -> None:
+        """Run ``fn`` in the spinning thread between two waits (at once without one): what
+        must not race the executor's wait, such as destroying a subscription."""
+
+        thread = self._thread
+        if thread is None or not thread.is_alive() or thread is threading.current_thread():
+            fn()
+            return
+        self._calls.put(fn)
+        self.executor.wake()
+
+    def spin_in_background(self) -> None:
+        """Run callbacks in a daemon thread until :meth:`close`."""
+
+        if self._thread is None:
+            self._thread = threading.Thread(target=self.spin, name="gh-bt-ros2", daemon=True)
+            self._thread.start()
+
+    def close(self) -> None:
+        """Stop spinning, destroy the nodes and shut the context down (idempotent)."""
+
+        if self._closed:
+            return
+        self._closed = True
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+        except Exception:  # noqa: BLE001 - tearing down must go on
+            log.debug("executor shutdown failed", exc_info=True)
+        for node in self.nodes:
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001
+                log.debug("destroying %s failed", node.get_name(), exc_info=True)
+        if self.context.ok():
+            rclpy.shutdown(context=self.context)
+
+    def __enter__(self) -> Session:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
