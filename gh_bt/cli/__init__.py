@@ -32,6 +32,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gh_bt.cli.bench",
     "gh_bt.cli.sim",
     "gh_bt.cli.perceive",
+    "gh_bt.cli.replay",
     "gh_bt.cli.probe",
     "gh_bt.cli.calibrate",
     "gh_bt.cli.ros2",

@@ -22,7 +22,8 @@ QUICK_RTF_MISSION = "missions/single_rail.yaml"
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "bench",
-        help="benchmark perception, the tree tick, the simulator step and the real-time factor",
+        help="benchmark perception, the tree tick, the simulator step, the real-time factor and "
+        "recording",
         description="How fast the parts of one tick are, on this machine, against baselines "
         "measured in the same run.",
     )
@@ -51,6 +52,12 @@ def format_report(doc: dict[str, Any]) -> str:
             lines.append(
                 f"  {r['name']:<44} {r['realtime_factor']:>9.1f} x real time "
                 f"({r['sim_time_s']:.1f} s simulated in {r['wall_time_s']:.1f} s, {r['status']})"
+            )
+            continue
+        if "mb_per_min" in r:
+            lines.append(
+                f"  {r['name']:<44} {r['mb_per_min']:>8.1f} MB per minute of robot time "
+                f"({r['file_mb']:.1f} MB for {r['sim_time_s']:.1f} s, {r['depth_frames']} depth frames)"
             )
             continue
         line = f"  {r['name']:<44} {r['median_ms']:>8.3f} ms"

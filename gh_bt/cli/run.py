@@ -241,6 +241,7 @@ def _recorder(args: argparse.Namespace, robot: Any, address: tuple[str, int] | N
         overlay=args.record_overlay == "on",
         foxglove=address,
         true_pose=None if truth is None else (lambda: truth.pose),
+        simulated=args.robot == "sim",
     )
 
 

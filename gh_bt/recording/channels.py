@@ -283,10 +283,13 @@ class Translator:
 
         if item.tick.correction is None or not self.wants(topics.PERCEPTION_OVERLAY):
             return out
+        import cv2
+
         from gh_bt.perception.overlay import draw_measurement
 
         m = item.tick.correction[1]
-        rgb = draw_measurement(frame.depth, frame.camera, m, self.params)[..., ::-1]
+        bgr = draw_measurement(frame.depth, frame.camera, m, self.params)
+        rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)  # contiguous, unlike a [..., ::-1] view
         out.append(
             (
                 topics.PERCEPTION_OVERLAY,

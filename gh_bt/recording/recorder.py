@@ -74,11 +74,24 @@ class Recorder(TickObserver):
         sinks: where the messages go (at least one).
         true_pose: returns the simulator's true pose (``x``, ``y``, ``yaw`` in the world) for
             ``world -> base_link_true``; None off the simulator. Read on every tick.
+        max_backlog_frames: depth frames the writer may fall behind by (each holds its image).
+        wait_when_behind: then wait for the writer (a simulated run, which only slows down);
+            otherwise stop recording with one warning (a real robot: the mission goes on).
     """
 
-    def __init__(self, sinks: Sequence[Sink], *, true_pose: Callable[[], Any] | None = None):
+    def __init__(
+        self,
+        sinks: Sequence[Sink],
+        *,
+        true_pose: Callable[[], Any] | None = None,
+        max_backlog_frames: int = 128,
+        wait_when_behind: bool = True,
+    ):
         self.sinks: list[Sink] = list(sinks)
         self.true_pose = true_pose
+        self.wait_when_behind = wait_when_behind
+        self._frames = threading.Semaphore(max_backlog_frames)
+        self._behind = False
         #: how long each ``on_tick`` took on the tick thread (s)
         self.tick_times: list[float] = []
         #: the warnings given (one per sink that failed)
@@ -117,6 +130,10 @@ class Recorder(TickObserver):
         if tick.correction is None:
             item = TickItem(tick, self._pose(), tree)
         else:
+            if not self._frames.acquire(blocking=self.wait_when_behind):
+                self._behind, self._active = True, False  # the writer stops all (see _run)
+                self._queue.put(None)
+                return
             tip = ex.root.tip()
             latency = getattr(self._perception, "last_latency_s", None)
             running = "" if tip is None else tip.name
@@ -145,19 +162,38 @@ class Recorder(TickObserver):
         self._active = bool(self.sinks)
         sink.abort()
 
+    def _stop_all(self, why: str) -> None:
+        """Close every sink (valid files) with one warning; the mission goes on."""
+
+        for sink in tuple(self.sinks):
+            text = f"{sink.describe} stopped: {why}; the mission goes on"
+            self.warnings.append(text)
+            log.warning("%s", text)
+            self.sinks.remove(sink)
+            try:
+                sink.close()
+            except Exception:
+                sink.abort()
+
     def _run(self) -> None:
         last_ns = 0
         while True:
             item: Item | object = self._queue.get()
             if item is _STOP:
                 break
-            if self._abandon or not self.sinks or self._translator is None:
-                continue
+            frame = isinstance(item, TickItem) and item.tick.correction is not None
             try:
+                if self._behind and self.sinks:
+                    self._stop_all("the writer fell too far behind (the disk is too slow)")
+                if self._abandon or not self.sinks or self._translator is None or item is None:
+                    continue
                 outs = self._translator.translate(item)  # type: ignore[arg-type]
             except Exception:  # one bad item must not lose the rest of the recording
                 log.exception("recording: a %s could not be converted", type(item).__name__)
                 continue
+            finally:
+                if frame:
+                    self._frames.release()
             for topic, t, msg in outs:
                 ns = max(last_ns, round(t * 1e9))  # log times never go backwards
                 last_ns = ns
@@ -204,11 +240,13 @@ def build_recorder(
     overlay: bool = True,
     foxglove: tuple[str, int] | None = None,
     true_pose: Callable[[], Any] | None = None,
+    simulated: bool = True,
 ) -> Recorder | None:
     """The recorder for ``gh-bt run --record/--foxglove``, or None when it has nothing to do.
 
     A recording file that cannot be created gives one warning and no file (the mission goes
-    on); a live view that cannot listen raises :class:`~gh_bt.errors.GhBtError`.
+    on); a live view that cannot listen raises :class:`~gh_bt.errors.GhBtError`. A simulated
+    run waits for a lagging writer; a real one stops recording instead (:class:`Recorder`).
     """
 
     from gh_bt.recording.live import FoxgloveServer
@@ -224,4 +262,6 @@ def build_recorder(
             log.warning(
                 "recording to %s stopped: %s; the mission goes on", record, exc.strerror or exc
             )
-    return Recorder(sinks, true_pose=true_pose) if sinks else None
+    if not sinks:
+        return None
+    return Recorder(sinks, true_pose=true_pose, wait_when_behind=simulated)
