@@ -7,7 +7,24 @@ the CLI prints tracebacks for these.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+
+__all__ = [
+    "MAX_ERRORS",
+    "ConfigError",
+    "DriverError",
+    "GhBtError",
+    "ImageError",
+    "InputError",
+    "Location",
+    "MissionError",
+    "SafetyStop",
+    "all_errors",
+]
+
+#: At most this many mistakes of one file are reported together.
+MAX_ERRORS = 20
 
 
 @dataclass(frozen=True)
@@ -65,6 +82,14 @@ class InputError(GhBtError):
         if self.hint:
             text += f" ({self.hint})"
         return text
+
+
+def all_errors(exc: GhBtError) -> list[GhBtError]:
+    """Every mistake ``exc`` stands for: its ``errors`` (several independent mistakes found in
+    one file, the first being ``exc`` itself) or ``exc`` alone."""
+
+    more: Sequence[GhBtError] = getattr(exc, "errors", ())
+    return list(more) if more else [exc]
 
 
 class ConfigError(InputError):

@@ -21,6 +21,7 @@ import sys  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 
 from gh_bt import __version__  # noqa: E402
+from gh_bt.cli.report import UsageError, report_error  # noqa: E402
 from gh_bt.errors import GhBtError  # noqa: E402
 
 #: Modules that add sub-commands, in the order ``gh-bt --help`` lists them.
@@ -40,11 +41,11 @@ COMMAND_MODULES: tuple[str, ...] = (
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with exit status 2 and no usage dump on errors, like every other error here."""
+    """argparse whose errors are raised (:class:`UsageError`), so that :func:`main` reports them
+    like every other bad input: exit status 2, one line (and one JSON object with ``--json``)."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.print_usage(sys.stderr)
-        self.exit(2, f"gh-bt: error: {message}\n")
+        raise UsageError(message, self)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,6 +55,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"gh-bt {__version__}")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    parser.add_argument(
+        "--plugin",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="import this module of behaviours before the mission is read (repeatable); "
+        "installed packages list theirs under the entry-point group gh_bt.behaviours",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub)
@@ -61,8 +70,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; returns its exit status. Ctrl-C at any point (while the command's
+    libraries load, too) ends with one line and status 130."""
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("gh-bt: interrupted", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str]) -> int:
+    as_json = "--json" in argv
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        exc.parser.print_usage(sys.stderr)
+        return report_error(exc, as_json=as_json)
     logging.basicConfig(
         level=logging.WARNING - 10 * min(args.verbose, 2),
         format="%(levelname)s %(name)s: %(message)s",
@@ -72,12 +98,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        from gh_bt.trees.plugins import Plugin, entry_point_plugins, load_plugins
+
+        load_plugins([*entry_point_plugins(), *(Plugin(m) for m in args.plugin)])
         return int(func(args) or 0)
     except GhBtError as exc:
-        print(f"gh-bt: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("gh-bt: interrupted", file=sys.stderr)
-        return 130
+        return report_error(exc, as_json=bool(getattr(args, "json", False)))
     except BrokenPipeError:
         return 0

@@ -60,8 +60,10 @@ def test_the_installed_command_exits_2_without_a_traceback(tmp_path):
         timeout=60,
     )
     assert proc.returncode == 2
-    assert "Traceback" not in proc.stderr and proc.stdout == ""
+    assert "Traceback" not in proc.stderr
     assert proc.stderr.startswith("gh-bt: error: ") and proc.stderr.count("\n") == 1
+    error = json.loads(proc.stdout)["error"]  # with --json: one object on stdout
+    assert error["file"].endswith("bad.yaml") and (error["line"], error["column"]) == (3, 3)
 
 
 @pytest.mark.parametrize(
@@ -87,7 +89,8 @@ def test_run_refuses_bad_arguments_with_exit_2(capsys, args):
     path = ROOT / "missions" / "single_rail.yaml"
     assert main(["run", str(path), "--json", *args]) == 2
     captured = capsys.readouterr()
-    assert captured.out == "" and captured.err.count("\n") == 1
+    assert captured.err.count("\n") == 1
+    assert set(json.loads(captured.out)["error"]) == {"file", "line", "column", "field", "message"}
 
 
 def test_live_view_redraws_the_tree_on_a_terminal_and_prints_progress_otherwise():
