@@ -293,6 +293,8 @@ class Executive:
                 else:
                     self.ctx.emit(RailFailed(rail=0, reason=reason))
             self._shutdown()
+            if status_text == "stopped" and reason == "interrupted":
+                self.book.interrupted()
         summary = summarize(self, status_text, reason, self.clock.now() - t0)
         summary.wall_time_s = time.perf_counter() - wall0
         summary.cpu_time_s = time.process_time() - cpu0

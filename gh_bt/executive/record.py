@@ -31,7 +31,7 @@ class RailRecord:
 
     Attributes:
         index: 0-based rail index.
-        result: "done", "failed" or "not reached"/"running".
+        result: "done", "failed", "interrupted" (Ctrl-C while on it) or "not reached"/"running".
         time_s: time from the rail's start to its end (s, executive clock).
         entry_offset_m: lateral offset measured by the last Y-correction before entering (m).
         entry_offset_px: the CXerror it ended with (px).
@@ -136,6 +136,18 @@ class RailBook(TickObserver):
     @property
     def done(self) -> int:
         return sum(1 for r in self.rails if r.result == "done")
+
+    def interrupted(self) -> None:
+        """The run was interrupted (Ctrl-C): the rail it was driving reads ``interrupted``, not
+        ``failed`` (its node reports itself halted)."""
+
+        if self.current_rail is None:
+            return
+        rec = self.rails[self.current_rail]
+        if rec.result == "running" or (
+            rec.result == "failed" and rec.reason in ("halted", "interrupted")
+        ):
+            rec.result, rec.reason = "interrupted", "interrupted"
 
     def on_event(self, ex: Any, event: Event) -> None:
         if isinstance(event, RailStarted) and event.rail < len(self.rails):
