@@ -21,8 +21,6 @@ Topic and frame names are :mod:`gh_bt.topics`'s; docs/ros2.md lists them with ty
 
 from __future__ import annotations
 
-import importlib.util
-
 from gh_bt.errors import GhBtError
 
 __all__ = [
@@ -60,5 +58,9 @@ def require_rclpy(what: str = "ROS 2") -> None:
 def require_rosbags(what: str = "reading bags") -> None:
     """Raise :class:`Ros2Unavailable` unless ``rosbags`` is installed."""
 
-    if importlib.util.find_spec("rosbags") is None:
-        raise Ros2Unavailable(f"{what} needs rosbags, which is not installed: {INSTALL_HINT}")
+    try:
+        import rosbags  # noqa: F401
+    except ImportError as exc:
+        raise Ros2Unavailable(
+            f"{what} needs rosbags, which is not installed ({exc}): {INSTALL_HINT}"
+        ) from None

@@ -5,15 +5,25 @@
 Ctrl-C stays a ``KeyboardInterrupt`` in the main thread, so the executive can still publish a
 zero velocity before the context goes down. The QoS profiles of every topic are here
 (docs/ros2.md lists them), and the conversions between ROS stamps and seconds.
+
+Fast DDS: a depth frame (814 KB at 848x480) does not fit Fast DDS's default shared-memory
+segment, and best-effort frames that do not fit are mostly lost between processes. Unless a
+Fast DDS profile is already set (``FASTDDS_DEFAULT_PROFILES_FILE``), or another middleware is
+chosen (``RMW_IMPLEMENTATION``), :func:`use_fastdds_profile` gives gh-bt's participants the
+profile :data:`LARGE_FRAMES_PROFILE` (16 MB segment, 4 MB socket buffers), or with
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` :data:`LOOPBACK_PROFILE` (the same, and UDP only on
+127.0.0.1).
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import queue
 import threading
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import rclpy
@@ -35,12 +45,15 @@ from gh_bt.ros2 import Ros2Error
 __all__ = [
     "CLOCK_QOS",
     "COMMAND_QOS",
+    "LARGE_FRAMES_PROFILE",
     "LATCHED_QOS",
+    "LOOPBACK_PROFILE",
     "SENSOR_QOS",
     "STATUS_QOS",
     "Session",
     "stamp_msg",
     "stamp_s",
+    "use_fastdds_profile",
 ]
 
 log = logging.getLogger(__name__)
@@ -73,6 +86,29 @@ CLOCK_QOS = QoSProfile(
 )
 
 
+#: the Fast DDS profile for large frames on a robot's network
+LARGE_FRAMES_PROFILE = Path(__file__).with_name("fastdds_large_frames.xml")
+#: the same on the loopback interface only (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``)
+LOOPBACK_PROFILE = Path(__file__).with_name("fastdds_loopback.xml")
+
+
+def use_fastdds_profile() -> Path | None:
+    """Point Fast DDS at gh-bt's profile for large frames, unless the user chose a profile or
+    another middleware; returns the profile set (None: the user's choice stands). Call it
+    before the first node of the process is made."""
+
+    if os.environ.get("FASTDDS_DEFAULT_PROFILES_FILE") or os.environ.get(
+        "FASTRTPS_DEFAULT_PROFILES_FILE"
+    ):
+        return None
+    if os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp":
+        return None
+    local = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "").upper() == "LOCALHOST"
+    profile = LOOPBACK_PROFILE if local else LARGE_FRAMES_PROFILE
+    os.environ["FASTDDS_DEFAULT_PROFILES_FILE"] = str(profile)
+    return profile
+
+
 def stamp_s(stamp: Any) -> float:
     """Seconds of a ``builtin_interfaces/Time``."""
 
@@ -96,6 +132,7 @@ class Session:
     """
 
     def __init__(self, ros_args: Sequence[str] = ()) -> None:
+        use_fastdds_profile()
         self.context = Context()
         argv = ["gh-bt", "--ros-args", *ros_args] if ros_args else ["gh-bt"]
         try:
