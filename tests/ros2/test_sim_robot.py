@@ -1,0 +1,114 @@
+"""``gh-bt ros2 sim`` with ``gh-bt run --robot ros2`` on the simulated clock: a mission that
+succeeds with the embedded simulator's events; a simulator killed mid-run and Ctrl-C on the
+executive both end in a zero Twist and a clear reason.
+
+The simulator runs at 5x real time with a 10 Hz camera (rendering a frame costs more than a
+simulated step: the clock waits for it), so a whole mission stays within a minute here.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from tests.ros2.conftest import SINGLE, Inbox, eventually, needs_rclpy
+
+pytestmark = needs_rclpy
+
+SIM = ("ros2", "sim", "--mission", SINGLE, "--real-time-factor", "5", "--camera-rate-hz", "10")
+RUN = ("run", SINGLE, "--robot", "ros2", "--json", "--ros-args", "-p", "use_sim_time:=true")
+
+
+def _listen(session: Any) -> dict[str, Inbox]:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Twist
+    from std_msgs.msg import String
+
+    from gh_bt.ros2.session import COMMAND_QOS, LATCHED_QOS, STATUS_QOS
+
+    node = session.node("test_listener")
+    inboxes = {"twist": Inbox(), "diagnostics": Inbox(), "tree": Inbox()}
+    node.create_subscription(Twist, "/velocity_command", inboxes["twist"], COMMAND_QOS)
+    node.create_subscription(DiagnosticArray, "/diagnostics", inboxes["diagnostics"], STATUS_QOS)
+    node.create_subscription(String, "/gh_bt/tree", inboxes["tree"], LATCHED_QOS)
+    session.spin_in_background()
+    return inboxes
+
+
+def _moving(inbox: Inbox) -> bool:
+    return any(m.linear.x or m.linear.y or m.angular.z for m in inbox.snapshot())
+
+
+def _last_is_zero(inbox: Inbox) -> bool:
+    msgs = inbox.snapshot()
+    return bool(msgs) and not (msgs[-1].linear.x or msgs[-1].linear.y or msgs[-1].angular.z)
+
+
+def _summary(run: Any) -> dict[str, Any]:
+    lines = run.stdout().splitlines()
+    assert lines, run.output()
+    return json.loads(lines[-1])
+
+
+def _statuses(inbox: Inbox, name: str) -> list[Any]:
+    return [s for arr in inbox.snapshot() for s in arr.status if s.name == name]
+
+
+def test_a_mission_on_the_ros2_simulator_succeeds_with_the_embedded_simulators_events(
+    gh_bt, session
+):
+    from gh_bt.evaluation.observer import RunTruth
+    from gh_bt.executive import run_mission
+    from gh_bt.robots import RobotOptions, build_robot
+    from gh_bt.trees import load_mission
+
+    sim = gh_bt("sim", *SIM)
+    inbox = _listen(session)
+    run = gh_bt("run", *RUN)
+    mission = load_mission(SINGLE)  # the same mission in the embedded simulator, meanwhile
+    robot = build_robot(RobotOptions("sim", mission=mission))
+    embedded = run_mission(mission, robot, observers=RunTruth.of(robot))
+    assert embedded.ok
+    assert run.wait(240) == 0, run.output()
+    summary = _summary(run)
+    assert (summary["status"], summary["rails_done"]) == ("success", 1), run.output()
+    sim.interrupt()
+    assert sim.wait(30) == 0, sim.output()
+    truth = [line for line in sim.stdout().splitlines() if line.startswith("simulator truth: ")]
+    assert truth, sim.output()
+    counts = json.loads(truth[-1].split(": ", 1)[1])
+    assert counts == {k: embedded.truth[k] for k in counts}, (counts, embedded.truth)
+    assert counts["rail_entries"] == 1 and counts["derailments"] == 0
+    # what the executive node published about its run
+    perception = _statuses(inbox["diagnostics"], "gh_bt/perception")
+    assert len(perception) == summary["corrections"]
+    assert {kv.key for kv in perception[0].values} >= {"rail_found", "cx_error_px", "latency_ms"}
+    tree = _statuses(inbox["diagnostics"], "gh_bt/tree")
+    assert tree and {kv.key: kv.value for kv in tree[-1].values}["status"] == "success"
+    assert "one rail" in inbox["tree"].snapshot()[-1].data
+    assert _last_is_zero(inbox["twist"])
+
+
+def test_killing_the_simulator_mid_run_stops_the_executive_with_a_zero_command(gh_bt, session):
+    sim = gh_bt("sim", *SIM)
+    inbox = _listen(session)
+    run = gh_bt("run", *RUN)
+    eventually(lambda: _moving(inbox["twist"]), 90, "the robot to be driven")
+    sim.proc.kill()
+    assert run.wait(60) == 1, run.output()
+    summary = _summary(run)
+    assert summary["status"] == "error"
+    assert "no /clock" in summary["reason"] and "simulator" in summary["reason"]
+    eventually(lambda: _last_is_zero(inbox["twist"]), 10, "a zero Twist")
+
+
+def test_ctrl_c_on_the_executive_publishes_a_zero_twist(gh_bt, session):
+    gh_bt("sim", *SIM)
+    inbox = _listen(session)
+    run = gh_bt("run", *RUN)
+    eventually(lambda: _moving(inbox["twist"]), 90, "the robot to be driven")
+    run.interrupt()
+    assert run.wait(60) == 1, run.output()
+    summary = _summary(run)
+    assert (summary["status"], summary["reason"]) == ("stopped", "interrupted")
+    eventually(lambda: _last_is_zero(inbox["twist"]), 10, "a zero Twist")
