@@ -88,3 +88,16 @@ def test_bad_recordings_are_one_located_line_and_exit_2(
     cut.write_bytes(recorded.mcap.read_bytes()[:50_000])
     code, _, err = _replay(capsys, str(cut))
     assert code == 2 and len(err.strip().splitlines()) == 1
+
+
+def test_perceive_reads_a_recording_as_a_bag(
+    recorded: Recorded, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("rosbags")
+    camera = tmp_path / "camera.yaml"
+    RobotDescription.load().camera.save(camera)
+    code = main(["perceive", "--bag", str(recorded.mcap), "--camera", str(camera), "--json"])
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert code == 0
+    assert len(lines) == recorded.summary["corrections"]
+    assert {line["topic"] for line in lines} == {"/depth_image"}
