@@ -108,13 +108,14 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("nothing to perceive: give depth PNGs or --bag PATH", where)
     if args.topic is not None and args.bag is None:
         raise InputError("--topic is for --bag", where)
+    if args.bag is not None:
+        from gh_bt.ros2 import require_rosbags
+
+        require_rosbags("gh-bt perceive --bag")  # before any work: one line, what to install
     camera = CameraModel.load(args.camera)
     if args.bag is not None:
         from dataclasses import replace
 
-        from gh_bt.ros2 import require_rosbags
-
-        require_rosbags("gh-bt perceive --bag")  # before any work: one line, what to install
         camera = replace(camera, depth_scale=0.001)  # ROS depth images are millimetres
     perception = RailPerception(camera)
     want = None if args.correction == "all" else Correction(args.correction)
