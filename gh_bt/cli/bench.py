@@ -15,8 +15,9 @@ from typing import Any
 
 __all__ = ["format_report", "register"]
 
-DEFAULT_MISSION = "missions/thesis.yaml"
-QUICK_RTF_MISSION = "missions/single_rail.yaml"
+#: packaged missions (gh-bt missions), so that the benchmark runs from any directory
+DEFAULT_MISSION = "thesis"
+QUICK_RTF_MISSION = "single_rail"
 
 
 def register(subparsers: Any) -> None:
@@ -70,9 +71,14 @@ def format_report(doc: dict[str, Any]) -> str:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from gh_bt.evaluation.bench import run_all
+    from gh_bt.trees import load_mission
+    from gh_bt.trees.packaged import resolve_mission
 
-    rtf = args.rtf_mission or (QUICK_RTF_MISSION if args.quick else args.mission)
-    doc = run_all(args.mission, quick=args.quick, rtf_mission=rtf)
+    mission = str(resolve_mission(args.mission))
+    rtf = str(resolve_mission(args.rtf_mission or (QUICK_RTF_MISSION if args.quick else mission)))
+    for path in dict.fromkeys((mission, rtf)):
+        load_mission(path)  # refuse a bad mission before any benchmark runs
+    doc = run_all(mission, quick=args.quick, rtf_mission=rtf)
     if args.json:
         print(json.dumps(doc))
     else:

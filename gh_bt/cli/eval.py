@@ -18,7 +18,7 @@ Exit status 0 when every trial ran (whatever the numbers), 2 on bad arguments.
 
 ``gh-bt eval --faults all|KIND[,KIND...]`` runs fault-injection trials instead
 (:mod:`gh_bt.evaluation.faults`, docs/faults.md): one fault per trial, on
-``missions/fault_trial.yaml`` unless ``--mission`` names another; it prints the safety counts per
+the packaged ``fault_trial`` mission unless ``--mission`` names another; it prints the safety counts per
 fault kind (``--json``: one JSON object; ``--out DIR`` writes ``faults.json``) and exits 0 when
 every trial survived (completed or stopped safely), 1 otherwise.
 """
@@ -48,7 +48,10 @@ __all__ = [
 
 CONDITION_CHOICES = ("day", "night")
 CONTROLLER_CHOICES = ("pid", "bangbang")
-DEFAULT_MISSION = "missions/thesis.yaml"
+#: a packaged mission (gh-bt missions), so that eval runs from any directory
+DEFAULT_MISSION = "thesis"
+#: the mission of --faults unless --mission names another (packaged)
+FAULT_MISSION_NAME = "fault_trial"
 _CLI = Location("<command line>")
 
 
@@ -96,7 +99,7 @@ def register(subparsers: Any) -> None:
     p.add_argument(  # fault injection: gh_bt/evaluation/faults.py, docs/faults.md
         "--faults",
         help="inject one fault per trial: all or a comma list of kinds (docs/faults.md); "
-        "the mission defaults to missions/fault_trial.yaml",
+        f"the mission defaults to the packaged {FAULT_MISSION_NAME}",
     )
     p.set_defaults(func=cmd_eval)
 
@@ -128,9 +131,15 @@ def _groups_and_counts(args: argparse.Namespace) -> tuple[list[str], list[str]]:
     return conditions, controllers
 
 
-def _check_mission_file(path: str) -> None:
-    if not Path(path).is_file():
+def _check_mission_file(path: str) -> str:
+    """The mission file ``--mission`` means (a path or a packaged mission's name)."""
+
+    from gh_bt.trees.packaged import resolve_mission
+
+    resolved = resolve_mission(path)
+    if not resolved.is_file():
         raise ConfigError("mission file not found", Location(path), field="--mission")
+    return str(resolved)
 
 
 def _output_dir(out: str) -> Path:
@@ -163,7 +172,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from gh_bt.trees import load_mission
 
     conditions, controllers = _groups_and_counts(args)
-    _check_mission_file(args.mission)
+    args.mission = _check_mission_file(args.mission)
     if args.rails < 0 or args.rail_length < 0:
         raise ConfigError("--rails and --rail-length must not be negative", _CLI)
     sigma = args.mount_error_deg
@@ -252,7 +261,6 @@ def cmd_eval_faults(args: argparse.Namespace) -> int:
     """``gh-bt eval --faults ...``: fault-injection trials (:mod:`gh_bt.evaluation.faults`)."""
 
     from gh_bt.evaluation.faults import (
-        FAULT_MISSION,
         fault_report,
         format_fault_report,
         plan_fault_trials,
@@ -268,8 +276,8 @@ def cmd_eval_faults(args: argparse.Namespace) -> int:
     conditions, controllers = _groups_and_counts(args)
     if getattr(args, "rails", 0) or getattr(args, "rail_length", 0.0):
         raise ConfigError("--rails/--rail-length do not apply with --faults", _CLI)
-    mission_file = FAULT_MISSION if args.mission == DEFAULT_MISSION else args.mission
-    _check_mission_file(mission_file)
+    mission_file = FAULT_MISSION_NAME if args.mission == DEFAULT_MISSION else args.mission
+    mission_file = _check_mission_file(mission_file)
     mission = load_mission(mission_file)
     jobs = args.jobs or default_jobs()
     specs = plan_fault_trials(mission_file, args.trials, conditions, controllers, args.seed, kinds)

@@ -1,10 +1,13 @@
-"""``gh-bt validate``, ``show`` and ``behaviours``: check a mission, print its tree, list the types.
+"""``gh-bt validate``, ``show``, ``behaviours`` and ``missions``: check a mission, print its tree,
+list the types, list or copy the packaged missions.
 
 ::
 
     gh-bt validate MISSION.yaml ...
     gh-bt show MISSION.yaml [--format ascii|unicode|dot]
     gh-bt behaviours [--json | --markdown]
+    gh-bt missions [--json]
+    gh-bt missions copy NAME [DEST] [--force]
 
 ``validate`` exits 0 when every file is a valid mission and 2 otherwise (one located line per
 bad file on stderr).
@@ -15,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from gh_bt.errors import GhBtError
@@ -31,6 +35,21 @@ def register(subparsers: Any) -> None:
     show.add_argument("mission", help="mission YAML file")
     show.add_argument("--format", choices=("ascii", "unicode", "dot"), default="unicode")
     show.set_defaults(func=cmd_show)
+
+    mis = subparsers.add_parser(
+        "missions",
+        help="list the missions that come with gh-bt, or copy one out to edit",
+        description="The packaged missions. A mission argument of any command may name one "
+        "(gh-bt run thesis); copy one out to make it your greenhouse's.",
+    )
+    mis.add_argument("--json", action="store_true", help="the list as JSON")
+    mis.set_defaults(func=cmd_missions)
+    actions = mis.add_subparsers(dest="action", metavar="ACTION")
+    copy = actions.add_parser("copy", help="write a packaged mission to a file to edit")
+    copy.add_argument("name", help="packaged mission (gh-bt missions lists them)")
+    copy.add_argument("dest", nargs="?", help="file or folder to write to (default ./NAME.yaml)")
+    copy.add_argument("--force", action="store_true", help="overwrite an existing file")
+    copy.set_defaults(func=cmd_missions_copy)
 
     beh = subparsers.add_parser("behaviours", help="list the behaviour types and their parameters")
     group = beh.add_mutually_exclusive_group()
@@ -53,6 +72,38 @@ def cmd_validate(args: argparse.Namespace) -> int:
             continue
         print(f"ok  {path}: {mission.summary_line()}")
     return 2 if failed else 0
+
+
+def cmd_missions(args: argparse.Namespace) -> int:
+    from gh_bt.trees import load_mission
+    from gh_bt.trees.packaged import packaged_missions
+
+    rows = []
+    for name, path in packaged_missions().items():
+        mission = load_mission(path)
+        rows.append({"name": name, "path": str(path), "summary": mission.summary_line()})
+    if args.json:
+        print(json.dumps({"missions": rows}))
+        return 0
+    if not rows:
+        print("no packaged missions installed", file=sys.stderr)
+        return 1
+    width = max(len(r["name"]) for r in rows)
+    for r in rows:
+        print(f"{r['name']:<{width}}  {r['summary'].split(': ', 1)[-1]}")
+    print(f"\n(in {Path(rows[0]['path']).parent}; gh-bt run NAME runs one, "
+          "gh-bt missions copy NAME [DEST] writes one out to edit)")  # fmt: skip
+    return 0
+
+
+def cmd_missions_copy(args: argparse.Namespace) -> int:
+    from gh_bt.trees import load_mission
+    from gh_bt.trees.packaged import copy_mission
+
+    target = copy_mission(args.name, args.dest, force=args.force)
+    mission = load_mission(target)  # the copy stands on its own
+    print(f"wrote {target}: {mission.summary_line()}")
+    return 0
 
 
 def build_for_display(mission: Any) -> Any:

@@ -34,6 +34,7 @@ from gh_bt.errors import Location, MissionError
 from gh_bt.trees.kinds import COMPOSITE, KINDS, SUBTREE, NodeKind, NodeSpec
 from gh_bt.trees.mission import Layout, Mission
 from gh_bt.trees.model import MissionParams
+from gh_bt.trees.packaged import resolve_mission
 from gh_bt.yamlio import LocDict, LocList, load_yaml, loads_yaml, location_of
 
 __all__ = ["MAX_NODES", "load_mission", "loads_mission", "parse_mission"]
@@ -417,12 +418,15 @@ def parse_mission(data: Any, file: str) -> Mission:
 
 
 def load_mission(path: str | Path) -> Mission:
-    """Read and validate a mission file; raises :class:`~gh_bt.errors.MissionError` on any fault.
+    """Read and validate a mission file (or the packaged mission a bare name such as
+    ``thesis`` names, :func:`gh_bt.trees.packaged.resolve_mission`); raises
+    :class:`~gh_bt.errors.MissionError` on any fault.
 
     The robot description it names is loaded too (a bad robot file is a
     :class:`~gh_bt.errors.ConfigError` naming that file).
     """
 
+    path = resolve_mission(path)  # a bare name such as "thesis" names a packaged mission
     mission = parse_mission(load_yaml(path, MissionError), str(path))
     from gh_bt.description import RobotDescription
 

@@ -21,7 +21,7 @@ def test_eval_faults_reports_the_safety_counts(capsys, monkeypatch):
     assert doc["faults_injected"] == 1 and doc["safe_stops"] == 1
     assert doc["rail_end_contacts"] == 0 and doc["derailments"] == 0
     assert doc["unsafe_commands"] == 0 and doc["every_fault_survived"]
-    assert doc["mission_file"] == "missions/fault_trial.yaml"
+    assert Path(doc["mission_file"]).samefile(ROOT / "missions" / "fault_trial.yaml")  # packaged
     assert doc["by_fault"]["rail_missing"]["survived"] == 1
 
 
