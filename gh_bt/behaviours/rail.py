@@ -141,7 +141,6 @@ class EnterRail(Action):
             self.guide = _EntryGuide(
                 ctx, guide_stop_m, guide_speed_m_s, guide_tolerance_px, edge_distance_m
             )
-            self.need("depth")
 
     def start(self) -> None:
         self.ramp.reset(self.started)
@@ -170,7 +169,7 @@ class EnterRail(Action):
 class _EntryGuide:
     """``enter_rail``'s guidance: the Y-correction's PID on the predicted entry offset.
 
-    It needs the depth frames fresh from when the entry is built until it stops guiding
+    It needs the depth frames fresh from the start of every entry until it stops guiding
     (:meth:`Action.need`)."""
 
     def __init__(
@@ -201,6 +200,7 @@ class _EntryGuide:
 
     def start(self, action: Action) -> None:
         action.request(Correction.Y)
+        action.need("depth")  # every entry guides on fresh frames, not only the first
         self.law.reset(action.now())
         self.guiding = True
         self.last_seq = action.result_seq()

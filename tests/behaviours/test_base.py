@@ -65,3 +65,18 @@ def test_the_blackboard_keys_are_the_thesis_topics_and_the_mission_keys():
     thesis |= {"/correction_request", "/correction_result", "/velocity_command"}
     assert thesis <= set(BLACKBOARD_KEYS)
     assert all(k.startswith("/") for k in BLACKBOARD_KEYS)
+
+
+def test_every_run_of_a_guided_entry_needs_depth_again(pid):
+    """for_each_rail runs the same enter_rail node once per rail: the second entry guides on
+    fresh frames as the first did (the governor checks their age)."""
+
+    h = Harness("enter_rail: {guide: true}", robot=FakeRobot(x=-1.5), params=pid)
+    h.tick()
+    while h.root.guide.guiding:
+        h.tick()
+    h.tick()
+    assert h.ctx.needs() == {"on_rail"}
+    h.halt()  # the next rail: the node starts again
+    h.tick()
+    assert h.root.guide.guiding and h.ctx.needs() == {"on_rail", "depth"}
