@@ -159,6 +159,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from gh_bt.robots import RobotOptions, build_robot
     from gh_bt.trees import load_mission
 
+    if args.robot == "ros2":  # one line saying what to install, before anything is read
+        from gh_bt.ros2 import require_rclpy
+
+        require_rclpy("--robot ros2")
     mission = load_mission(args.mission).with_controller(args.controller)
     if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
         raise ConfigError(
