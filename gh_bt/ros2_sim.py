@@ -17,8 +17,9 @@ It obeys ``/velocity_command`` (``geometry_msgs/Twist``, robot frame) and ``/whe
 while the robot still rolls stops it first and is made once it is at rest (velocity commands
 until then are held at zero). Its drive watchdog stops the robot when commands stop arriving.
 
-This module sits above :mod:`gh_bt.robots` (it builds the simulated robot from the same
-options as ``gh-bt run``) and beside nothing else: it needs both the simulator and rclpy.
+The bridge needs both a simulated robot and rclpy, so it sits above the robot kinds and
+:mod:`gh_bt.robots` (``gh-bt ros2 sim`` builds the robot there from the same options as
+``gh-bt run``) rather than in either of them.
 """
 
 from __future__ import annotations

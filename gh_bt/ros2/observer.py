@@ -7,11 +7,12 @@ robot's node (``gh_bt_executive``):
   (``/diagnostics`` status ``gh_bt/perception``, ``/rail_pose``, ``/ground_boundary``;
   :class:`~gh_bt.ros2.wire.MeasurementTopics`), stamped with the frame's header stamp;
 * a ``gh_bt/tree`` status in ``/diagnostics``: level OK while the tree runs or has succeeded,
-  WARN in a tick where the governor changed the command, ERROR once the run failed; its
+  WARN while the governor changes the command, ERROR once the run failed; its
   message the running behaviour and its feedback; its values ``status``, ``behaviour``,
   ``feedback``, ``rail`` (``2/4``, ``-`` before the first), ``last_event`` (the last mission
   event as JSON), ``command`` (the velocity sent) and ``governor`` (why it intervened). It is
-  published at every status change or event, and at least once per second of robot time;
+  published at every status change, event or change of the governor's reasons, and at least
+  once per second of robot time;
 * the tree as text on ``/gh_bt/tree`` (``std_msgs/String``, transient-local, so a late
   subscriber gets the newest) at every status change.
 
@@ -78,6 +79,7 @@ class ExecutiveTopics(TickObserver):
         self.pipe_height_m = THESIS_RAIL_GEOMETRY.pipe_height_m
         self.last_event: dict[str, Any] | None = None
         self._next_status = -math.inf
+        self._last_reasons: tuple[str, ...] = ()
 
     def on_start(self, ex: Any) -> None:
         perception = ex.corrector.perception
@@ -99,7 +101,9 @@ class ExecutiveTopics(TickObserver):
             self.measurements.publish(stamp, m, latency, self.pipe_height_m)
         if tick.status_changes:
             self._publish_tree(ex)
-        if tick.status_changes or tick.reasons or tick.t >= self._next_status:
+        changed = tick.reasons != self._last_reasons
+        self._last_reasons = tick.reasons
+        if tick.status_changes or changed or tick.t >= self._next_status:
             self._publish_status(ex, tick.t, tick.reasons)
 
     def on_event(self, ex: Any, event: Any) -> None:
