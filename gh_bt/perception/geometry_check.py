@@ -27,9 +27,12 @@ __all__ = [
     "DIAMETER_TOLERANCE_M",
     "GAUGE_TOLERANCE_M",
     "HEIGHT_TOLERANCE_M",
+    "FAILED_SEARCH_MARGIN",
+    "FAILED_SEARCH_SUPPORT",
     "LATERAL_TOLERANCE_M",
     "SURVEY_HINT",
     "describe",
+    "differs",
     "disagreement",
     "suspect",
 ]
@@ -46,11 +49,12 @@ HEIGHT_TOLERANCE_M = 0.015
 #: (m; the height counted with the fit's own correction), or any by more than ``_SUSPECT_Z``
 #: standard errors. On the right geometry the step stays under 1.7 mm in gauge, its z under
 #: 2.5 (simulator frames of four sites); a gauge 5 mm off moves it 3-4 mm, z 4.6 or more.
-_SUSPECT_GAUGE_M = 0.002
-_SUSPECT_DIAMETER_M = 0.003
+_SUSPECT_GAUGE_M = 0.0025
+_SUSPECT_DIAMETER_M = 0.0035
 _SUSPECT_HEIGHT_M = 0.012
-_SUSPECT_OFFSET_M = 0.005
-_SUSPECT_Z = 3.0
+_SUSPECT_OFFSET_M = 0.008
+_SUSPECT_Z = 3.5
+_SUSPECT_Z_OFFSET = 5.0
 #: A pair whose lateral offset moves by more than this (m) when fitted with its geometry free
 #: is not reported even where the free geometry is within the tolerances: its position
 #: depends on a geometry the frame does not quite show.
@@ -62,26 +66,23 @@ SURVEY_HINT = "run gh-bt survey"
 def suspect(fit: PairFit) -> bool:
     """The fixed-geometry fit points to another geometry (cheap: from the fit itself)."""
 
-    st = fit.free_step
+    st = fit.free_step()
     return (
         abs(st.gauge) > _SUSPECT_GAUGE_M
         or abs(st.diameter) > _SUSPECT_DIAMETER_M
         or abs(fit.dh + st.height) > _SUSPECT_HEIGHT_M
         or abs(st.offset) > _SUSPECT_OFFSET_M
-        or abs(st.offset) > _SUSPECT_Z * st.sd_offset
+        or abs(st.offset) > _SUSPECT_Z_OFFSET * st.sd_offset
         or abs(st.gauge) > _SUSPECT_Z * st.sd_gauge
         or abs(st.diameter) > _SUSPECT_Z * st.sd_diameter
         or abs(st.height) > _SUSPECT_Z * st.sd_height
     )
 
 
-def disagreement(seen: GeometryFit, fit: PairFit, params: PerceptionParams) -> str:
-    """The reason not to report the rail of ``fit`` when ``seen`` (the same pair fitted with
-    its geometry free) differs from the site's geometry by more than the tolerances (and three
-    of its standard errors), or by more than half of that and puts the pair more than
-    :data:`LATERAL_TOLERANCE_M` (and three standard errors) elsewhere; "" when they agree."""
+def _worst(seen: GeometryFit, site: RailGeometry) -> tuple[str, float]:
+    """The quantity in which ``seen`` differs most from ``site``, in units of its tolerance
+    (the larger of the fixed tolerance and three standard errors)."""
 
-    site = params.geometry
     got = seen.geometry
     sd_g, sd_d, sd_h = seen.std_m
     off = {
@@ -91,9 +92,36 @@ def disagreement(seen: GeometryFit, fit: PairFit, params: PerceptionParams) -> s
         / max(DIAMETER_TOLERANCE_M, 3.0 * sd_d),
     }
     worst = max(off, key=off.__getitem__)
+    return worst, off[worst]
+
+
+def differs(seen: GeometryFit, params: PerceptionParams, margin: float = 1.0) -> str:
+    """The reason when ``seen`` (a pair fitted with its geometry free) differs from the site's
+    geometry by more than ``margin`` times the tolerances (and three of its standard
+    errors); else ""."""
+
+    what, off = _worst(seen, params.geometry)
+    return describe(seen.geometry, params.geometry, what) if off > margin else ""
+
+
+#: Where the configured search found nothing, a pair of another geometry is only claimed when
+#: each of its pipes has this many times the supporting pixels a pipe needs and its geometry
+#: is off by twice the tolerances: a frame that shows too little for the site's geometry shows
+#: too little to name another one.
+FAILED_SEARCH_SUPPORT = 2.5
+FAILED_SEARCH_MARGIN = 2.0
+
+
+def disagreement(seen: GeometryFit, fit: PairFit, params: PerceptionParams) -> str:
+    """The reason not to report the rail of ``fit`` when ``seen`` (the same pair fitted with
+    its geometry free) differs from the site's geometry (:func:`differs`), or by more than
+    half of that and puts the pair more than :data:`LATERAL_TOLERANCE_M` (and three standard
+    errors) elsewhere; "" when they agree."""
+
+    what, off = _worst(seen, params.geometry)
     moved = abs(seen.c - fit.c) > max(LATERAL_TOLERANCE_M, 3.0 * seen.sd_c)
-    if off[worst] > 1.0 or (moved and off[worst] > 0.5):
-        return describe(got, site, worst)
+    if off > 1.0 or (moved and off > 0.5):
+        return describe(seen.geometry, params.geometry, what)
     return ""
 
 

@@ -39,6 +39,7 @@ from gh_bt.perception.rails import (
     DZR,
     HG,
     HGDX,
+    HGDY,
     HGDZ,
     INV_TK,
     INV_VAR,
@@ -59,6 +60,9 @@ from gh_bt.perception.rails import (
 
 __all__ = ["GeometryFit", "fit_pair_geometry"]
 
+#: The monomials that carry the half gauge (see :data:`~.rails.PipePixels`).
+_HG_COLUMNS = [HG, HGDX, HGDY, HGDZ]
+
 #: Limits of the free geometry (m): a little wider than the accepted ranges, so that a value
 #: at a range's end is measured, not clamped.
 _GAUGE_LIMITS = (0.36, 0.74)
@@ -67,6 +71,8 @@ _HEIGHT_MAX = 0.36
 #: Weak priors (m) towards the start: they only keep the normal equations well posed where a
 #: view says little about a parameter.
 _PRIOR_M = {"gauge": 0.05, "radius": 0.01, "height": 0.03}
+#: Largest step per iteration of c, m, height, gauge, radius (m, -, m, m, m).
+_STEP_LIMITS = (0.03, 0.03, 0.02, 0.02, 0.01)
 #: The normal equations' standard errors (times the residuals' RMS in noise units) are too
 #: small by this factor: on simulator frames of seven sites (255 fits with the right geometry
 #: as the start) the errors of gauge and diameter over them had a spread of 1.33 and 1.35.
@@ -111,7 +117,7 @@ def fit_pair_geometry(
     *,
     free_radius: bool = True,
     rounds: int = 2,
-    iterations: int = 4,
+    iterations: int = 3,
     margin_m: float = 0.010,
 ) -> GeometryFit:
     """Refine a fitted pair with its gauge, pipe height and (``free_radius``) radius free.
@@ -122,13 +128,11 @@ def fit_pair_geometry(
     ``iterations`` Gauss-Newton steps with Tukey weights on ``(z - predicted) / sigma``.
     """
 
-    g = params.gauge_m
+    g = g_data = params.gauge_m  # the pixel data's half-gauge rows are for g_data
     r = params.pipe_radius_m
     h = params.pipe_height_m + start.dh
     c, m = start.c, start.m
-    data = pix.data.copy()  # its half-gauge rows are rewritten as the gauge moves
     origin = pix.origin
-    split = pix.split
     g0, r0, h0 = g, r, h
     n_par = 5 if free_radius else 4
     prior = np.zeros(n_par)
@@ -136,46 +140,46 @@ def fit_pair_geometry(
     prior[3] = 1.0 / _PRIOR_M["gauge"] ** 2
     if free_radius:
         prior[4] = 1.0 / _PRIOR_M["radius"] ** 2
-    normal = np.eye(n_par)
-    state: tuple[np.ndarray, ...] = ()
+    diag = np.diag_indices(n_par)
     pts = pix
+    d = pix.data
+    sign = np.ones(0)
     for _ in range(rounds):
-        _set_gauge(data, split, g)
-        cur = params.with_geometry(RailGeometry(g, 2.0 * r, h))
-        full = PipePixels(origin, data, split)
-        pts = full.take(_near_pipes(full, c, m, 0.0, r + margin_m, cur))
-        d = np.array(pts.data, dtype=np.float64)
+        near = _near_pipes(pix, c, m, h - params.pipe_height_m, r + margin_m, params, g / g_data)
+        pts = pix.take(near)
+        d = pts.data.astype(np.float64)
         sign = np.where(np.arange(d.shape[1]) < pts.split, 1.0, -1.0)
         for _ in range(iterations):
-            _set_gauge(d, pts.split, g)
-            state, jac = _evaluate(origin, d, c, m, h, r, params, sign, n_par)
-            ok, e, w, _ = state
+            (_, e, w, _), jac = _evaluate(origin, d, c, m, h, r, g / g_data, params, sign, n_par)
             jw = jac * w
             normal = jw @ jac.T
             rhs = jw @ e
-            normal[np.diag_indices(n_par)] += prior
+            normal[diag] += prior
             rhs[2] -= prior[2] * (h - h0)
             rhs[3] -= prior[3] * (g - g0)
             if free_radius:
                 rhs[4] -= prior[4] * (r - r0)
             try:
-                step = np.linalg.solve(normal, rhs)
+                step = np.linalg.solve(normal, rhs).tolist()
             except np.linalg.LinAlgError:
                 break
-            c += float(step[0])
-            m += float(step[1])
-            h = min(max(h + float(step[2]), r - 0.005), _HEIGHT_MAX)
-            g = min(max(g + float(step[3]), _GAUGE_LIMITS[0]), _GAUGE_LIMITS[1])
+            # a step larger than the window's margin is no Gauss-Newton step: shorten it
+            big = max(abs(v) / lim for v, lim in zip(step, _STEP_LIMITS, strict=False))
+            if not math.isfinite(big):
+                break
+            if big > 1.0:
+                step = [v / big for v in step]
+            c += step[0]
+            m += step[1]
+            h = min(max(h + step[2], r - 0.005), _HEIGHT_MAX)
+            g = min(max(g + step[3], _GAUGE_LIMITS[0]), _GAUGE_LIMITS[1])
             if free_radius:
-                r = min(max(r + float(step[4]), _RADIUS_LIMITS[0]), _RADIUS_LIMITS[1])
-    _set_gauge(d, pts.split, g)
+                r = min(max(r + step[4], _RADIUS_LIMITS[0]), _RADIUS_LIMITS[1])
+    (ok, e, w, px), jac = _evaluate(origin, d, c, m, h, r, g / g_data, params, sign, n_par)
     cur = params.with_geometry(RailGeometry(g, 2.0 * r, h))
-    state, jac = _evaluate(origin, d, c, m, h, r, params, sign, n_par)
-    ok, e, w, px = state
-    final = PipePixels(origin, d.astype(pts.data.dtype), pts.split)
-    full = PipePixels(origin, data, split)
-    _set_gauge(data, split, g)
-    stats = pipe_stats(final, ok, e, w, px, raised_fractions(full, c, m, 0.0, cur))
+    full = PipePixels(origin, pix.data.copy(), pix.split)
+    _set_gauge(full.data, full.split, g)
+    stats = pipe_stats(pts, ok, e, w, px, raised_fractions(full, c, m, 0.0, cur))
     norm = e * np.sqrt(d[INV_VAR])  # residuals in units of their depth noise
     inl = (w > 0.0) & (np.abs(norm) < 2.5)
     rms = math.sqrt(float(np.mean(norm[inl] ** 2))) if inl.any() else math.inf
@@ -191,6 +195,24 @@ def fit_pair_geometry(
     return GeometryFit(c, m, RailGeometry(g, 2.0 * r, h), stats, (sd_g, sd_d, sd_h), rms, sd_c)
 
 
+def _coefficients(
+    origin: np.ndarray,
+    c: float,
+    m: float,
+    h: float,
+    r: float,
+    gauge_scale: float,
+    params: PerceptionParams,
+) -> np.ndarray:
+    """The ray-cylinder coefficients of :func:`~.rails._ray_coefficients` for pipes of radius
+    ``r`` with centres ``h`` high, on pixel data whose half-gauge rows are ``gauge_scale``
+    times too small (the coefficients are linear in them: their columns are scaled instead)."""
+
+    coef = _ray_coefficients(origin, c, m, h - params.pipe_height_m, r, params).astype(np.float64)
+    coef[:, _HG_COLUMNS] *= gauge_scale
+    return coef
+
+
 def _evaluate(
     origin: np.ndarray,
     d: np.ndarray,
@@ -198,20 +220,21 @@ def _evaluate(
     m: float,
     h: float,
     r: float,
+    gauge_scale: float,
     params: PerceptionParams,
     sign: np.ndarray,
     n_par: int,
 ) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
     """The model's state on pixel data ``d`` (float64 rows) and its Jacobian rows: pipes of
-    radius ``r`` with their centres ``h`` above the floor.
+    radius ``r`` with their centres ``h`` above the floor, ``gauge_scale`` times as far apart
+    as ``d``'s half-gauge rows say.
 
     Returns ((hit, residual, weight, hit x), jacobian (n_par, n)): the same hits, residuals
     and Tukey weights as the fixed-geometry fit, and the derivatives of the predicted depth by
     ``c, m, height, gauge`` (and ``radius`` when ``n_par`` is 5).
     """
 
-    coef = _ray_coefficients(origin, c, m, h - params.pipe_height_m, r, params)
-    res = coef.astype(np.float64) @ d[:N_MONO]
+    res = _coefficients(origin, c, m, h, r, gauge_scale, params) @ d[:N_MONO]
     a, arg, ar2, cr, bn = res[A], res[ARG], res[AR2], res[CR], res[BN]
     cr2 = cr * cr
     ok = (cr2 < arg) & (res[DZR] < 0.0)

@@ -2,13 +2,14 @@
 
 The fixed-geometry fit (:func:`gh_bt.perception.rails.fit_pair_rays`) ends with its last
 evaluation: per pixel the residual ``e``, the Tukey weight ``w``, the rows ``u = U / sq``,
-``W / sq``, ``t = T U / sq`` and ``sq``. From them, the normal equations of the same model with
-two more unknowns, the gauge and the pipe radius, need only a few sums over the two pipes
-separately (the gauge moves them apart: ``d lam / d gauge = -+ U / (2 sq)``; the radius
+``W / sq``, ``t = T U / sq`` (and the same times ``w``) and ``sq``. From them, the normal
+equations of the same model with two more unknowns, the gauge and the pipe radius, need only a
+few sums over the two pipes separately (the gauge moves them apart: ``d lam / d gauge = -+ U / (2 sq)``; the radius
 ``d lam / d r = -r / sq``; see :mod:`gh_bt.perception.geometry_fit`). Their solution is the
 step a free-geometry fit would take first: the gauge, radius and height the frame points to
-and how well it knows them. It costs two small matrix products and a 5x5 solve, so every
-accepted pair gets it; a large or significant step sends the pair to the full free fit.
+and how well it knows them. It costs two small matrix products, three vector products and a
+5x5 inverse (about 1 % of a frame's perception), so every accepted pair gets it; a large or
+significant step sends the pair to the full free fit.
 """
 
 from __future__ import annotations
@@ -53,9 +54,9 @@ NO_STEP = GeometryStep()
 
 
 def linear_geometry_step(
+    wrows: np.ndarray,
     rows: np.ndarray,
     sq: np.ndarray,
-    e: np.ndarray,
     w: np.ndarray,
     split: int,
     m: float,
@@ -66,61 +67,61 @@ def linear_geometry_step(
     """The step in (c, m, height, gauge, radius) from the fixed-geometry fit's last evaluation.
 
     Args:
-        rows: (3, n) the rows ``U / sq``, ``W / sq``, ``T U / sq``; sq: (n,) the square root of
-            the discriminant; e, w: residuals (m) and weights (1 / m^2); split: the first
-            ``split`` pixels are the left pipe's.
+        wrows: (3, n) the weighted rows ``w U / sq``, ``w W / sq``, ``w T U / sq``;
+        rows: (4, n) the rows ``U / sq``, ``W / sq``, ``T U / sq`` and the residual ``e`` (m);
+        sq: (n,) the square root of the discriminant; w: (n,) the weights (1 / m^2);
+        split: the first ``split`` pixels are the left pipe's;
         m, dh: the fit's slope and height correction; radius_m: the fitted radius;
         prior_dh: the height correction's prior weight (1 / m^2), as in the fit.
     """
 
-    n = e.size
+    n = w.size
     if split < 1 or split >= n:
         return NO_STEP
-    wr = rows * w
-    left = (wr[:, :split] @ np.vstack((rows[:, :split], e[None, :split])).T).tolist()
-    right = (wr[:, split:] @ np.vstack((rows[:, split:], e[None, split:])).T).tolist()
+    ls, rs = slice(None, split), slice(split, None)
+    left = (wrows[:, ls] @ rows[:, ls].T).tolist()
+    right = (wrows[:, rs] @ rows[:, rs].T).tolist()
     isq = 1.0 / sq
     q = w * isq
-    ql = (rows[:, :split] @ q[:split]).tolist() + [float(e[:split] @ q[:split])]
-    qr = (rows[:, split:] @ q[split:]).tolist() + [float(e[split:] @ q[split:])]
+    ql, qr = (rows[:, ls] @ q[ls]).tolist(), (rows[:, rs] @ q[rs]).tolist()
     qq = float(q @ isq)
-    # left[i][j], right[i][j]: i in (u, W, t), j in (u, W, t, e); ql, qr: (u, W, t, e) . q
+    # left[i][j] (right): the left (right) pipe's sum of w (u, W, t)_i (u, W, t, e)_j;
+    # ql (qr): of w (u, W, t, e) / sq; qq: of w / sq^2
     (lu, lw, lt), (ru, rw, rt) = left, right
     inv_s = 1.0 / math.sqrt(1.0 + m * m)
     i2 = inv_s * inv_s
     r = radius_m
     s_uu, d_uu = lu[0] + ru[0], lu[0] - ru[0]
+    n01, n02 = i2 * (lu[2] + ru[2]), inv_s * (lu[1] + ru[1])
+    n03, n04 = 0.5 * inv_s * d_uu, r * inv_s * (ql[0] + qr[0])
+    n12, n13 = inv_s * (lt[1] + rt[1]), 0.5 * inv_s * (lt[0] - rt[0])
+    n14, n23, n24 = r * inv_s * (ql[2] + qr[2]), 0.5 * (lw[0] - rw[0]), r * (ql[1] + qr[1])
+    n34 = 0.5 * r * (ql[0] - qr[0])
     normal = np.array(
         [
-            [i2 * s_uu, i2 * (lu[2] + ru[2]), inv_s * (lu[1] + ru[1]),
-             0.5 * inv_s * d_uu, r * inv_s * (ql[0] + qr[0])],
-            [0.0, i2 * (lt[2] + rt[2]), inv_s * (lt[1] + rt[1]),
-             0.5 * inv_s * (lt[0] - rt[0]), r * inv_s * (ql[2] + qr[2])],
-            [0.0, 0.0, lw[1] + rw[1] + prior_dh, 0.5 * (lw[0] - rw[0]), r * (ql[1] + qr[1])],
-            [0.0, 0.0, 0.0, 0.25 * s_uu + _PRIOR_GAUGE, 0.5 * r * (ql[0] - qr[0])],
-            [0.0, 0.0, 0.0, 0.0, r * r * qq + _PRIOR_RADIUS],
+            [i2 * s_uu, n01, n02, n03, n04],
+            [n01, i2 * (lt[2] + rt[2]), n12, n13, n14],
+            [n02, n12, lw[1] + rw[1] + prior_dh, n23, n24],
+            [n03, n13, n23, 0.25 * s_uu + _PRIOR_GAUGE, n34],
+            [n04, n14, n24, n34, r * r * qq + _PRIOR_RADIUS],
         ]
-    )  # fmt: skip
-    normal += np.triu(normal, 1).T
-    rhs = -np.array(
+    )
+    rhs = np.array(
         [
-            inv_s * (lu[3] + ru[3]),
-            inv_s * (lt[3] + rt[3]),
-            lw[3] + rw[3] + prior_dh * dh,
-            0.5 * (lu[3] - ru[3]),
-            r * (ql[3] + qr[3]),
+            -inv_s * (lu[3] + ru[3]),
+            -inv_s * (lt[3] + rt[3]),
+            -(lw[3] + rw[3] + prior_dh * dh),
+            -0.5 * (lu[3] - ru[3]),
+            -r * (ql[3] + qr[3]),
         ]
     )
     try:
         cov = np.linalg.inv(normal)
     except np.linalg.LinAlgError:
         return NO_STEP
-    x = cov @ rhs
-    var = np.diag(cov)
-    if not np.all(np.isfinite(x)) or np.any(var <= 0.0):
+    x = (cov @ rhs).tolist()
+    var = cov.diagonal().tolist()
+    if not all(math.isfinite(v) for v in x) or min(var) <= 0.0:
         return NO_STEP
-    sd = np.sqrt(var)
-    return GeometryStep(
-        float(x[3]), 2.0 * float(x[4]), float(x[2]), float(sd[3]), 2.0 * float(sd[4]),
-        float(sd[2]), float(x[0]), float(sd[0]),
-    )  # fmt: skip
+    sd = [math.sqrt(v) for v in var]
+    return GeometryStep(x[3], 2.0 * x[4], x[2], sd[3], 2.0 * sd[4], sd[2], x[0], sd[0])

@@ -19,6 +19,7 @@ Pipeline (all in numpy, no Python loop over pixels):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,13 +29,40 @@ from gh_bt.geometry import RailGeometry
 from gh_bt.messages import Correction, DepthFrame, RailMeasurement
 from gh_bt.perception.boundary import estimate_boundary, roi_depth
 from gh_bt.perception.floor import FloorPlane, fit_floor
-from gh_bt.perception.geometry_check import SURVEY_HINT, disagreement, suspect
+from gh_bt.perception.geometry_check import (
+    FAILED_SEARCH_MARGIN,
+    FAILED_SEARCH_SUPPORT,
+    SURVEY_HINT,
+    differs,
+    disagreement,
+    suspect,
+)
 from gh_bt.perception.geometry_fit import fit_pair_geometry
+from gh_bt.perception.open_search import find_pair
 from gh_bt.perception.pair_search import PairGuess, search_grid, search_pair
 from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rails import PairFit, fit_pair_rays
 from gh_bt.perception.tables import CameraTables
 from gh_bt.perception.windows import PipeWindows
+
+#: Why a frame gives no points: no floor plane in it.
+FLOOR_NOT_FOUND = "floor not found in view"
+
+
+@dataclass(frozen=True)
+class FramePoints:
+    """A frame's sample points in the floor frame (:meth:`RailPerception.frame_points`).
+
+    Attributes:
+        floor: the fitted floor and its frame.
+        q: (3, n) float32 points: forward, left, height above the floor (m).
+        sigma: (n,) their depth noise (m); sigma_up: (n,) their height noise (m).
+    """
+
+    floor: FloorPlane
+    q: np.ndarray
+    sigma: np.ndarray
+    sigma_up: np.ndarray
 
 
 class RailPerception:
@@ -99,46 +127,17 @@ class RailPerception:
         tb = self.tables
         fields: dict[str, float | bool | str | None] = {}
 
-        sub = np.concatenate((depth[tb.grid_view], depth[tb.block_view]), axis=None)
-        frac = np.count_nonzero(sub[: tb.n_grid]) / tb.n_grid
-        if frac < p.min_valid_fraction:
-            reason = f"too few valid depth pixels ({100 * frac:.1f} %)"
-            return RailMeasurement(stamp=frame.stamp, rail_found=False, reason=reason)
-        # valid and nearer than max_range_m along robot x (sub - 1 wraps 0 to the top)
-        idx = np.flatnonzero((sub - np.uint16(1)) < tb.sample_limit)
-        z = sub[idx].astype(np.float32)
-        z *= np.float32(cam.depth_scale)
-        rays = np.take(tb.sample_rays3, idx, axis=1)  # (3, N) float32, robot frame
-        # the floor fit on every n-th point of the coarse grid (a prefix of idx)
-        n_g = int(np.searchsorted(idx, tb.n_grid))
-        zg = z[: n_g : p.floor_subsample]
-        rg = rays[:, : n_g : p.floor_subsample]
-        gp = rg * zg
-        gp += tb.t32
-        sigma_h = zg * zg
-        sigma_h *= np.float32(p.depth_rms_coeff)
-        np.maximum(sigma_h, np.float32(p.depth_rms_min_m), out=sigma_h)
-        sigma_h *= np.abs(rg[2])
-        np.maximum(sigma_h, np.float32(0.001), out=sigma_h)
-        floor = fit_floor(gp[0], gp[1], gp[2], sigma_h)
+        pts = self.frame_points(depth)
+        if isinstance(pts, str) and pts != FLOOR_NOT_FOUND:
+            return RailMeasurement(stamp=frame.stamp, rail_found=False, reason=pts)
         if need_x:
             fields["roi_depth_m"] = roi_depth(depth, tb.roi_rows, tb.roi_mask, cam.depth_scale)
-        if floor is None:
-            fields["reason"] = "floor not found in view"
+        if isinstance(pts, str):
+            fields["reason"] = pts
             return RailMeasurement(stamp=frame.stamp, rail_found=False, **fields)  # type: ignore[arg-type]
-        # floor-frame points: R^T (t + z ray - origin) = (R^T ray) z + R^T (t - origin)
-        rt = floor.rotation.T
-        q = rt.astype(np.float32) @ rays
-        q *= z
-        q += (rt @ (tb.t - floor.origin)).astype(np.float32)[:, None]
+        floor, q, sigma, sigma_up = pts.floor, pts.q, pts.sigma, pts.sigma_up
         qx, qy, h = q
         ns = floor.noise_scale
-        sigma = z * z
-        sigma *= np.float32(p.depth_rms_coeff * ns)
-        np.maximum(sigma, np.float32(p.depth_rms_min_m * ns), out=sigma)
-        # heights are as noisy as the depth times the ray's vertical component
-        sigma_up = np.abs(rays[2])
-        sigma_up *= sigma
 
         reasons: list[str] = []
         pair: PairFit | None = None
@@ -170,13 +169,13 @@ class RailPerception:
                 break
         if not tried:
             if need_rail:
-                reasons.append("no rail pair in view")
+                reasons.append(self._other_geometry(depth, pts) or "no rail pair in view")
         else:
             if pair_ok and best_conf < p.min_confidence:
                 pair_ok = False
                 first_why = f"rail pair too uncertain (confidence {best_conf:.2f})"
             if not pair_ok and need_rail:
-                reasons.append(geometry_why or first_why)
+                reasons.append(geometry_why or self._other_geometry(depth, pts) or first_why)
         if pair_ok and need_rail:
             assert pair is not None
             fields.update(self._rail_fields(floor, pair, want, best_conf))
@@ -194,7 +193,74 @@ class RailPerception:
         fields.setdefault("rail_found", False)
         return RailMeasurement(stamp=frame.stamp, **fields)  # type: ignore[arg-type]
 
+    def frame_points(self, depth: np.ndarray) -> FramePoints | str:
+        """The frame's sample points in the floor frame, or why there are none.
+
+        Back-projects the sparse sample set (:mod:`~gh_bt.perception.tables`), fits the floor
+        (:mod:`~gh_bt.perception.floor`) and expresses the points in its frame. Returns a
+        reason (too few valid pixels, :data:`FLOOR_NOT_FOUND`) instead when it cannot.
+        """
+
+        p = self.params
+        tb = self.tables
+        cam = self.camera
+        sub = np.concatenate((depth[tb.grid_view], depth[tb.block_view]), axis=None)
+        frac = np.count_nonzero(sub[: tb.n_grid]) / tb.n_grid
+        if frac < p.min_valid_fraction:
+            return f"too few valid depth pixels ({100 * frac:.1f} %)"
+        # valid and nearer than max_range_m along robot x (sub - 1 wraps 0 to the top)
+        idx = np.flatnonzero((sub - np.uint16(1)) < tb.sample_limit)
+        z = sub[idx].astype(np.float32)
+        z *= np.float32(cam.depth_scale)
+        rays = np.take(tb.sample_rays3, idx, axis=1)  # (3, N) float32, robot frame
+        # the floor fit on every n-th point of the coarse grid (a prefix of idx)
+        n_g = int(np.searchsorted(idx, tb.n_grid))
+        zg = z[: n_g : p.floor_subsample]
+        rg = rays[:, : n_g : p.floor_subsample]
+        gp = rg * zg
+        gp += tb.t32
+        sigma_h = zg * zg
+        sigma_h *= np.float32(p.depth_rms_coeff)
+        np.maximum(sigma_h, np.float32(p.depth_rms_min_m), out=sigma_h)
+        sigma_h *= np.abs(rg[2])
+        np.maximum(sigma_h, np.float32(0.001), out=sigma_h)
+        floor = fit_floor(gp[0], gp[1], gp[2], sigma_h)
+        if floor is None:
+            return FLOOR_NOT_FOUND
+        # floor-frame points: R^T (t + z ray - origin) = (R^T ray) z + R^T (t - origin)
+        rt = floor.rotation.T
+        q = rt.astype(np.float32) @ rays
+        q *= z
+        q += (rt @ (tb.t - floor.origin)).astype(np.float32)[:, None]
+        ns = floor.noise_scale
+        sigma = z * z
+        sigma *= np.float32(p.depth_rms_coeff * ns)
+        np.maximum(sigma, np.float32(p.depth_rms_min_m * ns), out=sigma)
+        # heights are as noisy as the depth times the ray's vertical component
+        sigma_up = np.abs(rays[2])
+        sigma_up *= sigma
+        return FramePoints(floor, q, sigma, sigma_up)
+
     # -- steps ---------------------------------------------------------------------------
+    def _other_geometry(self, depth: np.ndarray, pts: FramePoints) -> str:
+        """Where the configured search found no rail: does the frame show a pipe pair of
+        another geometry? The reason that says so, or "" (docs: geometry_check)."""
+
+        seen, _ = find_pair(
+            self,
+            depth,
+            pts,
+            max_candidates=2,
+            start_radii_m=(self.params.pipe_radius_m,),
+            passes=(2,),
+        )
+        p = self.params
+        if seen is None or min(st.inliers for st in seen.pipes) < (
+            FAILED_SEARCH_SUPPORT * p.min_pipe_inliers
+        ):
+            return ""
+        return differs(seen, p, FAILED_SEARCH_MARGIN)
+
     def _fit(
         self,
         depth: np.ndarray,

@@ -17,6 +17,7 @@ not pull the fit.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -78,9 +79,18 @@ class PairFit:
     dh: float
     pipes: tuple[PipeStats, PipeStats]
     iterations: int
-    #: the geometry the fit's last evaluation points to: one Gauss-Newton step with the gauge,
-    #: the radius and the height free (:func:`~.geometry_step.linear_geometry_step`)
-    free_step: GeometryStep = NO_STEP
+    #: the arrays of the fit's last evaluation that :meth:`free_step` needs
+    last: tuple | None = dataclasses.field(default=None, compare=False, repr=False)
+
+    def free_step(self) -> GeometryStep:
+        """The geometry the fit's last evaluation points to: one Gauss-Newton step with the
+        gauge, the radius and the height free (:func:`~.geometry_step.linear_geometry_step`).
+        Computed when asked for: perception asks on the pairs that pass its checks."""
+
+        if self.last is None:
+            return NO_STEP
+        wrows, rows, sq, w, split, radius = self.last
+        return linear_geometry_step(wrows, rows, sq, w, split, self.m, self.dh, radius, _PRIOR_DH)
 
 
 #: Rows of :attr:`PipePixels.data`: the first ``N_MONO`` are the monomials of the ray-cylinder
@@ -267,13 +277,13 @@ def fit_pair_rays(
         c, m, dh, _, _ = _gauss_newton(pix.origin, half, c, m, dh, params, 1, True)
     near = _near_pipes(pix, c, m, dh, params.pipe_radius_m + margin_m, params)
     pts = pix.take(near)
-    c, m, dh, it, (ok, e, w, px, rows, sq) = _gauss_newton(
+    c, m, dh, it, (ok, e, w, px, wrows, rows, sq) = _gauss_newton(
         pts.origin, pts.data, c, m, dh, params, iterations, False
     )
     raised = raised_fractions(pix, c, m, dh, params)
     stats = pipe_stats(pts, ok, e, w, px, raised)
-    free = linear_geometry_step(rows, sq, e, w, pts.split, m, dh, params.pipe_radius_m, _PRIOR_DH)
-    return PairFit(c, m, dh, stats, it, free)
+    last = (wrows, rows, sq, w, pts.split, params.pipe_radius_m)
+    return PairFit(c, m, dh, stats, it, last)
 
 
 def pipe_stats(
@@ -318,12 +328,22 @@ def pipe_stats(
 
 
 def _near_pipes(
-    pix: PipePixels, c: float, m: float, dh: float, reach_m: float, params: PerceptionParams
+    pix: PipePixels,
+    c: float,
+    m: float,
+    dh: float,
+    reach_m: float,
+    params: PerceptionParams,
+    gauge_scale: float = 1.0,
 ) -> np.ndarray:
     """Column indices (ascending) of the pixels whose ray passes within ``reach_m`` of its pipe's
-    axis (the ray meets the circle of that radius: ``cr^2 < a reach^2``)."""
+    axis (the ray meets the circle of that radius: ``cr^2 < a reach^2``); ``gauge_scale``: the
+    pipes are that many times as far apart as the pixels' half-gauge rows say."""
 
     coef = _ray_coefficients(pix.origin, c, m, dh, reach_m, params)
+    if gauge_scale != 1.0:
+        coef[:, HG] *= gauge_scale
+        coef[:, HGDX : HGDZ + 1] *= gauge_scale
     ar2, cr = coef[AR2 : CR + 1] @ pix.data[:N_MONO]
     cr *= cr
     return np.flatnonzero(cr < ar2)
@@ -343,8 +363,9 @@ def _gauss_newton(
 
     Returns (c, m, dh, iterations run, state) with the state of the last evaluation: per pixel
     whether its ray hits its cylinder, the residual ``z - predicted`` (m), the weight, the
-    hit point's floor-frame x (m), the rows ``(U, W, T U) / sq`` and ``sq`` (see below). The
-    Tukey scale is the data's ``INV_TK`` row.
+    hit point's floor-frame x (m), the weighted rows ``w (U, W, T U) / sq``, the rows
+    ``(U, W, T U) / sq`` with ``e`` under them, and ``sq`` (see below). The Tukey scale is the
+    data's ``INV_TK`` row.
 
     The predicted depth is the nearer root ``lam = (-b - sqrt(a r^2 - cr^2)) / a`` of the
     ray-circle equation (:func:`_ray_coefficients`). Fine steps after the first are scaled by
@@ -441,7 +462,7 @@ def _gauss_newton(
             break
     px = lam * dx
     px += ox
-    return c, m, dh, it, (ok, e, w, px, jac[1:4], sq)
+    return c, m, dh, it, (ok, e, w, px, gw, jac[1:], sq)
 
 
 def raised_fractions(

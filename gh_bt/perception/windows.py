@@ -18,7 +18,7 @@ from gh_bt.camera import CameraModel
 from gh_bt.perception.floor import FloorPlane
 from gh_bt.perception.pair_search import PairGuess
 from gh_bt.perception.params import PerceptionParams
-from gh_bt.perception.rails import DTYPE, DX, DX2, DY2, DZ, N_ROWS, SIGMA, PipePixels, Z
+from gh_bt.perception.rails import DTYPE, DX, DX2, DY2, DZ, N_ROWS, SIGMA, PairFit, PipePixels, Z
 from gh_bt.perception.tables import CameraTables
 
 __all__ = ["SLANT_DROP_M", "PipeWindows", "window_rows"]
@@ -61,7 +61,7 @@ class PipeWindows:
         self,
         depth: np.ndarray,
         floor: FloorPlane,
-        guess: PairGuess,
+        guess: PairGuess | PairFit,
         qx_min: float,
         noise_scale: float,
     ) -> PipePixels | None:
