@@ -22,7 +22,7 @@ import logging
 import os
 import queue
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -122,6 +122,54 @@ def stamp_msg(t: float) -> TimeMsg:
     return TimeMsg(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+def _rcl_reason(exc: BaseException) -> str:
+    """rcl's reason without its source locations (``..., at /path/file.c:238``)."""
+
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    text = text.removeprefix("failed to initialize rcl: ")
+    for cut in (". Error:", ", at /"):
+        text = text.split(cut, 1)[0]
+    return text
+
+
+class _Held:
+    """What C code wrote to stderr in a block; ``drop()`` to keep it from being written."""
+
+    def __init__(self) -> None:
+        self.keep = True
+
+    def drop(self) -> None:
+        self.keep = False
+
+
+@contextlib.contextmanager
+def _stderr_held() -> Iterator[_Held]:
+    """Hold what C code writes to stderr (fd 2) in the block; write it out at the end unless
+    the block called ``drop()``."""
+
+    import sys
+    import tempfile
+
+    held = _Held()
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no real stderr (embedded): nothing to hold
+        yield held
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield held
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            text = tmp.read()
+            if text and held.keep:
+                os.write(2, text)
+
+
 class Session:
     """A private rclpy context with its nodes and one executor.
 
@@ -135,12 +183,14 @@ class Session:
         use_fastdds_profile()
         self.context = Context()
         argv = ["gh-bt", "--ros-args", *ros_args] if ros_args else ["gh-bt"]
-        try:
-            rclpy.init(
-                args=argv, context=self.context, signal_handler_options=SignalHandlerOptions.NO
-            )
-        except Exception as exc:  # rcl's parse errors come as several types
-            raise Ros2Error(f"--ros-args {' '.join(ros_args)}: {exc}".strip()) from None
+        with _stderr_held() as said:
+            try:
+                rclpy.init(
+                    args=argv, context=self.context, signal_handler_options=SignalHandlerOptions.NO
+                )
+            except Exception as exc:  # rcl's parse errors come as several types
+                said.drop()  # rcl's own log line says it again: one line is enough
+                raise Ros2Error(f"--ros-args {' '.join(ros_args)}: {_rcl_reason(exc)}") from None
         self.executor = SingleThreadedExecutor(context=self.context)
         self.nodes: list[Node] = []
         self._thread: threading.Thread | None = None
@@ -150,7 +200,10 @@ class Session:
     def node(self, name: str) -> Node:
         """A node of this context, spun by :attr:`executor`."""
 
-        node = Node(name, context=self.context)
+        try:
+            node = Node(name, context=self.context)
+        except Exception as exc:  # a parameter of the wrong type (-p use_sim_time:=maybe), ...
+            raise Ros2Error(f"node {name}: {_rcl_reason(exc)}") from None
         self.nodes.append(node)
         self.executor.add_node(node)
         return node
