@@ -88,8 +88,9 @@ class PerceptionNode:
                 f"{CAMERA_INFO} differs from the camera file ({diff}): using {CAMERA_INFO}"
             )
         if intr != self.camera.intrinsics:
-            self.camera = CameraModel(intr, self.file_camera.mount, 0.001)
-            self.perception = RailPerception(self.camera, geometry=self.geometry)
+            camera = CameraModel(intr, self.file_camera.mount, 0.001)
+            self.perception = RailPerception(camera, geometry=self.geometry)
+            self.camera = camera
 
     def _on_depth(self, msg: Image) -> None:
         stamp = msg.header.stamp

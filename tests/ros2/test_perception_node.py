@@ -171,3 +171,39 @@ def test_ros2_perceive_answers_on_realsense_names_when_remapped(gh_bt, session, 
     node.interrupt()
     assert node.wait(15) == 0, node.output()
     assert "frames answered" in node.err_path.read_text()
+
+
+def test_the_site_geometry_and_the_camera_info_are_used(session, scene, tmp_path):
+    from dataclasses import replace
+
+    from sensor_msgs.msg import CameraInfo
+
+    from gh_bt.camera import CameraModel
+    from gh_bt.geometry import load_rail_geometry
+    from gh_bt.ros2.perception_node import PerceptionNode
+    from gh_bt.ros2.session import SENSOR_QOS, stamp_msg
+    from gh_bt.ros2.wire import camera_info_msg
+
+    site = tmp_path / "site.yaml"
+    site.write_text("gauge_m: 0.60\npipe_diameter_m: 0.045\npipe_height_m: 0.12\n")
+    geometry = load_rail_geometry(site)
+    camera = CameraModel.load(scene["camera_file"])
+    node = PerceptionNode(session, camera, geometry)
+    assert node.perception.params.geometry == geometry and node.pipe_height_m == 0.12
+    test = session.node("test_info")
+    info = test.create_publisher(CameraInfo, "/camera_info", SENSOR_QOS)
+    session.spin_in_background()
+    eventually(lambda: info.get_subscription_count(), 10, "match")
+    other = replace(camera.intrinsics, fx=camera.intrinsics.fx + 3.0)
+    msg = camera_info_msg(replace(camera, intrinsics=other), stamp_msg(0.0), "camera")
+
+    def taken() -> bool:
+        info.publish(msg)
+        time.sleep(0.05)
+        return node.camera.intrinsics == other
+
+    eventually(taken, 10, "the camera info's intrinsics")
+    assert node._warned_info  # once: the camera file says otherwise
+    assert node.perception.camera.intrinsics == other
+    assert node.perception.params.geometry == geometry
+    assert node.camera.mount == camera.mount
