@@ -333,6 +333,7 @@ def bench_recording(mission_path: str) -> list[dict[str, Any]]:
                 "sim_time_s": round(s.sim_time_s, 2),
                 "wall_time_s": round(s.wall_time_s, 2),
                 "realtime_factor": round(s.speedup, 2),
+                "cpu_time_s": round(s.cpu_time_s, 2),
                 "corrections": s.corrections,
             }
         )
