@@ -20,6 +20,9 @@ from gh_bt.errors import InputError
 from gh_bt.messages import BodyVelocity
 
 __all__ = [
+    "ERROR",
+    "OK",
+    "WARN",
     "Msg",
     "bool_msg",
     "camera_from_info",
