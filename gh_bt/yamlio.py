@@ -97,11 +97,53 @@ def loads_yaml(
         mark = exc.problem_mark or exc.context_mark
         where = Location(file_name, mark.line + 1, mark.column + 1) if mark else Location(file_name)
         problem = exc.problem or exc.context or "invalid YAML"
-        raise error_class(f"invalid YAML: {problem}", where) from None
+        hint = syntax_hint(text, problem, mark.line if mark else None)
+        raise error_class(f"invalid YAML: {problem}", where, hint=hint) from None
     except yaml.YAMLError as exc:
         raise error_class(f"invalid YAML: {exc}", Location(file_name)) from None
     finally:
         loader.dispose()
+
+
+def _indent(line: str) -> int:
+    return len(line) - len(line.lstrip(" "))
+
+
+def syntax_hint(text: str, problem: str, line: int | None) -> str | None:
+    """A plain explanation of a YAML syntax error at 0-based ``line``: which line's indentation
+    disagrees with which, a tab, or a ': ' inside a value. None when there is nothing to add."""
+
+    lines = text.splitlines()
+    if line is None or not 0 <= line < len(lines):
+        return None
+    here = lines[line]
+    if "\t" in here[: _indent(here) + 1]:
+        return f"line {line + 1} is indented with a tab: YAML indents with spaces only"
+    above = next(
+        (
+            i
+            for i in range(line - 1, -1, -1)
+            if lines[i].strip() and not lines[i].lstrip().startswith("#")
+        ),
+        None,
+    )
+    if above is None:
+        return None
+    a, b = _indent(lines[above]), _indent(here)
+    if "expected <block end>" in problem and a != b:
+        return (
+            f"line {line + 1} is indented {b} spaces but line {above + 1} above it {a}: the "
+            "items of one list or mapping start in the same column"
+        )
+    if "mapping values are not allowed" in problem:
+        if b > a:
+            return (
+                f"line {line + 1} is indented more than line {above + 1} ({b} spaces, not {a}), "
+                f"so YAML reads it as part of line {above + 1}'s value: indent it like line "
+                f"{above + 1}, or under a key that ends its line with ':'"
+            )
+        return "a value with ': ' in it must be quoted, or the key was indented too far"
+    return None
 
 
 def load_yaml(path: str | Path, error_class: type[InputError] = ConfigError) -> Any:

@@ -10,7 +10,7 @@ list the types, list or copy the packaged missions.
     gh-bt missions copy NAME [DEST] [--force]
 
 ``validate`` exits 0 when every file is a valid mission and 2 otherwise (one located line per
-bad file on stderr).
+mistake on stderr, every independent mistake of a file, up to 20).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gh_bt.errors import GhBtError
+from gh_bt.errors import GhBtError, all_errors
 
 __all__ = ["build_for_display", "register"]
 
@@ -67,7 +67,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
         try:
             mission = load_mission(path)
         except GhBtError as exc:
-            print(f"gh-bt: error: {exc}", file=sys.stderr)
+            for one in all_errors(exc):  # every independent mistake of the file, each located
+                print(f"gh-bt: error: {one}", file=sys.stderr)
             failed += 1
             continue
         print(f"ok  {path}: {mission.summary_line()}")

@@ -23,6 +23,7 @@ Inside a subtree, a parameter value written ``$arg`` takes the subtree argument 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -31,10 +32,13 @@ from gh_bt.behaviours.schema import BehaviourType, Param
 from gh_bt.config import Section, did_you_mean, type_name
 from gh_bt.control.laws import load_gains
 from gh_bt.errors import Location, MissionError
+from gh_bt.trees.collect import Fatal, Skip, attempt, raise_all
+from gh_bt.trees.collect import mission_error as _err
 from gh_bt.trees.kinds import COMPOSITE, KINDS, SUBTREE, NodeKind, NodeSpec
 from gh_bt.trees.mission import Layout, Mission
 from gh_bt.trees.model import MissionParams
 from gh_bt.trees.packaged import resolve_mission
+from gh_bt.trees.subtrees import SubtreeDef, subtree_defs
 from gh_bt.yamlio import LocDict, LocList, load_yaml, loads_yaml, location_of
 
 __all__ = ["MAX_NODES", "load_mission", "loads_mission", "parse_mission"]
@@ -44,25 +48,16 @@ MAX_NODES = 5000
 
 
 @dataclass
-class _SubtreeDef:
-    name: str
-    args: LocDict
-    tree: Any
-    location: Location
-    tree_location: Location
-
-
-@dataclass
 class _Scope:
     file: str
-    subtrees: dict[str, _SubtreeDef]
+    subtrees: dict[str, SubtreeDef]
     stack: tuple[str, ...] = ()
     args: dict[str, tuple[Any, Location]] = field(default_factory=dict)
     counter: list[int] = field(default_factory=lambda: [0])
-
-
-def _err(message: str, where: Location | None, path: str, hint: str | None = None) -> MissionError:
-    return MissionError(message, where, field=path or None, hint=hint)
+    #: every independent mistake found so far (shared by the scopes of one file)
+    errors: list[MissionError] = field(default_factory=list)
+    #: subtrees whose definition is wrong: their uses are not checked again
+    broken: set[str] = field(default_factory=set)
 
 
 def _substitute(body: Any, scope: _Scope, path: str) -> Any:
@@ -135,15 +130,13 @@ def _children(sec: Section, key: str, scope: _Scope) -> tuple[NodeSpec, ...]:
         raise _err(f"expected a list of child nodes, got {type_name(items)}", where, path)
     if not items:
         raise _err("expected at least one child node, got an empty list", where, path)
-    return tuple(
-        _parse_node(
-            item,
-            location_of(items, i) if isinstance(items, LocList) else where,
-            f"{path}[{i}]",
-            scope,
-        )
-        for i, item in enumerate(items)
-    )
+    children = []
+    for i, item in enumerate(items):
+        at = location_of(items, i) if isinstance(items, LocList) else where
+        child = attempt(scope.errors, partial(_parse_node, item, at, f"{path}[{i}]", scope), None)
+        if child is not None:
+            children.append(child)
+    return tuple(children)
 
 
 def _child(sec: Section, key: str, scope: _Scope) -> NodeSpec:
@@ -192,18 +185,24 @@ def _parse_behaviour(
 ) -> NodeSpec:
     sec = _body_section(body, where, path, scope, f"behaviour '{bt.name}'")
     name = _name(sec, bt.name)
-    for p in bt.params:
+    options: dict[str, Any] = {}
+    for p in bt.params:  # each parameter's mistake is reported on its own
         if p.required and not sec.has(p.name):
-            raise _err(
-                f"behaviour '{bt.name}' needs the parameter '{p.name}'"
-                + (f" ({p.description})" if p.description else ""),
-                where,
-                f"{path}.{p.name}",
+            scope.errors.append(
+                _err(
+                    f"behaviour '{bt.name}' needs the parameter '{p.name}'"
+                    + (f" ({p.description})" if p.description else ""),
+                    where,
+                    f"{path}.{p.name}",
+                )
             )
-    options = {p.name: _read_param(sec, p) for p in bt.params if sec.has(p.name)}
+        elif sec.has(p.name):
+            value = attempt(scope.errors, partial(_read_param, sec, p), Skip)
+            if value is not Skip:
+                options[p.name] = value
     for p in bt.params:  # mark every schema key as known for the did-you-mean in finish()
         sec.raw(p.name, None)
-    sec.finish()
+    attempt(scope.errors, sec.finish, None)
     return NodeSpec(
         "behaviour", bt.name, name, options, (), where, scope.stack[-1] if scope.stack else ""
     )
@@ -224,6 +223,8 @@ def _parse_subtree_use(body: Any, where: Location, path: str, scope: _Scope) -> 
             where,
             path,
         )
+    if name in scope.broken:
+        raise Skip("its definition is wrong", where, field=path)
     if name not in scope.subtrees:
         known = sorted(scope.subtrees)
         raise _err(
@@ -259,7 +260,15 @@ def _parse_subtree_use(body: Any, where: Location, path: str, scope: _Scope) -> 
                     or (f"its arguments: {', '.join(args)}" if args else "it takes none"),
                 )
             args[k] = (v, location_of(args_body, k) or args_where)
-    inner = _Scope(scope.file, scope.subtrees, (*scope.stack, name), args, scope.counter)
+    inner = _Scope(
+        scope.file,
+        scope.subtrees,
+        (*scope.stack, name),
+        args,
+        scope.counter,
+        scope.errors,
+        scope.broken,
+    )
     return _parse_node(definition.tree, definition.tree_location, f"subtrees.{name}.tree", inner)
 
 
@@ -267,7 +276,7 @@ def _parse_node(value: Any, where: Location | None, path: str, scope: _Scope) ->
     where = where or Location(scope.file)
     scope.counter[0] += 1
     if scope.counter[0] > MAX_NODES:
-        raise _err(f"the tree expands to more than {MAX_NODES} nodes", where, path)
+        raise Fatal(f"the tree expands to more than {MAX_NODES} nodes", where, field=path or None)
     if isinstance(value, str):
         key, body = value, None
     elif isinstance(value, dict):
@@ -307,72 +316,16 @@ def _parse_node(value: Any, where: Location | None, path: str, scope: _Scope) ->
             path,
             hint=f"write it as 'subtree: {key}'",
         )
-    raise _err(
-        f"unknown behaviour or node type '{key}'",
-        where,
-        path,
-        hint=did_you_mean(key, [*types, *KINDS, *scope.subtrees]) or "see `gh-bt behaviours`",
-    )
-
-
-def _subtree_defs(sec: Section) -> dict[str, _SubtreeDef]:
-    if not sec.has("subtrees"):
-        sec.raw("subtrees", None)
-        return {}
-    block = sec.section("subtrees")
-    defs: dict[str, _SubtreeDef] = {}
-    types = registry()
-    for name in list(block.data):
-        where = block.where(name, of_key=True)
-        if not isinstance(name, str) or not name.isidentifier():
-            raise _err(
-                "a subtree name must be an identifier (letters, digits, _)",
-                where,
-                f"subtrees.{name}",
-            )
-        if name in KINDS or name in types:
-            raise _err(
-                f"subtree name '{name}' is already a node type",
-                where,
-                f"subtrees.{name}",
-                hint="choose another name",
-            )
-        body = block.section(name)
-        args = body.raw("params", None)
-        if args is None:
-            args = LocDict()
-            args.location = body.location
-            args.key_locations = {}
-            args.value_locations = {}
-        elif not isinstance(args, dict):
-            raise body.error(
-                "params",
-                f"expected the subtree's arguments and their defaults as a mapping, got {type_name(args)}",
-            )
-        for arg, value in args.items():
-            if not isinstance(arg, str) or not arg.isidentifier():
-                raise _err(
-                    "an argument name must be an identifier",
-                    location_of(args, arg, of_key=True),
-                    f"subtrees.{name}.params",
-                )
-            if isinstance(value, dict | list):
-                raise _err(
-                    f"expected a plain default value, got {type_name(value)}",
-                    location_of(args, arg),
-                    f"subtrees.{name}.params.{arg}",
-                )
-        body.string("description", "")
-        if not body.has("tree") or body.raw("tree") in (None, {}, []):
-            raise _err(
-                "the subtree is empty: expected a tree: node",
-                body.where("tree"),
-                f"subtrees.{name}.tree",
-            )
-        defs[name] = _SubtreeDef(name, args, body.raw("tree"), body.location, body.where("tree"))
-        body.finish()
-    block.finish()
-    return defs
+    known = [*types, *KINDS, *scope.subtrees]
+    parts = [part.strip() for part in key.split(" - ")]
+    if len(parts) > 1 and all(part in known for part in parts):  # "- a\n    - b" reads "a - b"
+        hint = (
+            "this looks like two list items on one line: YAML read the over-indented "
+            f"'- {parts[1]}' as part of '{parts[0]}'; start every item of the list in the same column"
+        )
+    else:
+        hint = did_you_mean(key, known) or "see `gh-bt behaviours`"
+    raise _err(f"unknown behaviour or node type '{key}'", where, path, hint=hint)
 
 
 def parse_mission(data: Any, file: str) -> Mission:
@@ -386,34 +339,49 @@ def parse_mission(data: Any, file: str) -> Mission:
             location_of(data) or Location(file, 1, 1),
         )
     sec = Section(data, "", file, MissionError)
-    name = sec.string("name", Path(file).stem)
-    description = sec.string("description", "")
-    layout = Layout.from_section(sec.section("layout"))
-    robot = sec.string("robot", "thesis")
-    if "/" in robot or robot.endswith((".yaml", ".yml")):
-        robot_path = Path(robot)
-        if not robot_path.is_absolute():
-            robot_path = Path(file).parent / robot_path
-        robot = str(robot_path)
-    world = sec.path_value("world", None)
-    params = MissionParams.from_section(sec.section("params", {}))
-    defs = _subtree_defs(sec)
+    scope = _Scope(file, {})
+    errors = scope.errors  # every independent mistake: each section, node and parameter
+
+    def _robot() -> str:
+        robot = sec.string("robot", "thesis")
+        if "/" in robot or robot.endswith((".yaml", ".yml")):
+            robot_path = Path(robot)
+            if not robot_path.is_absolute():
+                robot_path = Path(file).parent / robot_path
+            robot = str(robot_path)
+        return robot
+
+    name = attempt(errors, partial(sec.string, "name", Path(file).stem), Path(file).stem)
+    description = attempt(errors, partial(sec.string, "description", ""), "")
+    layout = attempt(errors, lambda: Layout.from_section(sec.section("layout")), Layout())
+    robot = attempt(errors, _robot, "thesis")
+    world = attempt(errors, partial(sec.path_value, "world", None), None)
+    params = attempt(
+        errors, lambda: MissionParams.from_section(sec.section("params", {})), MissionParams()
+    )
+    defs = attempt(errors, partial(subtree_defs, sec, errors, scope.broken), {})
+    scope.subtrees = defs
     tree = sec.raw("tree", None)
+    attempt(errors, sec.finish, None)
+    root = None
     if tree in (None, {}, []):
-        raise MissionError(
-            "the tree is empty: expected a tree: node (a behaviour or a composite)",
-            sec.where("tree") if sec.has("tree") else sec.location,
-            field="tree",
+        errors.append(
+            MissionError(
+                "the tree is empty: expected a tree: node (a behaviour or a composite)",
+                sec.where("tree") if sec.has("tree") else sec.location,
+                field="tree",
+            )
         )
-    sec.finish()
-    root = _parse_node(tree, sec.where("tree"), "tree", _Scope(file, defs))
+    else:
+        root = attempt(errors, partial(_parse_node, tree, sec.where("tree"), "tree", scope), None)
     for sub in defs.values():  # check every subtree alone, with its default arguments
-        _parse_node(
-            {"subtree": sub.name},
-            sub.location,
-            f"subtrees.{sub.name}",
-            _Scope(file, defs),
+        alone = _Scope(file, defs, errors=errors, broken=scope.broken)
+        use = {"subtree": sub.name}
+        attempt(
+            errors, partial(_parse_node, use, sub.location, f"subtrees.{sub.name}", alone), None
         )
+    raise_all(errors)
+    assert root is not None
     return Mission(name, Path(file), layout, robot, params, root, world, tuple(defs), description)
 
 
