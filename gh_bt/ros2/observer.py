@@ -154,7 +154,7 @@ class ExecutiveTopics(TickObserver):
     def _send(self, t: float, level: bytes, message: str, values: dict[str, str]) -> None:
         arr = DiagnosticArray()
         arr.header.stamp = stamp_msg(t)
-        st = DiagnosticStatus(level=level, name=TREE_STATUS, message=message, hardware_id="gh_bt")
+        st = DiagnosticStatus(level=level, name=TREE_STATUS, message=message, hardware_id="")
         st.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         arr.status = [st]
         self.measurements.diagnostics.publish(arr)

@@ -5,7 +5,7 @@ executive node do, stamped with its frame's header stamp:
 
 * ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``): one status ``gh_bt/perception``,
   level OK when the rail was found, WARN when not (ERROR for a frame that could not be read),
-  ``message`` the reason, ``values`` the keys of ``gh-bt perceive --json``
+  ``message`` perception's reason (empty when everything was found), ``values`` the keys of ``gh-bt perceive --json``
   (:data:`gh_bt.perception.report.MEASUREMENT_KEYS`) as JSON texts (``null`` where not found);
 * ``/rail_pose`` (``geometry_msgs/PoseStamped``, ``base_link``) when the rail was found:
   position (0, lateral offset, pipe-centre height), orientation the rail's yaw about z;
@@ -62,7 +62,7 @@ def quaternion_z(yaw: float) -> tuple[float, float, float, float]:
 class MeasurementTopics:
     """The three outputs of a measured frame (see the module docstring) on ``node``."""
 
-    def __init__(self, node: Node, *, hardware_id: str = "gh_bt") -> None:
+    def __init__(self, node: Node, *, hardware_id: str = "") -> None:
         self.node = node
         self.hardware_id = hardware_id
         self.diagnostics = node.create_publisher(DiagnosticArray, DIAGNOSTICS, STATUS_QOS)
@@ -76,15 +76,14 @@ class MeasurementTopics:
 
         record = measurement_record(m, latency_s)
         level = DiagnosticStatus.OK if m.rail_found else DiagnosticStatus.WARN
-        message = m.reason or ("rail found" if m.rail_found else "rail not found")
-        self._status(stamp, level, message, record)
-        if m.rail_found and m.lateral_offset_m is not None:
+        self._status(stamp, level, m.reason, record)
+        if m.rail_found and m.lateral_offset_m is not None and m.yaw_rad is not None:
             pose = PoseStamped()
             pose.header.stamp = stamp
             pose.header.frame_id = BASE_LINK
             pose.pose.position.y = float(m.lateral_offset_m)
             pose.pose.position.z = float(pipe_height_m)
-            q = quaternion_z(float(m.yaw_rad or 0.0))
+            q = quaternion_z(float(m.yaw_rad))
             o = pose.pose.orientation
             o.x, o.y, o.z, o.w = q
             self.rail_pose.publish(pose)
