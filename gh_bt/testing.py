@@ -46,6 +46,7 @@ from gh_bt.clock import ManualClock
 from gh_bt.description import RobotDescription
 from gh_bt.errors import GhBtError
 from gh_bt.estimation.sensitivity import cx_gain_px_per_m, vx_gain_px_per_rad
+from gh_bt.geometry import THESIS_RAIL_GEOMETRY
 from gh_bt.messages import (
     EDGE_NOT_IN_VIEW,
     ZERO_VELOCITY,
@@ -61,8 +62,6 @@ from gh_bt.trees.mission import Layout, Mission
 from gh_bt.trees.model import MissionParams
 
 __all__ = ["FakePerception", "FakeRobot", "Harness", "ManualClock", "context", "tick"]
-
-GAUGE_M = 0.55
 
 
 class WheelChangeRefused(GhBtError):
@@ -168,7 +167,7 @@ class FakeRobot:
         sx, sy = self._world(m.x, m.y)
         if not 0.0 <= sx <= self.layout.rail_length_m:
             return False
-        pipe = self.rail_y(self.nearest_rail()) + GAUGE_M / 2.0
+        pipe = self.rail_y(self.nearest_rail()) + THESIS_RAIL_GEOMETRY.gauge_m / 2.0
         return abs(sy - pipe) < 0.04
 
     def true_front_range(self) -> float:

@@ -25,11 +25,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 from gh_bt.errors import ConfigError, Location  # noqa: E402
 from gh_bt.evaluation.metrics import GroupResult, TrialResult  # noqa: E402
 from gh_bt.evaluation.thesis import MEASURE_BY_KEY, thesis_pooled, thesis_runs  # noqa: E402
+from gh_bt.geometry import THESIS_RAIL_GEOMETRY  # noqa: E402
 
-__all__ = ["GAUGE_M", "bar_chart", "path_plot", "plot_run"]
+__all__ = ["bar_chart", "path_plot", "plot_run"]
 
 #: the rail gauge the map of a run without a simulated world is drawn with (m)
-GAUGE_M = 0.55
 _COLOURS = {"thesis": "#7f7f7f", "pid": "#1f77b4", "bangbang": "#d62728"}
 
 
@@ -142,7 +142,8 @@ def plot_run(summary: Any, mission: Any, world: Any, path: str | Path) -> Path:
             pipes = world.pipe_centres_y(k)
         else:
             yc = k * lay.rail_pitch_m * side
-            pipes = (yc - GAUGE_M / 2, yc + GAUGE_M / 2)
+            gauge = THESIS_RAIL_GEOMETRY.gauge_m  # no world: the thesis's rail
+            pipes = (yc - gauge / 2, yc + gauge / 2)
         for yp in pipes:
             ax.plot([0.0, length], [yp, yp], color="0.45", lw=2.0, solid_capstyle="butt")
         ax.text(length + 0.3, sum(pipes) / 2, f"rail {k + 1}", va="center", fontsize=8)
