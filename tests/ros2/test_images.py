@@ -5,8 +5,11 @@ from __future__ import annotations
 import struct
 
 import cv2
+import hypothesis.extra.numpy as hnp
+import hypothesis.strategies as st
 import numpy as np
 import pytest
+from hypothesis import given, settings
 
 from gh_bt.errors import ImageError
 from gh_bt.ros2.images import (
@@ -170,3 +173,20 @@ def test_camera_info_models():
     assert "fx 426 vs 430" in intrinsics_difference(
         intr, intr.__class__(848, 480, 430.0, 427.0, 424.0, 240.0)
     )
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    hnp.arrays(
+        np.uint16,
+        st.tuples(st.integers(1, 12), st.integers(1, 12)),
+        elements=st.one_of(st.just(0), st.integers(0, 65535)),
+    )
+)
+def test_rvl_and_raw_images_round_trip_any_depth(d):
+    body = _rvl_encode(d)
+    assert np.array_equal(rvl_decode(body, d.size), d.ravel())
+    raw = depth_from_image(
+        "16UC1", d.shape[0], d.shape[1], d.shape[1] * 2, 0, d.astype("<u2").tobytes()
+    )
+    assert np.array_equal(raw, d)
