@@ -40,8 +40,13 @@ def register(subparsers: Any) -> None:
     )
     run.add_argument("mission", help="mission YAML file")
     run.add_argument("--world", help="simulator world YAML (default: built from the layout)")
-    run.add_argument("--condition", choices=("day", "night"), default="night", help="lighting")
-    run.add_argument("--seed", type=int, default=0, help="simulator random seed")
+    run.add_argument(
+        "--condition",
+        choices=("day", "night"),
+        default="night",
+        help="lighting of the simulated camera (default: night)",
+    )
+    run.add_argument("--seed", type=int, default=0, help="simulator random seed (default: 0)")
     run.add_argument("--log", help="write a JSON-lines log of the run to this file")
     run.add_argument("--plot", help="draw the driven path over the greenhouse map (PNG)")
     run.add_argument("--json", action="store_true", help="print one final JSON summary")
@@ -153,6 +158,16 @@ def _estop_on_sigterm(ex: Any) -> Any:
         signal.signal(signal.SIGTERM, previous)
 
 
+def _run_info(args: argparse.Namespace, mission: Any) -> dict[str, Any]:
+    """The simulator's condition, seed and world for the summary and the log (None on a real
+    robot; world "layout" when the simulator builds it from the mission's layout)."""
+
+    if args.robot != "sim":
+        return {}
+    world = args.world or (str(mission.world) if mission.world is not None else "layout")
+    return {"condition": args.condition, "seed": args.seed, "world": world}
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from gh_bt.evaluation.observer import RunTruth
     from gh_bt.executive import Executive
@@ -202,6 +217,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             + _observers(recorder)
             + _ros2_observers(args, robot),
             perception=_timed_perception(recorder, robot),
+            run_info=_run_info(args, mission),
         )
         with _estop_on_sigterm(ex):
             summary = ex.run(args.time_limit)

@@ -53,7 +53,7 @@ from py_trees.common import Status
 from gh_bt.behaviours.corrections.align_y import AlignY
 from gh_bt.behaviours.corrections.align_yaw import AlignYaw
 from gh_bt.behaviours.corrections.approach_edge import ApproachEdge
-from gh_bt.behaviours.events import RailEntered
+from gh_bt.behaviours.events import AlignedX, RailEntered
 from gh_bt.behaviours.rail import EnterRail, EscapeRail
 from gh_bt.evaluation.metrics import RailSample
 from gh_bt.executive.observer import TickObserver
@@ -252,6 +252,8 @@ class RunTruth(TickObserver):
         self.truth = truth
         self.keep_path = path
         self.path: list[tuple[float, float, float]] = []
+        #: (rail, true x, true y) where each X-correction stopped
+        self.stops: list[tuple[int, float, float]] = []
 
     @classmethod
     def of(cls, robot: Any, *, path: bool = False) -> list[RunTruth]:
@@ -268,6 +270,9 @@ class RunTruth(TickObserver):
 
     def on_event(self, ex: Any, event: Any) -> None:
         rail = ex.current_rail
+        if isinstance(event, AlignedX) and rail is not None:
+            pose = self.truth.pose
+            self.stops.append((rail, float(pose.x), float(pose.y)))
         if isinstance(event, RailEntered) and rail is not None:
             offset = self.entry_offset_m(rail)
             if offset is not None:
@@ -291,3 +296,4 @@ class RunTruth(TickObserver):
         except Exception:  # evaluation extras must never hide the run's own result
             log.exception("reading the simulator's truth summary failed")
         summary.path = self.path
+        summary.stops = self.stops

@@ -128,8 +128,45 @@ def path_plot(trials: Sequence[TrialResult], world: object, path: str | Path) ->
     return out
 
 
+def _annotate_errors(ax: Any, summary: Any, ys: list[float], target_x: float) -> None:
+    """Each rail's entry error (true lateral offset at the entry) and stop error (true x minus
+    the X-correction's target where it stopped in the aisle), in mm."""
+
+    for r in summary.rails:
+        off = r.truth_entry_offset_m if r.truth_entry_offset_m is not None else r.entry_offset_m
+        if off is not None and r.index < len(ys):
+            ax.annotate(
+                f"entry {1000 * off:+.1f} mm", (0.0, ys[r.index]), xytext=(4, 6),
+                textcoords="offset points", fontsize=7, color="tab:blue",
+            )  # fmt: skip
+    for rail, x, y in getattr(summary, "stops", ()):
+        ax.plot([x], [y], "x", color="tab:purple", ms=5)
+        ax.annotate(
+            f"stop {1000 * (x - target_x):+.0f} mm (rail {rail + 1})", (x, y), xytext=(-4, -10),
+            textcoords="offset points", fontsize=7, color="tab:purple", ha="right",
+        )  # fmt: skip
+
+
+def _aisle_zoom(ax: Any, summary: Any, ys: list[float], edge_x: float, target_x: float) -> None:
+    """An inset of the aisle: the stops before the rails and the entries, 1:1."""
+
+    zoom = ax.inset_axes([0.36, 0.08, 0.26, 0.84])
+    zoom.plot([p[0] for p in summary.path], [p[1] for p in summary.path], color="tab:red", lw=0.8)
+    zoom.axvline(edge_x, color="tab:green", lw=0.8, ls="--")
+    zoom.axvline(target_x, color="tab:purple", lw=0.6, ls=":")
+    for _rail, x, y in getattr(summary, "stops", ()):
+        zoom.plot([x], [y], "x", color="tab:purple", ms=4)
+    zoom.set_xlim(target_x - 0.6, edge_x + 1.2)
+    zoom.set_ylim(min(ys) - 0.4, max(ys) + 0.4)
+    zoom.set_title("aisle (zoom)", fontsize=7)
+    zoom.tick_params(labelsize=6)
+    ax.indicate_inset_zoom(zoom, edgecolor="0.5")
+
+
 def plot_run(summary: Any, mission: Any, world: Any, path: str | Path) -> Path:
-    """Write the map with the driven path to ``path`` (PNG) and return it."""
+    """Write the map with the driven path to ``path`` (PNG) and return it: the title names the
+    controller and the condition, each rail's entry and stop errors are written beside it, and
+    an inset zooms on the aisle."""
 
     lay = mission.layout
     rails = getattr(world, "rails", lay.rails)
@@ -159,10 +196,17 @@ def plot_run(summary: Any, mission: Any, world: Any, path: str | Path) -> Path:
     ax.set_xlabel("x along the rails (m)")
     ax.set_ylabel("y (m, left)")
     ax.set_aspect("auto")
+    info = getattr(summary, "run_info", {}) or {}
     ax.set_title(
         f"{summary.mission}: {summary.status}, {summary.rails_done}/{summary.rails_total} rails, "
-        f"{summary.sim_time_s:.0f} s"
+        f"{summary.sim_time_s:.0f} s; controller {summary.controller}, "
+        f"{info.get('condition') or 'real robot'}"
+        + (f", seed {info['seed']}" if info.get("seed") is not None else "")
     )
+    target_x = edge_x - mission.params.edge_distance_m
+    _annotate_errors(ax, summary, ys, target_x)
+    if summary.path:
+        _aisle_zoom(ax, summary, ys, edge_x, target_x)
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     out = Path(path)

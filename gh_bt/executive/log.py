@@ -78,6 +78,7 @@ class LogObserver(TickObserver):
                 "t": round(ex.start_time, 4),
                 "type": "start",
                 "mission": mission.name,
+                **getattr(ex, "run_info", {}),
                 "layout": asdict(mission.layout),
                 "params": mission.params.as_dict(),
             }

@@ -44,7 +44,7 @@ from gh_bt.executive.corrector import Corrector, Perception
 from gh_bt.executive.governor import Governor, GovernorLimits, stale_inputs
 from gh_bt.executive.log import LogObserver
 from gh_bt.executive.observer import StatusChange, Tick, TickObserver, WheelChange
-from gh_bt.executive.record import RailBook, RunSummary, summarize
+from gh_bt.executive.record import RailBook, RunSummary, run_metadata, summarize
 from gh_bt.messages import ZERO_VELOCITY, BodyVelocity
 from gh_bt.robot import Robot
 from gh_bt.trees.mission import Mission
@@ -69,6 +69,8 @@ class Executive:
         observers: :class:`~gh_bt.executive.observer.TickObserver` s, called in order after
             the rail records and before the log.
         tree, ctx: run a tree built elsewhere (gh_bt.testing) instead of the mission's.
+        run_info: what the caller knows of the run (``condition``, ``seed``, ``world``) for the
+            summary and the log (:func:`~gh_bt.executive.record.run_metadata`).
     """
 
     def __init__(
@@ -83,8 +85,11 @@ class Executive:
         observers: Sequence[TickObserver] = (),
         tree: py_trees.behaviour.Behaviour | None = None,
         ctx: MissionContext | None = None,
+        run_info: dict[str, Any] | None = None,
     ):
         self.mission = mission
+        #: what is run (the summary's and the log's condition, seed, world, ...: run_metadata)
+        self.run_info = run_metadata(mission, **(run_info or {}))
         self.robot = robot
         self.clock = robot.clock
         if perception is None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 from gh_bt.behaviours.events import (
@@ -22,7 +23,7 @@ from gh_bt.behaviours.events import (
 )
 from gh_bt.executive.observer import TickObserver
 
-__all__ = ["RailBook", "RailRecord", "RunSummary", "summarize"]
+__all__ = ["RailBook", "RailRecord", "RunSummary", "run_metadata", "summarize"]
 
 
 @dataclass
@@ -83,6 +84,11 @@ class RunSummary:
     rejected_frames: dict[str, int] = field(default_factory=dict)
     cpu_time_s: float = 0.0
     path: list[tuple[float, float, float]] = field(default_factory=list, repr=False)
+    #: simulator only: (rail, true x, true y) where each X-correction stopped (the path plot)
+    stops: list[tuple[int, float, float]] = field(default_factory=list, repr=False)
+    #: what was run (:func:`run_metadata`): condition, seed, world, controller, mission_sha256,
+    #: gh_bt_version; in the JSON summary and the log's start record
+    run_info: dict[str, Any] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -116,6 +122,7 @@ class RunSummary:
             "rejected_frames": dict(self.rejected_frames),
             "rails": rails,
             "truth": self.truth,
+            **{k: v for k, v in self.run_info.items() if k != "controller"},
         }
 
 
@@ -173,6 +180,35 @@ class RailBook(TickObserver):
             self.rails[self.current_rail].recoveries += 1
 
 
+def run_metadata(
+    mission: Any,
+    *,
+    condition: str | None = None,
+    seed: int | None = None,
+    world: str | None = None,
+    controller: str | None = None,
+) -> dict[str, Any]:
+    """What a run ran, for its summary and its log: the simulator's ``condition``, ``seed`` and
+    ``world`` (a world file, or ``"layout"`` when the simulator built it from the mission's
+    layout; all None on a real robot), the ``controller``, the mission file's SHA-256 and
+    gh-bt's version."""
+
+    import hashlib
+
+    from gh_bt import __version__
+
+    source = Path(mission.source)
+    digest = hashlib.sha256(source.read_bytes()).hexdigest() if source.is_file() else None
+    return {
+        "condition": condition,
+        "seed": seed,
+        "world": world,
+        "controller": controller or mission.params.controller,
+        "mission_sha256": digest,
+        "gh_bt_version": __version__,
+    }
+
+
 def summarize(ex: Any, status: str, reason: str, sim_time_s: float) -> RunSummary:
     """The summary of executive ``ex``'s run so far (``wall_time_s`` and ``cpu_time_s`` are
     the caller's to set; observers add what they know at the end)."""
@@ -193,4 +229,5 @@ def summarize(ex: Any, status: str, reason: str, sim_time_s: float) -> RunSummar
         corrections=ex.corrections,
         unsafe_commands=ex.unsafe_commands,
         rejected_frames=dict(ex.rejected_frames),
+        run_info=dict(getattr(ex, "run_info", {})),
     )
