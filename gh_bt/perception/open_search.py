@@ -36,9 +36,10 @@ from gh_bt.perception.rails import PairFit, fit_pair_rays
 from gh_bt.perception.windows import PipeWindows
 
 if TYPE_CHECKING:
+    from gh_bt.perception.floor import FloorPlane
     from gh_bt.perception.rail_perception import FramePoints, RailPerception
 
-__all__ = ["OpenCandidate", "find_pair", "fit_candidate", "open_candidates"]
+__all__ = ["OpenCandidate", "find_pair", "fit_candidate", "open_candidates", "remeasure"]
 
 #: Heights of the pipe tops the slabs are cut at (m): every 2 cm from 3 cm to 35 cm.
 SLAB_TOPS_M = tuple(round(0.03 + 0.02 * k, 2) for k in range(17))
@@ -206,31 +207,50 @@ def _refine(
     r0: float,
     passes: tuple[int, ...],
 ) -> tuple[GeometryFit | None, str]:
-    """:func:`fit_candidate` from pipes of radius ``r0``: per pass, pixel windows of the
-    geometry so far, the fixed-geometry fit and the free-geometry fit of that many rounds."""
+    """:func:`fit_candidate` from pipes of radius ``r0``."""
+
+    geom = RailGeometry(cand.gauge_m, 2.0 * r0, max(cand.top_m - r0, r0))
+    seen = remeasure(
+        perception, depth, points.floor, float(points.q[0].min()),
+        PairGuess(cand.c, cand.m, cand.score), geom, passes,
+    )  # fmt: skip
+    if seen is None:
+        return None, "rail pair fit did not converge"
+    why = _check(seen, perception.params)
+    return (seen, "") if not why else (None, why)
+
+
+def remeasure(
+    perception: RailPerception,
+    depth: np.ndarray,
+    floor: FloorPlane,
+    qx_min: float,
+    start: PairGuess | PairFit,
+    geometry: RailGeometry,
+    passes: tuple[int, ...] = (2,),
+) -> GeometryFit | None:
+    """Measure a pair's geometry starting from ``start`` and ``geometry``: per pass, pixel
+    windows of the geometry so far, the fixed-geometry fit (with its wide first step from a
+    ``PairGuess``) and the free-geometry fit of that many rounds. None when a pass finds no
+    windows in view or the fit runs away."""
 
     p0 = perception.params
-    floor = points.floor
-    qx_min = float(points.q[0].min())
     ns = floor.noise_scale
-    geom = RailGeometry(cand.gauge_m, 2.0 * r0, max(cand.top_m - r0, r0))
-    start: PairGuess | PairFit = PairGuess(cand.c, cand.m, cand.score)
+    geom = _clip(geometry)
     seen: GeometryFit | None = None
     for rounds in passes:
         params = p0.with_geometry(geom)
         windows = PipeWindows(perception.camera, params, perception.tables)
         pix = windows.sample(depth, floor, start, qx_min, ns)
         if pix is None:
-            return None, "rail pair out of view"
+            return None
         fit = fit_pair_rays(pix, start, params)
         seen = fit_pair_geometry(pix, fit, params, rounds=rounds)
         if not (math.isfinite(seen.c) and abs(seen.c) < 1.0 and abs(seen.m) < 0.5):
-            return None, "rail pair fit did not converge"
+            return None
         geom = _clip(seen.geometry)
         start = PairFit(seen.c, seen.m, 0.0, seen.pipes, 0)
-    assert seen is not None
-    why = _check(seen, p0)
-    return (seen, "") if not why else (None, why)
+    return seen
 
 
 def _clip(g: RailGeometry) -> RailGeometry:

@@ -38,7 +38,7 @@ from gh_bt.perception.geometry_check import (
     suspect,
 )
 from gh_bt.perception.geometry_fit import fit_pair_geometry
-from gh_bt.perception.open_search import find_pair
+from gh_bt.perception.open_search import find_pair, remeasure
 from gh_bt.perception.pair_search import PairGuess, search_grid, search_pair
 from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rails import PairFit, fit_pair_rays
@@ -252,7 +252,7 @@ class RailPerception:
             pts,
             max_candidates=2,
             start_radii_m=(self.params.pipe_radius_m,),
-            passes=(2,),
+            passes=(2, 2),
         )
         p = self.params
         if seen is None or min(st.inliers for st in seen.pipes) < (
@@ -293,7 +293,12 @@ class RailPerception:
         if abs(fit.c) > p.max_lateral_m + 0.05 or abs(fit.m) > math.tan(p.max_yaw) + 0.02:
             return fit, "rail pair outside the search range"
         if suspect(fit):  # does the frame show the site's geometry? (docs: geometry_check)
-            return fit, disagreement(fit_pair_geometry(pix, fit, p), fit, p)
+            seen = fit_pair_geometry(pix, fit, p)
+            if disagreement(seen, fit, p):
+                # say what the frame shows as well as it can be measured: the fit above
+                # started from the site's geometry and may have stopped short of the frame's
+                better = remeasure(self, depth, floor, qx_min, fit, seen.geometry, (2, 2))
+                return fit, disagreement(better or seen, fit, p) or disagreement(seen, fit, p)
         return fit, ""
 
     def _confidence(self, fit: PairFit) -> float:

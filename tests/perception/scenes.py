@@ -8,6 +8,7 @@ from functools import lru_cache
 import numpy as np
 
 from gh_bt.camera import CameraModel, Mount
+from gh_bt.geometry import RailGeometry
 from gh_bt.messages import DepthFrame
 from gh_bt.sim import DepthRenderer, GroundTruth, Pose2D, World, ground_truth
 
@@ -61,3 +62,26 @@ def robot_tilted_camera(
     mount = Mount(float(pos[0]), float(pos[1]), float(pos[2]), pitch, yaw, roll)
     assert np.allclose(mount.rotation, r, atol=1e-9)
     return camera.with_mount(mount)
+
+
+@lru_cache(maxsize=16)
+def site_world(geometry: RailGeometry, seed: int = 4) -> World:
+    """The scenes' world on a site's rail."""
+
+    return World.from_layout(4, 1.6, 30.0, "left", geometry=geometry, seed=seed)
+
+
+def site_frame(
+    geometry: RailGeometry,
+    lateral_m: float = 0.03,
+    yaw_deg: float = 1.0,
+    edge_ahead_m: float = 0.8,
+    condition: str = "night",
+    seed: int = 0,
+    camera: CameraModel = CAMERA,
+) -> tuple[DepthFrame, GroundTruth]:
+    """A frame of rail 1 of :func:`site_world` with the given truth (edge ahead of the camera)."""
+
+    world = site_world(geometry)
+    pose = pose_for(lateral_m, yaw_deg, edge_ahead_m, rail=1, camera=camera, world=world)
+    return frame(pose, condition, seed, camera, world)
