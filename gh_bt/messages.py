@@ -1,6 +1,6 @@
 """Message types that flow through one tick (frozen dataclasses, SI units).
 
-Names follow the thesis's ROS 2 topics (THESIS.md, Fig. 2-21); the blackboard keys that carry
+Names follow the thesis's ROS 2 topics (its Fig. 2-21, docs/thesis.md); the blackboard keys that carry
 them are :data:`gh_bt.behaviours.base.BLACKBOARD_KEYS`.
 """
 

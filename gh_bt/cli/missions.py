@@ -23,7 +23,7 @@ from typing import Any
 
 from gh_bt.errors import GhBtError, all_errors
 
-__all__ = ["build_for_display", "register"]
+__all__ = ["box_tree", "build_for_display", "register"]
 
 
 def register(subparsers: Any) -> None:
@@ -133,8 +133,40 @@ def cmd_show(args: argparse.Namespace) -> int:
         print(py_trees.display.ascii_tree(root))
     else:
         print(mission.summary_line())
-        print(py_trees.display.unicode_tree(root))
+        print(box_tree(root))
     return 0
+
+
+def box_tree(root: Any) -> str:
+    """The tree drawn with box-drawing characters (``show --format unicode``): one line per
+    node, its kind marked (→ sequence, ? selector, ⇉ parallel, ◇ decorator, • behaviour)."""
+
+    import py_trees
+
+    def label(node: Any) -> str:
+        if isinstance(node, py_trees.composites.Sequence):
+            mark = "→"
+        elif isinstance(node, py_trees.composites.Selector):
+            mark = "?"
+        elif isinstance(node, py_trees.composites.Parallel):
+            mark = "⇉"
+        elif isinstance(node, py_trees.decorators.Decorator):
+            mark = "◇"
+        else:
+            mark = "•"
+        return f"{mark} {node.name}"
+
+    lines = [label(root)]
+
+    def walk(node: Any, prefix: str) -> None:
+        children = list(node.children)
+        for i, child in enumerate(children):
+            last = i == len(children) - 1
+            lines.append(prefix + ("└── " if last else "├── ") + label(child))
+            walk(child, prefix + ("    " if last else "│   "))
+
+    walk(root, "")
+    return "\n".join(lines)
 
 
 def cmd_behaviours(args: argparse.Namespace) -> int:

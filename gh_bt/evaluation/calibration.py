@@ -1,6 +1,6 @@
 """Calibration of the simulator against the thesis: what-if experiments with the bang-bang law.
 
-Issue 7, item 2: with the thesis's bang-bang law, the simulated X stop error and the rotation
+With the thesis's bang-bang law, the simulated X stop error and the rotation
 error after the Yaw-correction should land within a factor of two of the thesis's figures
 (X 17-21 mm, yaw after 1.1-1.4 deg). When they do not, the question is *which* part of the model
 makes the simulator too kind or too harsh. Each :class:`ModelChange` changes one thing of the

@@ -1,4 +1,4 @@
-"""The thesis's reported figures (THESIS.md, "Results", chapter 3) and this project's targets.
+"""The thesis's reported figures (its chapter 3; docs/thesis.md) and this project's targets.
 
 Four test runs: tests 1 and 2 by day, tests 3 and 4 by night. Each figure is an RMSE over the
 corrections of one run. Table 3-1 (position error to the rail after Y-correction) exists in the
@@ -47,7 +47,7 @@ MEASURE_BY_KEY = {m.key: m for m in MEASURES}
 #: PID + Kalman must change rails in at most this fraction of bang-bang's mean time (same run).
 RAIL_CHANGE_TIME_RATIO_TARGET = 0.8
 
-#: Calibration (issue 7, item 2): bang-bang results must lie within this factor of the thesis.
+#: Calibration: bang-bang results must lie within this factor of the thesis.
 CALIBRATION_FACTOR = 2.0
 
 
