@@ -90,7 +90,7 @@ def probe_lidar(args: argparse.Namespace) -> int:
         if args.query_version:
             version = tf03.version_text(reader.send(tf03.cmd_version(), timeout=args.timeout))
             _note(args, f"firmware {version}")
-        got = 0
+        got = usable = 0
         deadline = time.monotonic() + args.timeout
         first = last = None
         while got < args.count:
@@ -98,6 +98,7 @@ def probe_lidar(args: argparse.Namespace) -> int:
             if reading is None:
                 break
             got += 1
+            usable += bool(reading.valid)
             first = first or reading.stamp
             last = reading.stamp
             deadline = time.monotonic() + args.timeout
@@ -118,6 +119,14 @@ def probe_lidar(args: argparse.Namespace) -> int:
             )
         if not args.json and got > 1 and last is not None and first is not None and last > first:
             print(f"{got} readings, about {(got - 1) / (last - first):.0f} Hz", flush=True)
+        if usable == 0:
+            print(
+                f"gh-bt: probe lidar: nothing usable was read: {got} readings, none with a valid "
+                f"range (strength below {min_strength}, or out of range: aim it at a surface "
+                "within range, clean the lens)",
+                file=sys.stderr,
+            )
+            return 1
         return 0
     finally:
         reader.close()
@@ -246,6 +255,7 @@ def probe_motors(args: argparse.Namespace) -> int:
         raise DriverError("probe motors: give --can INTERFACE:CHANNEL --nodes 1,2 or --hardware")
     network = connect_network(interface, channel, bitrate, **options)
     missing, still_faulted = [], []
+    quiet = _quiet_canopen(args)
     try:
         for node_id, role in nodes:
             status = probe_drive(network, node_id, eds, clear_faults=args.clear_faults)
@@ -280,7 +290,24 @@ def probe_motors(args: argparse.Namespace) -> int:
             )
         return 0
     finally:
+        quiet.close()
         network.disconnect()
+
+
+class _quiet_canopen:  # noqa: N801 (used like a function)
+    """canopen logs its own errors (``Transfer aborted ...``) beside the one line this command
+    prints: hidden unless ``-v`` was given, until :meth:`close`."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        import logging
+
+        self.logger = logging.getLogger("canopen")
+        self.level = self.logger.level
+        if not getattr(args, "verbose", 0):
+            self.logger.setLevel(logging.CRITICAL)
+
+    def close(self) -> None:
+        self.logger.setLevel(self.level)
 
 
 # -- camera --------------------------------------------------------------------------------------

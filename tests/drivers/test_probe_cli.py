@@ -72,9 +72,10 @@ def test_probe_lidar_against_fake_sensor_process(fake_process):
 
 def test_probe_lidar_text_and_invalid_readings(capsys):
     with FakeTF03(12, 20, rate_hz=100) as fake:  # weak return: no valid range
-        code, out, _ = run_cli(capsys, "probe", "lidar", "--port", fake.path, "--count", "3")
-    assert code == 0
+        code, out, err = run_cli(capsys, "probe", "lidar", "--port", fake.path, "--count", "3")
+    assert code == 1  # nothing usable was read
     assert out.count("no valid range") == 3 and "TF-03 on" in out
+    assert err.count("\n") == 1 and "nothing usable was read" in err
     with FakeTF03(500, rate_hz=100) as fake:
         code, out, _ = run_cli(
             capsys, "probe", "lidar", "--port", fake.path, "--count", "2", "--json"

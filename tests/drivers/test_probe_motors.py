@@ -103,3 +103,22 @@ def test_probe_clear_faults_reports_a_fault_that_stays(capsys, bus, monkeypatch)
     assert code == 2
     assert recs[2]["state"] == "FAULT"
     assert "node 3 is still in FAULT, 0x2310 (continuous over current)" in err
+
+
+def test_canopen_log_lines_stay_hidden(capsys, caplog, bus, monkeypatch):
+    import logging
+
+    from gh_bt.drivers import drive
+
+    def aborted(*args, **kwargs):
+        logging.getLogger("canopen.sdo.client").error("Transfer aborted by client with code 0x0")
+        raise drive.DriverError("node 1: the drive aborted the transfer")
+
+    monkeypatch.setattr(drive, "probe_drive", aborted)
+    caplog.set_level(logging.WARNING)
+    channel, _ = bus
+    assert main(["probe", "motors", "--can", f"virtual:{channel}", "--nodes", "1"]) == 2
+    _, err = capsys.readouterr()
+    assert err.count("\n") == 1 and err.startswith("gh-bt: error: ")
+    assert not [r for r in caplog.records if r.name.startswith("canopen")]
+    assert logging.getLogger("canopen").level == logging.NOTSET  # put back afterwards
