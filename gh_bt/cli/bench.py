@@ -53,7 +53,13 @@ def format_report(doc: dict[str, Any]) -> str:
             lines.append(
                 f"  {r['name']:<44} {r['realtime_factor']:>9.1f} x real time "
                 f"({r['sim_time_s']:.1f} s simulated in {r['wall_time_s']:.1f} s, {r['status']}"
-                + (f"; CPU {r['cpu_time_s']:.1f} s)" if "cpu_time_s" in r else ")")
+                + (f"; CPU {r['cpu_time_s']:.1f} s" if "cpu_time_s" in r else "")
+                + (
+                    f", of it the recorder's writer {r['writer_cpu_s']:.1f} s"
+                    if "writer_cpu_s" in r
+                    else ""
+                )
+                + ")"
             )
             continue
         if "mb_per_min" in r:

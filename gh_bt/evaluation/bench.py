@@ -296,6 +296,7 @@ def _timed_run(mission: Any, recorder: Any) -> tuple[Any, list[float]]:
         if rec is not None:
             rec.close()
             summary.recorder_tick_s = statistics.median(rec.tick_times)  # type: ignore[attr-defined]
+            summary.writer_cpu_s = rec.writer_cpu_s  # type: ignore[attr-defined]
     finally:
         robot.close()
     return summary, steps
@@ -335,6 +336,9 @@ def bench_recording(mission_path: str) -> list[dict[str, Any]]:
                 "realtime_factor": round(s.speedup, 2),
                 "cpu_time_s": round(s.cpu_time_s, 2),
                 "corrections": s.corrections,
+                **(
+                    {"writer_cpu_s": round(s.writer_cpu_s, 2)} if hasattr(s, "writer_cpu_s") else {}
+                ),
             }
         )
     minutes = rec.sim_time_s / 60.0

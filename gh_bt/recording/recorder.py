@@ -16,11 +16,12 @@ converting and closes the file with what it has.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import logging
 import queue
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol
 
 from gh_bt.executive.observer import Tick, TickObserver
@@ -32,6 +33,9 @@ __all__ = ["Recorder", "Sink", "TimedPerception", "build_recorder"]
 log = logging.getLogger(__name__)
 
 _STOP = object()
+
+#: the writer's pause between batches of captures (s)
+BATCH_S = 0.01
 
 
 class Sink(Protocol):
@@ -96,6 +100,8 @@ class Recorder(TickObserver):
         self.tick_times: list[float] = []
         #: the warnings given (one per sink that failed)
         self.warnings: list[str] = []
+        #: CPU time the writer thread used (s), once closed
+        self.writer_cpu_s = 0.0
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
         self._shape: TreeShape | None = None
         self._translator: Translator | None = None
@@ -175,12 +181,25 @@ class Recorder(TickObserver):
             except Exception:
                 sink.abort()
 
+    def _items(self) -> Iterator[Item | None]:
+        """The queued captures in order, taken in batches: after each batch the writer sleeps
+        :data:`BATCH_S`, so it wakes at most ~100 times a second however fast the run ticks
+        (fewer hand-overs of the interpreter lock between the tick and the writer)."""
+
+        while True:
+            batch = [self._queue.get()]
+            with contextlib.suppress(queue.Empty):
+                while len(batch) < 1000:
+                    batch.append(self._queue.get_nowait())
+            for item in batch:
+                if item is _STOP:
+                    return
+                yield item
+            time.sleep(BATCH_S)
+
     def _run(self) -> None:
         last_ns = 0
-        while True:
-            item: Item | object = self._queue.get()
-            if item is _STOP:
-                break
+        for item in self._items():
             frame = isinstance(item, TickItem) and item.tick.correction is not None
             try:
                 if self._behind and self.sinks:
@@ -209,6 +228,7 @@ class Recorder(TickObserver):
             except Exception as exc:
                 self.warnings.append(f"{sink.describe}: closing failed: {exc}")
                 log.warning("%s: closing failed: %s", sink.describe, exc)
+        self.writer_cpu_s = time.thread_time()
 
     # -- the end -----------------------------------------------------------------------------
     def close(self) -> None:
