@@ -413,7 +413,13 @@ def register(subparsers: Any) -> None:
     fake = subparsers.add_parser(
         "fake-tf03", help="serve a fake TF-03 on a pseudo-terminal (to try the probe)"
     )
-    from gh_bt.drivers.fakes import add_tf03_arguments, serve_tf03
+    from gh_bt.drivers.fake_args import add_tf03_arguments
 
     add_tf03_arguments(fake)
-    fake.set_defaults(func=serve_tf03)
+    fake.set_defaults(func=_serve_fake_tf03)
+
+
+def _serve_fake_tf03(args: argparse.Namespace) -> int:
+    from gh_bt.drivers.fakes import serve_tf03
+
+    return serve_tf03(args)

@@ -27,6 +27,7 @@ import tty
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from gh_bt.drivers.fake_args import add_tf03_arguments
 from gh_bt.drivers.tf03_protocol import (
     CAN_SENSOR_RX_ID,
     CAN_SENSOR_TX_ID,
@@ -291,23 +292,6 @@ def serve_tf03(args: argparse.Namespace) -> int:
     finally:
         fake.close()
     return 0
-
-
-def add_tf03_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--distance", type=float, default=5.0, help="distance to report (m)")
-    parser.add_argument("--strength", type=int, default=1200, help="signal strength (0..3500)")
-    parser.add_argument("--rate", type=float, default=100.0, help="frame rate (Hz)")
-    parser.add_argument("--noise-cm", type=float, default=0.0, help="distance noise sigma (cm)")
-    parser.add_argument(
-        "--mode",
-        choices=("frames", "noise", "silent"),
-        default="frames",
-        help="frames: healthy; noise: what a wrong baud rate looks like; silent: no output",
-    )
-    parser.add_argument(
-        "--corrupt-every", type=int, default=0, help="every N-th frame with a bad checksum"
-    )
-    parser.add_argument("--seed", type=int, default=0)
 
 
 def main(argv: list[str] | None = None) -> int:
