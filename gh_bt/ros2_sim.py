@@ -121,6 +121,15 @@ class SimBridge:
         self._camera_slot = -1
         self._frame_seq = -1
         self._events_seen = 0
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Render one frame before the clock starts: the first builds the renderer, which takes
+        seconds, and ``/clock`` would stand still that long in the middle of a run."""
+
+        robot = self.robot
+        robot.clock.sleep_until(robot.clock.now() + 1.0 / robot.camera_fps)
+        robot.read(depth=True)
 
     # -- commands ------------------------------------------------------------------------
     def _on_velocity(self, msg: Twist) -> None:

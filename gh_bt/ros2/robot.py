@@ -59,8 +59,9 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 NODE_NAME = "gh_bt_executive"
-#: wall seconds without /clock moving (with use_sim_time) after which the run ends
-CLOCK_TIMEOUT_S = 2.0
+#: wall seconds without /clock moving (with use_sim_time) after which the run ends (a
+#: simulator's clock waits while it renders: a long frame on a busy machine is no stop)
+CLOCK_TIMEOUT_S = 5.0
 #: wall seconds to wait at the start for every input topic and the clock
 STARTUP_TIMEOUT_S = 15.0
 #: seconds (robot clock) the depth subscription is kept after the last frame was asked for
@@ -133,8 +134,9 @@ class Ros2Robot:
     Args:
         session: the ROS 2 context (closed by :meth:`close`).
         description: the robot (limits, mounts); its camera gives the mount.
-        startup_timeout_s: wall seconds to wait for every input (raises :class:`Ros2Error`).
-        clock_timeout_s: see :class:`NodeClock`.
+        startup_timeout_s: wall seconds to wait for every input (raises :class:`Ros2Error`);
+            the node's parameter ``startup_timeout_s`` overrides it.
+        clock_timeout_s: see :class:`NodeClock`; the parameter ``clock_timeout_s`` overrides it.
     """
 
     def __init__(
@@ -148,6 +150,8 @@ class Ros2Robot:
         self.session = session
         self.description = description
         self.node = session.node(NODE_NAME)
+        startup_timeout_s = self._parameter("startup_timeout_s", startup_timeout_s)
+        clock_timeout_s = self._parameter("clock_timeout_s", clock_timeout_s)
         self.clock = NodeClock(self.node, session, clock_timeout_s)
         self.wheel_set = WheelSet.OUTER
         self.camera: CameraModel = description.camera
@@ -178,6 +182,18 @@ class Ros2Robot:
         except BaseException:
             self.close()
             raise
+
+    def _parameter(self, name: str, default: float) -> float:
+        """A positive number of seconds from the node's parameter ``name`` (``-p name:=S``)."""
+
+        from rcl_interfaces.msg import ParameterDescriptor
+
+        any_type = ParameterDescriptor(dynamic_typing=True)  # 30 and 30.0 alike
+        value = self.node.declare_parameter(name, float(default), any_type).value
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        if not (ok and math.isfinite(value) and value > 0):
+            raise Ros2Error(f"parameter {name} must be a positive number of seconds, got {value!r}")
+        return float(value)
 
     # -- callbacks (the spinning thread) ---------------------------------------------------
     def _on_bool(self, msg: Bool) -> None:

@@ -9,14 +9,23 @@ simulated step: the clock waits for it), so a whole mission stays within a minut
 from __future__ import annotations
 
 import json
+import time
 from typing import Any
+
+import pytest
 
 from tests.ros2.conftest import SINGLE, Inbox, eventually, needs_rclpy
 
 pytestmark = needs_rclpy
 
 SIM = ("ros2", "sim", "--mission", SINGLE, "--real-time-factor", "5", "--camera-rate-hz", "10")
-RUN = ("run", SINGLE, "--robot", "ros2", "--json", "--ros-args", "-p", "use_sim_time:=true")
+#: a busy machine (two test workers, other jobs) may take long to start the simulator
+RUN = (
+    *("run", SINGLE, "--robot", "ros2", "--json"),
+    *("--ros-args", "-p", "use_sim_time:=true", "-p", "startup_timeout_s:=90"),
+)
+#: and to render a frame, while the simulated clock waits
+PATIENT = (*RUN, "-p", "clock_timeout_s:=30")
 
 
 def _listen(session: Any) -> dict[str, Inbox]:
@@ -37,6 +46,15 @@ def _listen(session: Any) -> dict[str, Inbox]:
 
 def _moving(inbox: Inbox) -> bool:
     return any(m.linear.x or m.linear.y or m.angular.z for m in inbox.snapshot())
+
+
+def _wait_until_moving(inbox: Inbox, *procs: Any) -> None:
+    deadline = time.monotonic() + 180
+    while not _moving(inbox):
+        alive = all(p.proc.poll() is None for p in procs)
+        if not alive or time.monotonic() > deadline:
+            pytest.fail("the robot was never driven:\n" + "\n".join(p.output() for p in procs))
+        time.sleep(0.05)
 
 
 def _last_is_zero(inbox: Inbox) -> bool:
@@ -64,7 +82,7 @@ def test_a_mission_on_the_ros2_simulator_succeeds_with_the_embedded_simulators_e
 
     sim = gh_bt("sim", *SIM)
     inbox = _listen(session)
-    run = gh_bt("run", *RUN)
+    run = gh_bt("run", *PATIENT)
     mission = load_mission(SINGLE)  # the same mission in the embedded simulator, meanwhile
     robot = build_robot(RobotOptions("sim", mission=mission))
     embedded = run_mission(mission, robot, observers=RunTruth.of(robot))
@@ -93,7 +111,7 @@ def test_killing_the_simulator_mid_run_stops_the_executive_with_a_zero_command(g
     sim = gh_bt("sim", *SIM)
     inbox = _listen(session)
     run = gh_bt("run", *RUN)
-    eventually(lambda: _moving(inbox["twist"]), 90, "the robot to be driven")
+    _wait_until_moving(inbox["twist"], sim, run)
     sim.proc.kill()
     assert run.wait(60) == 1, run.output()
     summary = _summary(run)
@@ -103,10 +121,10 @@ def test_killing_the_simulator_mid_run_stops_the_executive_with_a_zero_command(g
 
 
 def test_ctrl_c_on_the_executive_publishes_a_zero_twist(gh_bt, session):
-    gh_bt("sim", *SIM)
+    sim = gh_bt("sim", *SIM)
     inbox = _listen(session)
-    run = gh_bt("run", *RUN)
-    eventually(lambda: _moving(inbox["twist"]), 90, "the robot to be driven")
+    run = gh_bt("run", *PATIENT)
+    _wait_until_moving(inbox["twist"], sim, run)
     run.interrupt()
     assert run.wait(60) == 1, run.output()
     summary = _summary(run)
