@@ -166,8 +166,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if getattr(args, "faults", None):
         return cmd_eval_faults(args)
     from gh_bt.evaluation.metrics import group_trials, summarise
+    from gh_bt.evaluation.parallel import Progress, default_jobs, run_trials
     from gh_bt.evaluation.report import format_checks, format_tables, to_json
-    from gh_bt.evaluation.runner import Progress, default_jobs, run_trials
     from gh_bt.evaluation.trials import plan
     from gh_bt.trees import load_mission
 
@@ -267,8 +267,8 @@ def cmd_eval_faults(args: argparse.Namespace) -> int:
         run_fault_trial,
     )
     from gh_bt.evaluation.metrics import group_trials, summarise
+    from gh_bt.evaluation.parallel import Progress, default_jobs, run_trials
     from gh_bt.evaluation.report import to_json
-    from gh_bt.evaluation.runner import Progress, default_jobs, run_trials
     from gh_bt.sim.faults import parse_kinds
     from gh_bt.trees import load_mission
 

@@ -57,7 +57,8 @@ import numpy as np
 import yaml
 
 from gh_bt.evaluation.metrics import GroupResult, group_trials, summarise
-from gh_bt.evaluation.runner import Progress, TrialModel, default_jobs, run_trial, run_trials
+from gh_bt.evaluation.parallel import Progress, default_jobs, run_trials
+from gh_bt.evaluation.runner import TrialModel, run_trial
 from gh_bt.evaluation.thesis import CALIBRATION_FACTOR, thesis_band, thesis_pooled
 from gh_bt.evaluation.trials import CALIBRATION_CHOICES, MOUNT_ERROR_SIGMA_DEG, plan
 from gh_bt.messages import DepthFrame

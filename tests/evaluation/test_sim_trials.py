@@ -8,7 +8,7 @@ import json
 import pytest
 
 from gh_bt.cli import main
-from gh_bt.evaluation.runner import run_trials
+from gh_bt.evaluation.parallel import run_trials
 from gh_bt.evaluation.trials import plan
 
 SHORT_MISSION = """\

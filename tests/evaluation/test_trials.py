@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gh_bt.evaluation.runner import run_trials
+from gh_bt.evaluation.parallel import run_trials
 from gh_bt.evaluation.trials import (
     MAX_OFFSET_M,
     MAX_YAW_DEG,

@@ -16,9 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from gh_bt.evaluation import runner
+from gh_bt.evaluation import parallel
 from gh_bt.evaluation.metrics import TrialResult
-from gh_bt.evaluation.runner import how_it_died, run_trials, trial_result
+from gh_bt.evaluation.parallel import how_it_died, run_trials
+from gh_bt.evaluation.runner import trial_result
 from gh_bt.evaluation.trials import TrialSpec, plan
 from tests.evaluation.spec_echo import echo_trial
 
@@ -188,7 +189,7 @@ def test_a_result_that_cannot_travel_is_an_error_of_that_trial_only(tmp_path: Pa
 def test_pools_that_break_before_any_trial_starts_end_the_run_with_errors(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(runner, "_init_worker", _dying_initializer)
+    monkeypatch.setattr(parallel, "_init_worker", _dying_initializer)
     out = run_trials(_specs(tmp_path, 3), 2, trial_fn=echo_trial)
     assert [t.status for t in out] == ["error"] * 3
     assert all("before the trial started" in t.reason for t in out)
@@ -203,9 +204,9 @@ def test_exit_codes_in_words() -> None:
 _PARENT = """
 import sys
 sys.path.insert(0, {root!r})
-from gh_bt.evaluation.runner import run_trials
+from gh_bt.evaluation.parallel import run_trials
 from gh_bt.evaluation.trials import plan
-from tests.evaluation.test_runner import sleeping_trial
+from tests.evaluation.test_parallel import sleeping_trial
 run_trials(plan({directory!r}, 2, ["night"], ["pid"], seed=3), 2, trial_fn=sleeping_trial)
 """
 
