@@ -6,12 +6,15 @@
 
 Runs ``python -c "import yaml, py_trees"``, ``gh-bt --help`` and ``gh-bt validate
 missions/thesis.yaml`` N times each, interleaved (so a busy machine slows all three alike), and
-prints the median wall time of each and the two ratios. Run it from the repository's root.
+prints the median wall time and the median CPU time (user + system, of the child process) of
+each, and the ratios. On a busy machine the CPU times are the steadier figure. Run it from the
+repository's root.
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
 import subprocess
 import sys
@@ -38,16 +41,23 @@ COMMANDS: dict[str, list[str]] = {
 }
 
 
-def measure(runs: int) -> dict[str, float]:
-    """Median wall time (s) of each command over ``runs`` interleaved runs."""
+def _child_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
-    times: dict[str, list[float]] = {name: [] for name in COMMANDS}
+
+def measure(runs: int) -> dict[str, tuple[float, float]]:
+    """Median (wall, CPU) time in s of each command over ``runs`` interleaved runs."""
+
+    wall: dict[str, list[float]] = {name: [] for name in COMMANDS}
+    cpu: dict[str, list[float]] = {name: [] for name in COMMANDS}
     for _ in range(runs):
         for name, argv in COMMANDS.items():
-            start = time.perf_counter()
+            start, cpu0 = time.perf_counter(), _child_cpu()
             subprocess.run(argv, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
-            times[name].append(time.perf_counter() - start)
-    return {name: statistics.median(t) for name, t in times.items()}
+            wall[name].append(time.perf_counter() - start)
+            cpu[name].append(_child_cpu() - cpu0)
+    return {n: (statistics.median(wall[n]), statistics.median(cpu[n])) for n in COMMANDS}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,10 +65,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=11, help="runs of each command (default 11)")
     args = parser.parse_args(argv)
     med = measure(args.runs)
-    ref = med["reference"]
-    print(f"import yaml, py_trees        {ref:.3f} s")
-    print(f"gh-bt --help                 {med['help']:.3f} s  ({med['help'] / ref:.2f}x)")
-    print(f"gh-bt validate thesis.yaml   {med['validate']:.3f} s  ({med['validate'] / ref:.2f}x)")
+    (ref_wall, ref_cpu) = med["reference"]
+    labels = {
+        "reference": "import yaml, py_trees",
+        "help": "gh-bt --help",
+        "validate": "gh-bt validate thesis.yaml",
+    }
+    print(f"{'':28} {'wall':>8} {'ratio':>6}  {'CPU':>8} {'ratio':>6}")
+    for name, (w, c) in med.items():
+        print(f"{labels[name]:<28} {w:7.3f}s {w / ref_wall:5.2f}x  {c:7.3f}s {c / ref_cpu:5.2f}x")
     return 0
 
 

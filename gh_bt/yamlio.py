@@ -77,6 +77,23 @@ class _Loader(yaml.SafeLoader):
 _Loader.add_constructor("tag:yaml.org,2002:map", _Loader.construct_mapping)
 _Loader.add_constructor("tag:yaml.org,2002:seq", _Loader.construct_sequence)
 
+if getattr(yaml, "__with_libyaml__", False):
+
+    class _FastLoader(yaml.CSafeLoader):  # type: ignore[misc,name-defined]
+        """The same constructors on libyaml's parser (several times faster); a file it refuses
+        is parsed again by :class:`_Loader` for PyYAML's clearer message."""
+
+        file_name = "<yaml>"
+        error_class: type[InputError] = ConfigError
+        construct_mapping = _Loader.construct_mapping
+        construct_sequence = _Loader.construct_sequence
+
+    _FastLoader.add_constructor("tag:yaml.org,2002:map", _FastLoader.construct_mapping)
+    _FastLoader.add_constructor("tag:yaml.org,2002:seq", _FastLoader.construct_sequence)
+    _LOADERS: tuple[type, ...] = (_FastLoader, _Loader)
+else:
+    _LOADERS = (_Loader,)
+
 
 def loads_yaml(
     text: str, file_name: str = "<string>", error_class: type[InputError] = ConfigError
@@ -87,6 +104,15 @@ def loads_yaml(
     syntax error or a duplicate key.
     """
 
+    if len(_LOADERS) > 1:
+        fast = type("_Bound", (_LOADERS[0],), {"file_name": file_name, "error_class": error_class})
+        loader = fast(text)
+        try:
+            return loader.get_single_data()
+        except yaml.YAMLError:
+            pass  # parsed again below, for PyYAML's message
+        finally:
+            loader.dispose()
     loader_cls = type(
         "_BoundLoader", (_Loader,), {"file_name": file_name, "error_class": error_class}
     )
