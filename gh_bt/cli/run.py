@@ -21,6 +21,7 @@ import argparse
 import contextlib
 import json
 import math
+import re
 import shutil
 import sys
 import time
@@ -29,7 +30,7 @@ from typing import Any
 
 from gh_bt.errors import ConfigError, Location
 
-__all__ = ["LiveView", "format_summary", "register"]
+__all__ = ["LiveView", "clip", "format_summary", "register"]
 
 
 def register(subparsers: Any) -> None:
@@ -113,7 +114,11 @@ class LiveView:
             self._next_wall = wall + self.every_s
             text = py_trees.display.unicode_tree(ex.root, show_status=True)
             text += "\n" + self.progress(ex)
-            lines = text.splitlines()[: max(5, shutil.get_terminal_size().lines - 2)]
+            size = shutil.get_terminal_size()
+            # one screen row per line: a line wider than the terminal would wrap and the
+            # redraw (which moves up by lines) would leave the wrapped rows behind
+            lines = [clip(line, size.columns - 1) for line in text.splitlines()]
+            lines = lines[: max(5, size.lines - 2)]
             out = ("\x1b[F\x1b[2K" * self._lines) if self._lines else ""
             self.stream.write(out + "\n".join(lines) + "\n")
             self.stream.flush()
@@ -138,6 +143,28 @@ class LiveView:
             f"{tip.name if tip else '-'}: {tip.feedback_message if tip else ''}  "
             f"cmd=({v.vx:+.2f}, {v.vy:+.2f}, {math.degrees(v.wz):+.1f} deg/s)"
         )
+
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
+
+
+def clip(line: str, width: int) -> str:
+    """``line`` cut to ``width`` visible characters; colour escapes are kept whole (and a cut
+    line ends with a reset)."""
+
+    out, seen, pos = [], 0, 0
+    for m in _ANSI.finditer(line):
+        text = line[pos : m.start()]
+        if seen + len(text) > width:
+            out.append(text[: max(0, width - seen)])
+            return "".join(out) + "\x1b[0m"
+        out.append(text + m.group())
+        seen += len(text)
+        pos = m.end()
+    rest = line[pos:]
+    if seen + len(rest) > width:
+        return "".join(out) + rest[: max(0, width - seen)] + "\x1b[0m"
+    return "".join(out) + rest
 
 
 @contextlib.contextmanager
