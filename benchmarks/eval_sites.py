@@ -2,12 +2,14 @@
 
     python benchmarks/eval_sites.py [--frames 40] [--no-rail 8] [--survey-frames 8] [--seed 7]
                                     [--json]
+    python benchmarks/eval_sites.py --wrong [--frames 40]
 
 Ten sites (every corner of gauge 0.40-0.70 m, pipes 30-80 mm, centres 0.05-0.30 m, the thesis's
 rail and one in between), four camera mounts, night and day: per mount a survey from frames of
 the robot standing in front of a rail, then perception told the surveyed geometry on frames
 drawn as the perception benchmark draws them. Prints one row per site and the pooled row
-(gh_bt/evaluation/sites.py says what is measured).
+(gh_bt/evaluation/sites.py says what is measured). ``--wrong``: perception told a wrong
+geometry (gauge, diameter or height off) on the rail frames of three sites instead.
 """
 
 from __future__ import annotations
@@ -24,7 +26,15 @@ import time  # noqa: E402
 
 import cv2  # noqa: E402
 
-from gh_bt.evaluation.sites import SiteResult, evaluate_sites, format_table  # noqa: E402
+from gh_bt.evaluation.sites import (  # noqa: E402
+    DEFAULT_SITES,
+    SiteResult,
+    evaluate_sites,
+    evaluate_wrong_geometry,
+    format_table,
+    format_wrong_geometry,
+    site_samples,
+)
 
 
 def main() -> int:
@@ -34,9 +44,16 @@ def main() -> int:
     ap.add_argument("--survey-frames", type=int, default=8, help="survey frames per mount")
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--json", action="store_true", help="print the per-site figures as JSON")
+    ap.add_argument("--wrong", action="store_true", help="perception told a wrong geometry")
     args = ap.parse_args()
     cv2.setNumThreads(1)
     t0 = time.time()
+    if args.wrong:
+        for i, site in enumerate((DEFAULT_SITES[0], DEFAULT_SITES[1], DEFAULT_SITES[-1])):
+            samples = site_samples(site, args.frames, 0, args.seed + 1000 * i)
+            print(format_wrong_geometry(site, evaluate_wrong_geometry(site, samples)) + "\n")
+            print(f"({time.time() - t0:.0f} s)", file=sys.stderr, flush=True)
+        return 0
 
     def progress(r: SiteResult) -> None:
         g = r.site

@@ -21,6 +21,7 @@ mounts, by night and by day in turn:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -43,6 +44,7 @@ from gh_bt.evaluation.perception import (
 )
 from gh_bt.geometry import THESIS_RAIL_GEOMETRY, RailGeometry
 from gh_bt.messages import DepthFrame, RailMeasurement
+from gh_bt.perception.geometry_check import SURVEY_HINT
 from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rail_perception import RailPerception
 from gh_bt.perception.survey import QUANTITIES, SurveyResult, survey
@@ -50,11 +52,15 @@ from gh_bt.sim import DepthRenderer, Pose2D, World, ground_truth
 
 __all__ = [
     "DEFAULT_SITES",
+    "WRONG_GEOMETRY_ERRORS",
     "SiteResult",
     "SitesReport",
+    "WrongGeometryRow",
     "evaluate_site",
     "evaluate_sites",
+    "evaluate_wrong_geometry",
     "format_table",
+    "format_wrong_geometry",
     "site_samples",
     "survey_frames",
 ]
@@ -323,4 +329,93 @@ def format_table(report: SitesReport) -> str:
         f"{_fmt(t['rmse_boundary_mm'], '.1f')} mm, false reports "
         f"{t['false_rail_reports']} / {t['no_rail_frames']}."
     )
+    return "\n".join(lines)
+
+
+#: Errors of the site file the wrong-geometry evaluation tells perception: (what, by how
+#: much, m) with what in gauge, diameter, height.
+WRONG_GEOMETRY_ERRORS: tuple[tuple[str, float], ...] = (
+    ("gauge", -0.05), ("gauge", -0.01), ("gauge", -0.005), ("gauge", 0.005), ("gauge", 0.01),
+    ("gauge", 0.05), ("diameter", -0.01), ("diameter", 0.01), ("height", -0.03),
+    ("height", 0.03), ("height", 0.06),
+)  # fmt: skip
+
+
+@dataclass
+class WrongGeometryRow:
+    """Perception told a wrong geometry on one site's rail frames.
+
+    Attributes:
+        what, error_m: which quantity of the site file is wrong and by how much (m).
+        frames: rail frames; found: how many reported a rail; in_view_found: of those, the
+            frames with both rails in view; worst_mm: the largest |lateral error| of a reported
+            rail (mm); over_10mm: reported rails more than 10 mm off; named: frames whose reason
+            names the geometry the frame shows.
+    """
+
+    what: str
+    error_m: float
+    frames: int = 0
+    found: int = 0
+    worst_mm: float = 0.0
+    over_10mm: int = 0
+    named: int = 0
+
+
+def evaluate_wrong_geometry(
+    site: RailGeometry,
+    samples: Sequence[Sample],
+    errors: Sequence[tuple[str, float]] = WRONG_GEOMETRY_ERRORS,
+) -> list[WrongGeometryRow]:
+    """Tell perception ``site`` with one quantity wrong, per entry of ``errors``, on the rail
+    frames of ``samples`` (frames of ``site``), and count what it reports."""
+
+    fields = {"gauge": "gauge_m", "diameter": "pipe_diameter_m", "height": "pipe_height_m"}
+    rows = []
+    for what, err in errors:
+        told = dataclasses.replace(site, **{fields[what]: getattr(site, fields[what]) + err})
+        run = _per_camera_all(told)
+        row = WrongGeometryRow(what, err)
+        for smp in samples:
+            if smp.truth is None:
+                continue
+            m = run(smp.frame)
+            row.frames += 1
+            if m.rail_found and m.lateral_offset_m is not None:
+                row.found += 1
+                e = 1e3 * abs(m.lateral_offset_m - smp.truth.lateral_offset_m)
+                row.worst_mm = max(row.worst_mm, e)
+                row.over_10mm += int(e > 10.0)
+            elif m.reason.endswith(SURVEY_HINT):
+                row.named += 1
+        rows.append(row)
+    return rows
+
+
+def _per_camera_all(geometry: RailGeometry) -> Callable[[DepthFrame], RailMeasurement]:
+    cache: dict[int, RailPerception] = {}
+
+    def run(frame: DepthFrame) -> RailMeasurement:
+        key = id(frame.camera)
+        if key not in cache:
+            cache[key] = RailPerception(frame.camera, geometry=geometry)
+        return cache[key].measure(frame)
+
+    return run
+
+
+def format_wrong_geometry(site: RailGeometry, rows: Sequence[WrongGeometryRow]) -> str:
+    """One site's wrong-geometry rows as a Markdown table."""
+
+    head = (
+        f"| site {site.gauge_m:.2f} m / {1e3 * site.pipe_diameter_m:.0f} mm / "
+        f"{site.pipe_height_m:.2f} m, told | rail frames | rail reported | worst lateral error "
+        "of a reported rail | reported > 10 mm off | no rail, reason names the geometry seen |"
+    )
+    lines = [head, "|" + "---|" * 6]
+    for r in rows:
+        lines.append(
+            f"| {r.what} {1e3 * r.error_m:+.0f} mm | {r.frames} | {r.found} | "
+            f"{r.worst_mm:.1f} mm | {r.over_10mm} | {r.named} |"
+        )
     return "\n".join(lines)

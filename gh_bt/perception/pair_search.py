@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gh_bt.geometry import THESIS_RAIL_GEOMETRY
 from gh_bt.perception.params import PerceptionParams
 
 __all__ = ["PairGuess", "search_grid", "search_pair"]
@@ -35,12 +36,17 @@ _FLOOR_CLEAR_M = 0.03
 _FLOOR_SIGMAS = 2.5
 #: Pipes whose tops stand higher than this (m; the thesis's: 0.126 m) are seen at grazing angles
 #: from a camera 0.40-0.55 m high: their tops give fewer points than the vertical faces of
-#: hanging leaves and the canopy at the same height. For them, the points standing more than
+#: hanging leaves and the canopy at the same height; pipes thinner than the thesis's give fewer
+#: points at any height (30 mm pipes: the three best candidates of five frames in 40 were a
+#: pipe and a leaf curtain). For both, the points standing more than
 #: ``_RIDGE_CLEAR_M`` (plus three times their height noise) and less than ``_RIDGE_REACH_M``
-#: above the pipe tops are counted against each window: a pipe is a ridge, a face is not.
+#: above the pipe tops are counted against each window, each as ``_RIDGE_WEIGHT`` of a point
+#: at pipe height: a pipe is a ridge, a face is not (a face puts several times as many points
+#: there as at pipe height; a pipe under a curtain of hanging leaves fewer).
 _RIDGE_SEARCH_TOP_M = 0.15
 _RIDGE_CLEAR_M = 0.04
-_RIDGE_REACH_M = 1.0
+_RIDGE_REACH_M = 0.30
+_RIDGE_WEIGHT = 0.5
 
 
 @dataclass(frozen=True)
@@ -94,7 +100,8 @@ def search_pair(
         tall &= h < top + _RIDGE_REACH_M
         above = np.flatnonzero(tall)
         if above.size:
-            win -= _window_counts(qx[above], qy[above], g)
+            tall_win = _window_counts(qx[above], qy[above], g)
+            win -= (tall_win * _RIDGE_WEIGHT).astype(win.dtype)
             np.maximum(win, 0, out=win)
     left = np.take(win, g.partner_flat)  # the window a gauge to the left of each
     score = np.minimum(win, left)
@@ -168,7 +175,10 @@ def search_grid(params: PerceptionParams) -> _SearchGrid:
     jl = j + gap[:, None]
     centre = -half_span + (j + wb / 2.0 + gap[:, None] / 2.0) * _BIN_M
     allowed = ((jl < n_win) & (np.abs(centre) <= params.max_lateral_m)).astype(np.int64)
-    ridge = params.pipe_height_m + params.pipe_radius_m > _RIDGE_SEARCH_TOP_M
+    ridge = (
+        params.pipe_height_m + params.pipe_radius_m > _RIDGE_SEARCH_TOP_M
+        or params.pipe_diameter_m < THESIS_RAIL_GEOMETRY.pipe_diameter_m
+    )
     return _SearchGrid(
         wb, ridge, slopes, (slopes / _BIN_M).astype(np.float32), half_span, n_bins,
         (np.arange(n_slopes) * (n_bins + 2))[:, None],

@@ -23,15 +23,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gh_bt.geometry import DIAMETER_RANGE_M, THESIS_RAIL_GEOMETRY
 from gh_bt.perception.geometry_step import NO_STEP, GeometryStep, linear_geometry_step
 from gh_bt.perception.lsq import solve3
 from gh_bt.perception.pair_search import PairGuess
 from gh_bt.perception.params import PerceptionParams
 
 _TUKEY = 4.685
-#: Pipe diameters (m) between which :func:`fine_iterations` grows from 3 to 8.
-_THICK_PIPE_M = 0.051
-_THIN_PIPE_M = 0.030
+#: Pipe diameters (m) between which :func:`fine_iterations` grows from 3 to 8: from the
+#: thesis's pipes down to the thinnest accepted.
+_THICK_PIPE_M = THESIS_RAIL_GEOMETRY.pipe_diameter_m
+_THIN_PIPE_M = DIAMETER_RANGE_M[0]
 #: Largest correction of the pipe height relative to the fitted floor (m).
 _DH_MAX = 0.025
 #: How far (m) below lying on the fitted floor a pipe axis may be corrected to: the floor fit's

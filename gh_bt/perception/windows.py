@@ -15,13 +15,14 @@ import math
 import numpy as np
 
 from gh_bt.camera import CameraModel
+from gh_bt.geometry import THESIS_RAIL_GEOMETRY
 from gh_bt.perception.floor import FloorPlane
 from gh_bt.perception.pair_search import PairGuess
 from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rails import DTYPE, DX, DX2, DY2, DZ, N_ROWS, SIGMA, PairFit, PipePixels, Z
 from gh_bt.perception.tables import CameraTables
 
-__all__ = ["SLANT_DROP_M", "PipeWindows", "window_rows"]
+__all__ = ["SLANT_DROP_M", "PipeWindows", "thin_factor", "window_rows"]
 
 #: A camera less than this (m) above the pipe centres sees the pipes at grazing angles: their
 #: images run more across the rows than down them, and a row's window of the pipe's width
@@ -31,6 +32,17 @@ __all__ = ["SLANT_DROP_M", "PipeWindows", "window_rows"]
 #: stand 0.30-0.45 m above its pipe centres.
 SLANT_DROP_M = 0.25
 _SLANT_MAX = 6.0
+
+
+def thin_factor(params: PerceptionParams) -> float:
+    """How many times more samples a row's window takes for pipes thinner than the thesis's
+    (1 for the thesis's and thicker ones): the window spans the pipe plus a fixed margin, so
+    a thinner pipe gets a smaller share of a row's samples; the factor gives it back its
+    thesis share, ``((r + margin) / r) / ((r0 + margin) / r0)`` with ``r0`` the thesis's radius.
+    """
+
+    r0, r, margin = THESIS_RAIL_GEOMETRY.pipe_radius_m, params.pipe_radius_m, params.fine_margin_m
+    return max(1.0, ((r + margin) / r) / ((r0 + margin) / r0))
 
 
 class PipeWindows:
@@ -47,7 +59,7 @@ class PipeWindows:
         self.camera = camera
         self.params = params
         self.tables = tables
-        self._half_k = float(params.fine_samples_per_row // 2)
+        self._half_k = float(math.ceil(params.fine_samples_per_row // 2 * thin_factor(params)))
         self._k = np.arange(-self._half_k, self._half_k + 1.0)
         self._yn = (np.arange(k.height) - k.ppy) / k.fy  # normalised image y of each row
         self._xn32 = tables.xn.astype(DTYPE)  # ... and image x of each column
