@@ -235,7 +235,9 @@ def _parse_subtree_use(body: Any, where: Location, path: str, scope: _Scope) -> 
             or (f"defined subtrees: {', '.join(known)}" if known else "define it under subtrees:"),
         )
     if name in scope.stack:
-        chain = " -> ".join((*scope.stack[scope.stack.index(name) :], name))
+        members = scope.stack[scope.stack.index(name) :]
+        scope.broken.update(members)  # one cycle, one error: its other members are not reported
+        chain = " -> ".join((*members, name))
         raise _err(f"subtree cycle: {chain}", where, path, hint="a subtree cannot use itself")
     definition = scope.subtrees[name]
     args: dict[str, tuple[Any, Location]] = {
