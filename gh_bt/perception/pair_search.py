@@ -44,6 +44,10 @@ _FLOOR_SIGMAS = 2.5
 #: at pipe height: a pipe is a ridge, a face is not (a face puts several times as many points
 #: there as at pipe height; a pipe under a curtain of hanging leaves fewer).
 _RIDGE_SEARCH_TOP_M = 0.15
+#: ... the ridge score's candidates come first for high pipes; for thin ones after those of the
+#: plain score (a pipe under a leaf curtain, as the thesis's are in the simulator, scores low on
+#: ridges), each leaving out the other's near-duplicates.
+_RIDGE_FIRST, _PLAIN_FIRST = 1, 2
 _RIDGE_CLEAR_M = 0.04
 _RIDGE_REACH_M = 0.30
 _RIDGE_WEIGHT = 0.5
@@ -75,6 +79,8 @@ def search_pair(
     ``max_candidates`` distinct peaks of that score within ``max_lateral_m`` (each is verified by
     the fine fit; a false one is rejected there), possibly none. The histogram is built at once;
     each further peak is only looked for when the caller asks for it (most frames need one).
+    For high or thin pipes up to ``max_candidates`` of a second, ridge-aware score follow (or
+    come first): see ``_RIDGE_SEARCH_TOP_M``.
     """
 
     r = params.pipe_radius_m
@@ -92,21 +98,46 @@ def search_pair(
     if band.size < 4:
         return iter(())
     win = _window_counts(qx[band], qy[band], g)
-    if g.ridge:  # what stands well above the pipe band is no pipe: leaves, the canopy face
-        top = params.pipe_height_m + r
-        tall = sigma * 3.0
-        tall += top + _RIDGE_CLEAR_M
-        tall = h > tall
-        tall &= h < top + _RIDGE_REACH_M
-        above = np.flatnonzero(tall)
-        if above.size:
-            tall_win = _window_counts(qx[above], qy[above], g)
-            win -= (tall_win * _RIDGE_WEIGHT).astype(win.dtype)
-            np.maximum(win, 0, out=win)
+    if not g.ridge:
+        return _peaks(_pair_score(win, g), g, max_candidates)
+    # what stands well above the pipe band is no pipe: leaves, the canopy face
+    top = params.pipe_height_m + r
+    tall = sigma * 3.0
+    tall += top + _RIDGE_CLEAR_M
+    tall = h > tall
+    tall &= h < top + _RIDGE_REACH_M
+    above = np.flatnonzero(tall)
+    ridge = win.copy()
+    if above.size:
+        ridge -= (_window_counts(qx[above], qy[above], g) * _RIDGE_WEIGHT).astype(win.dtype)
+        np.maximum(ridge, 0, out=ridge)
+    scores = (_pair_score(ridge, g), _pair_score(win, g))
+    if g.ridge == _PLAIN_FIRST:
+        scores = scores[::-1]
+    return _chain(scores, g, max_candidates)
+
+
+def _pair_score(win: np.ndarray, g: _SearchGrid) -> np.ndarray:
+    """Per slope and window: the weaker of it and the window a gauge to its left."""
+
     left = np.take(win, g.partner_flat)  # the window a gauge to the left of each
     score = np.minimum(win, left)
     score *= g.allowed
-    return _peaks(score, g, max_candidates)
+    return score
+
+
+def _chain(
+    scores: tuple[np.ndarray, ...], g: _SearchGrid, max_candidates: int
+) -> Iterator[PairGuess]:
+    """The peaks of each score in turn, leaving out those near a peak already given."""
+
+    given: list[PairGuess] = []
+    for score in scores:
+        for guess in _peaks(score, g, max_candidates):
+            if any(abs(o.c - guess.c) < 0.10 and abs(o.m - guess.m) < 0.05 for o in given):
+                continue
+            given.append(guess)
+            yield guess
 
 
 def _window_counts(bx: np.ndarray, by: np.ndarray, g: _SearchGrid) -> np.ndarray:
@@ -149,7 +180,8 @@ class _SearchGrid:
     """The slope fan and offset bins of :func:`search_pair`, fixed for given parameters."""
 
     window_bins: int  # bins of a pipe's window (a pipe's width)
-    ridge: bool  # points well above the band count against a window (pipes standing high)
+    ridge: int  # 0, or whether points well above the band count against a window: first
+    # (_RIDGE_FIRST, pipes standing high) or after the plain score's peaks (_PLAIN_FIRST)
     slopes: np.ndarray
     slopes_bins: np.ndarray  # (K,) float32 slopes / bin width
     half_span: float
@@ -175,10 +207,12 @@ def search_grid(params: PerceptionParams) -> _SearchGrid:
     jl = j + gap[:, None]
     centre = -half_span + (j + wb / 2.0 + gap[:, None] / 2.0) * _BIN_M
     allowed = ((jl < n_win) & (np.abs(centre) <= params.max_lateral_m)).astype(np.int64)
-    ridge = (
-        params.pipe_height_m + params.pipe_radius_m > _RIDGE_SEARCH_TOP_M
-        or params.pipe_diameter_m < THESIS_RAIL_GEOMETRY.pipe_diameter_m
-    )
+    if params.pipe_height_m + params.pipe_radius_m > _RIDGE_SEARCH_TOP_M:
+        ridge = _RIDGE_FIRST
+    elif params.pipe_diameter_m < THESIS_RAIL_GEOMETRY.pipe_diameter_m:
+        ridge = _PLAIN_FIRST
+    else:
+        ridge = 0
     return _SearchGrid(
         wb, ridge, slopes, (slopes / _BIN_M).astype(np.float32), half_span, n_bins,
         (np.arange(n_slopes) * (n_bins + 2))[:, None],

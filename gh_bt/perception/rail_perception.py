@@ -25,7 +25,7 @@ import numpy as np
 
 from gh_bt.camera import CameraModel
 from gh_bt.errors import ImageError
-from gh_bt.geometry import RailGeometry
+from gh_bt.geometry import THESIS_RAIL_GEOMETRY, RailGeometry
 from gh_bt.messages import Correction, DepthFrame, RailMeasurement
 from gh_bt.perception.boundary import estimate_boundary, roi_depth
 from gh_bt.perception.floor import FloorPlane, fit_floor
@@ -44,6 +44,14 @@ from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rails import PairFit, fit_pair_rays
 from gh_bt.perception.tables import CameraTables
 from gh_bt.perception.windows import PipeWindows
+
+#: Pipes thinner than the thesis's whose lowest point is nearer the floor than this (m) are
+#: fitted twice: the second time on windows around the first fit. Near the floor the coarse
+#: guess is poorer and a thin pipe's window from it can miss part of the pipe (30 mm pipes at
+#: 5 cm: lateral RMSE 4.0 and 2.2 mm once, 2.1 and 1.4 mm twice, on two sites' evaluation
+#: frames; thicker or higher pipes gained nothing).
+REWINDOW_BELOW_M = 0.05
+
 
 #: Why a frame gives no points: no floor plane in it.
 FLOOR_NOT_FOUND = "floor not found in view"
@@ -90,6 +98,11 @@ class RailPerception:
         self.tables = CameraTables.build(camera, self.params)
         self._half_width = camera.intrinsics.width / 2.0
         self.windows = PipeWindows(camera, self.params, self.tables)
+        p = self.params
+        self._rewindow = (
+            p.pipe_diameter_m < THESIS_RAIL_GEOMETRY.pipe_diameter_m
+            and p.pipe_height_m - p.pipe_radius_m < REWINDOW_BELOW_M
+        )
         self._grid = search_grid(self.params)
         self._rot = camera.mount.rotation
         self._trans = camera.mount.translation
@@ -277,6 +290,11 @@ class RailPerception:
         # windows' margin covers what the coarse guess can be off by: re-centring them and
         # fitting again changed no result in the evaluation.
         fit = fit_pair_rays(pix, guess, p)
+        if self._rewindow:  # thin pipes near the floor: windows again, around the fit
+            again = self.windows.sample(depth, floor, fit, qx_min, noise_scale)
+            if again is not None:
+                pix = again
+                fit = fit_pair_rays(pix, fit, p)
         names = ("left", "right")
         for name, st in zip(names, fit.pipes, strict=True):
             if st.inliers < p.min_pipe_inliers:

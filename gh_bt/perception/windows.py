@@ -59,7 +59,7 @@ class PipeWindows:
         self.camera = camera
         self.params = params
         self.tables = tables
-        self._half_k = float(math.ceil(params.fine_samples_per_row // 2 * thin_factor(params)))
+        self._half_k = float(round(params.fine_samples_per_row // 2 * thin_factor(params)))
         self._k = np.arange(-self._half_k, self._half_k + 1.0)
         self._yn = (np.arange(k.height) - k.ppy) / k.fy  # normalised image y of each row
         self._xn32 = tables.xn.astype(DTYPE)  # ... and image x of each column
