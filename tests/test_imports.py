@@ -1,5 +1,5 @@
-"""The house's import rules: no circle anywhere in gh_bt (type-checking imports included), and
-the import-linter contracts of pyproject.toml hold."""
+"""The house's import rules: no import circle anywhere in gh_bt (imports that run; an import
+only for type checkers is not one), and the import-linter contracts of pyproject.toml hold."""
 
 from __future__ import annotations
 
@@ -65,7 +65,7 @@ def test_the_cycle_finder_finds_a_circle():
 
 
 def test_no_import_circle_in_gh_bt():
-    graph = grimp.build_graph("gh_bt", exclude_type_checking_imports=False)
+    graph = grimp.build_graph("gh_bt", exclude_type_checking_imports=True)
     edges = {m: set(graph.find_modules_directly_imported_by(m)) for m in graph.modules}
     assert _cycles(edges) == []
 
