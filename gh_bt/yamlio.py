@@ -8,6 +8,7 @@ sequences are :class:`LocList`: ordinary ``dict``/``list`` subclasses that also 
 
 from __future__ import annotations
 
+import contextlib
 import math
 from pathlib import Path
 from typing import Any
@@ -107,12 +108,12 @@ def loads_yaml(
     if len(_LOADERS) > 1:
         fast = type("_Bound", (_LOADERS[0],), {"file_name": file_name, "error_class": error_class})
         loader = fast(text)
-        try:
-            return loader.get_single_data()
-        except yaml.YAMLError:
-            pass  # parsed again below, for PyYAML's message
-        finally:
-            loader.dispose()
+        # a text libyaml refuses is parsed again below, for PyYAML's message
+        with contextlib.suppress(yaml.YAMLError):
+            try:
+                return loader.get_single_data()
+            finally:
+                loader.dispose()
     loader_cls = type(
         "_BoundLoader", (_Loader,), {"file_name": file_name, "error_class": error_class}
     )

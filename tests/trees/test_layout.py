@@ -50,11 +50,13 @@ def test_one_rail_needs_no_next_rail() -> None:
 
 @pytest.mark.parametrize("path", sorted((ROOT / "missions").glob("*.yaml")), ids=lambda p: p.name)
 def test_every_shipped_mission_loads(path: Path) -> None:
-    load_mission(path)
+    mission = load_mission(path)
+    assert mission.layout.rails >= 1 and mission.tree.count() > 0
 
 
 @pytest.mark.parametrize("path", sorted((ROOT / "worlds").glob("*.yaml")), ids=lambda p: p.name)
 def test_every_shipped_world_loads(path: Path) -> None:
     from gh_bt.sim.world import World
 
-    World.load(path)
+    world = World.load(path)
+    assert world.rails >= 1 and world.next_rail in ("left", "right")
