@@ -11,12 +11,7 @@ import pytest
 from gh_bt.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
-#: ros2.md is left out until its own edit of the thesis reference lands
-FILES = sorted(
-    p
-    for p in [ROOT / "README.md", *(ROOT / "docs").glob("*.md"), *(ROOT / "gh_bt").rglob("*.py")]
-    if p.name != "ros2.md"
-)
+FILES = sorted([ROOT / "README.md", *(ROOT / "docs").glob("*.md"), *(ROOT / "gh_bt").rglob("*.py")])
 FORBIDDEN = re.compile(r"THESIS\.md|\bissue \d|, item \d|other engineers")
 
 
