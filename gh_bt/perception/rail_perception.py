@@ -32,7 +32,6 @@ from gh_bt.perception.floor import FloorPlane, fit_floor
 from gh_bt.perception.geometry_check import (
     FAILED_SEARCH_MARGIN,
     FAILED_SEARCH_SUPPORT,
-    SURVEY_HINT,
     differs,
     disagreement,
     suspect,
@@ -163,16 +162,21 @@ class RailPerception:
         best_conf = -1.0
         qx_min = 0.0
         geometry_why = ""
+        # a pair that failed a check but showed another geometry, and its weaker pipe's support
+        pending: tuple[str, int] | None = None
         for guess in search_pair(qx, qy, h, sigma_up, p, grid=self._grid):
             if not tried:
                 tried = True
                 qx_min = float(qx.min())
-            fit, why = self._fit(depth, floor, guess, qx_min, ns)
+            fit, why, other = self._fit(depth, floor, guess, qx_min, ns)
+            if other and not why:  # a pair that passes shows another geometry: no rail
+                geometry_why = other
+                break
             if why:
                 first_why = first_why or why
-                if why.endswith(SURVEY_HINT):  # the frame shows another geometry: no rail
-                    geometry_why = why
-                    break
+                if other and pending is None:
+                    assert fit is not None
+                    pending = (other, min(st.inliers for st in fit.pipes))
                 continue
             assert fit is not None
             conf = self._confidence(fit)
@@ -180,6 +184,17 @@ class RailPerception:
                 pair, best_conf, pair_ok = fit, conf, True
             if conf >= p.accept_confidence:
                 break
+        # Told a wrong geometry, the right rail can fail a check while a pair shifted by a
+        # gauge (one pipe and a leaf curtain or canopy face) passes: a well-supported pair that
+        # showed another geometry outweighs a passing one whose weaker pipe has less support.
+        if (
+            pair_ok
+            and pending is not None
+            and pair is not None
+            and pending[1] > min(st.inliers for st in pair.pipes)
+        ):
+            pair_ok = False
+            geometry_why = pending[0]
         if not tried:
             if need_rail:
                 reasons.append(self._other_geometry(depth, pts) or "no rail pair in view")
@@ -188,6 +203,7 @@ class RailPerception:
                 pair_ok = False
                 first_why = f"rail pair too uncertain (confidence {best_conf:.2f})"
             if not pair_ok and need_rail:
+                geometry_why = geometry_why or (pending[0] if pending else "")
                 reasons.append(geometry_why or self._other_geometry(depth, pts) or first_why)
         if pair_ok and need_rail:
             assert pair is not None
@@ -281,11 +297,14 @@ class RailPerception:
         guess: PairGuess,
         qx_min: float,
         noise_scale: float,
-    ) -> tuple[PairFit | None, str]:
+    ) -> tuple[PairFit | None, str, str]:
+        """Fit one candidate: (fit, why it is not the rail or "", the reason when its pixels
+        show another geometry than the site's or "")."""
+
         p = self.params
         pix = self.windows.sample(depth, floor, guess, qx_min, noise_scale)
         if pix is None:
-            return None, "rail pair out of view"
+            return None, "rail pair out of view", ""
         # One wide step from the coarse guess, then the fine fit on the pixels near it. The
         # windows' margin covers what the coarse guess can be off by: re-centring them and
         # fitting again changed no result in the evaluation.
@@ -295,29 +314,42 @@ class RailPerception:
             if again is not None:
                 pix = again
                 fit = fit_pair_rays(pix, fit, p)
-        names = ("left", "right")
-        for name, st in zip(names, fit.pipes, strict=True):
+        why = self._checks(fit)
+        supported = all(
+            st.inliers >= p.min_pipe_inliers and st.extent_m >= p.min_pipe_extent_m
+            for st in fit.pipes
+        )
+        # Does the frame show the site's geometry? Asked of every pair that passes, and of one
+        # whose two pipes are both well supported but fail another check (see measure).
+        if supported and suspect(fit):  # (docs: geometry_check)
+            seen = fit_pair_geometry(pix, fit, p)
+            other = disagreement(seen, fit, p)
+            if other:
+                # say what the frame shows as well as it can be measured: the fit above
+                # started from the site's geometry and may have stopped short of the frame's
+                better = remeasure(self, depth, floor, qx_min, fit, seen.geometry, (2, 2))
+                return fit, why, (better is not None and disagreement(better, fit, p)) or other
+        return fit, why, ""
+
+    def _checks(self, fit: PairFit) -> str:
+        """Why the fitted pair is not the rail (support, extent, agreement, ridge, range)."""
+
+        p = self.params
+        for name, st in zip(("left", "right"), fit.pipes, strict=True):
             if st.inliers < p.min_pipe_inliers:
-                return fit, f"{name} pipe not found ({st.inliers} supporting points)"
+                return f"{name} pipe not found ({st.inliers} supporting points)"
             if st.extent_m < p.min_pipe_extent_m:
-                return fit, f"{name} pipe seen over only {st.extent_m:.2f} m"
+                return f"{name} pipe seen over only {st.extent_m:.2f} m"
             if st.agreement < p.min_pipe_agreement:
-                return fit, (
+                return (
                     f"{name} pipe model disagrees with the depth "
                     f"({100 * st.agreement:.0f} % of its pixels agree)"
                 )
             if st.raised_fraction > 0.35:
-                return fit, f"{name} pipe candidate is not a ridge (something tall stands on it)"
+                return f"{name} pipe candidate is not a ridge (something tall stands on it)"
         if abs(fit.c) > p.max_lateral_m + 0.05 or abs(fit.m) > math.tan(p.max_yaw) + 0.02:
-            return fit, "rail pair outside the search range"
-        if suspect(fit):  # does the frame show the site's geometry? (docs: geometry_check)
-            seen = fit_pair_geometry(pix, fit, p)
-            if disagreement(seen, fit, p):
-                # say what the frame shows as well as it can be measured: the fit above
-                # started from the site's geometry and may have stopped short of the frame's
-                better = remeasure(self, depth, floor, qx_min, fit, seen.geometry, (2, 2))
-                return fit, disagreement(better or seen, fit, p) or disagreement(seen, fit, p)
-        return fit, ""
+            return "rail pair outside the search range"
+        return ""
 
     def _confidence(self, fit: PairFit) -> float:
         p = self.params
