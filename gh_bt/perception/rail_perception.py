@@ -52,6 +52,13 @@ from gh_bt.perception.windows import PipeWindows
 REWINDOW_BELOW_M = 0.05
 
 
+#: A pair that fails a check is still asked which geometry it shows when each pipe has the
+#: support and extent a pipe needs, is a ridge, and at least this share of its pixels agree
+#: with it (told a diameter 10 mm too large, the right rail's fell to 0.63; a pipe under
+#: leaves, 0.24).
+_GEOMETRY_AGREEMENT = 0.5
+
+
 #: Why a frame gives no points: no floor plane in it.
 FLOOR_NOT_FOUND = "floor not found in view"
 
@@ -203,8 +210,12 @@ class RailPerception:
                 pair_ok = False
                 first_why = f"rail pair too uncertain (confidence {best_conf:.2f})"
             if not pair_ok and need_rail:
-                geometry_why = geometry_why or (pending[0] if pending else "")
-                reasons.append(geometry_why or self._other_geometry(depth, pts) or first_why)
+                reasons.append(
+                    geometry_why
+                    or self._other_geometry(depth, pts)
+                    or (pending[0] if pending else "")
+                    or first_why
+                )
         if pair_ok and need_rail:
             assert pair is not None
             fields.update(self._rail_fields(floor, pair, want, best_conf))
@@ -316,7 +327,10 @@ class RailPerception:
                 fit = fit_pair_rays(pix, fit, p)
         why = self._checks(fit)
         supported = all(
-            st.inliers >= p.min_pipe_inliers and st.extent_m >= p.min_pipe_extent_m
+            st.inliers >= p.min_pipe_inliers
+            and st.extent_m >= p.min_pipe_extent_m
+            and st.agreement >= _GEOMETRY_AGREEMENT
+            and st.raised_fraction <= 0.35
             for st in fit.pipes
         )
         # Does the frame show the site's geometry? Asked of every pair that passes, and of one
