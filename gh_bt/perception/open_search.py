@@ -65,6 +65,8 @@ _STEP = 2
 #: geometry fit that starts it holds a pipe of about its own size (a 25 mm start found 15 of 30
 #: frames of 80 mm pipes, a 35 mm one 27).
 _START_RADII_M = (0.025, 0.036, 0.017)
+#: A pass of :func:`remeasure` that moves no quantity by more than this (m) ends it (settle).
+_SETTLED_M = 0.001
 #: A refined pair must stay this close (m) to the accepted ranges.
 _RANGE_SLACK_M = 0.01
 
@@ -159,16 +161,19 @@ def find_pair(
     max_candidates: int = 3,
     start_radii_m: tuple[float, ...] | None = None,
     passes: tuple[int, ...] = (3, 2),
+    quick: bool = False,
 ) -> tuple[GeometryFit | None, str]:
     """The rail pair in a frame, whatever its geometry: the best open-search candidate that
     passes the fit's checks, or (None, why the first one failed). ``start_radii_m``: the pipe
     radii the refinement starts from (:data:`_START_RADII_M` when None); ``passes``: per
-    pass of the refinement, the rounds of its free-geometry fit."""
+    pass of the refinement, the rounds of its free-geometry fit; ``quick``: drop a candidate
+    whose fixed-geometry fit shows too little of a pipe to be worth the free fit (cheaper on
+    frames without a rail, at some cost in what is found)."""
 
     why = "no rail pair in view"
     first = True
     for cand in open_candidates(points.q, points.sigma_up, perception.params, max_candidates):
-        seen, reason = fit_candidate(perception, depth, points, cand, start_radii_m, passes)
+        seen, reason = fit_candidate(perception, depth, points, cand, start_radii_m, passes, quick)
         if seen is not None:
             return seen, ""
         if first:
@@ -183,6 +188,7 @@ def fit_candidate(
     cand: OpenCandidate,
     start_radii_m: tuple[float, ...] | None = None,
     passes: tuple[int, ...] = (3, 2),
+    quick: bool = False,
 ) -> tuple[GeometryFit | None, str]:
     """Refine an open-search candidate into a pair with its measured geometry, or say why not.
 
@@ -193,7 +199,7 @@ def fit_candidate(
 
     why = ""
     for r0 in start_radii_m or _START_RADII_M:
-        seen, why = _refine(perception, depth, points, cand, r0, passes)
+        seen, why = _refine(perception, depth, points, cand, r0, passes, quick)
         if seen is not None:
             return seen, ""
     return None, why
@@ -206,13 +212,14 @@ def _refine(
     cand: OpenCandidate,
     r0: float,
     passes: tuple[int, ...],
+    quick: bool,
 ) -> tuple[GeometryFit | None, str]:
     """:func:`fit_candidate` from pipes of radius ``r0``."""
 
     geom = RailGeometry(cand.gauge_m, 2.0 * r0, max(cand.top_m - r0, r0))
     seen = remeasure(
         perception, depth, points.floor, float(points.q[0].min()),
-        PairGuess(cand.c, cand.m, cand.score), geom, passes,
+        PairGuess(cand.c, cand.m, cand.score), geom, passes, quick,
     )  # fmt: skip
     if seen is None:
         return None, "rail pair fit did not converge"
@@ -228,11 +235,14 @@ def remeasure(
     start: PairGuess | PairFit,
     geometry: RailGeometry,
     passes: tuple[int, ...] = (2,),
+    quick: bool = False,
+    settle: bool = False,
 ) -> GeometryFit | None:
     """Measure a pair's geometry starting from ``start`` and ``geometry``: per pass, pixel
     windows of the geometry so far, the fixed-geometry fit (with its wide first step from a
     ``PairGuess``) and the free-geometry fit of that many rounds. None when a pass finds no
-    windows in view or the fit runs away."""
+    windows in view or the fit runs away, or (``quick``) shows too little of a pipe.
+    ``settle``: stop after a pass that moved the geometry by less than 1 mm."""
 
     p0 = perception.params
     ns = floor.noise_scale
@@ -245,12 +255,34 @@ def remeasure(
         if pix is None:
             return None
         fit = fit_pair_rays(pix, start, params)
+        if quick and not _promising(fit, p0):
+            return None
         seen = fit_pair_geometry(pix, fit, params, rounds=rounds)
         if not (math.isfinite(seen.c) and abs(seen.c) < 1.0 and abs(seen.m) < 0.5):
             return None
+        moved = _moved(geom, seen.geometry)
         geom = _clip(seen.geometry)
         start = PairFit(seen.c, seen.m, 0.0, seen.pipes, 0)
+        if settle and moved < _SETTLED_M:
+            break
     return seen
+
+
+def _moved(a: RailGeometry, b: RailGeometry) -> float:
+    """The largest change of gauge, diameter or height between two geometries (m)."""
+
+    return max(
+        abs(a.gauge_m - b.gauge_m),
+        abs(a.pipe_diameter_m - b.pipe_diameter_m),
+        abs(a.pipe_height_m - b.pipe_height_m),
+    )
+
+
+def _promising(fit: PairFit, p: PerceptionParams) -> bool:
+    """Worth fitting with the geometry free: each pipe has half the support a pipe needs and
+    half its pixels agree with it (a candidate on the canopy or leaves has not)."""
+
+    return all(st.inliers >= p.min_pipe_inliers // 2 and st.agreement >= 0.5 for st in fit.pipes)
 
 
 def _clip(g: RailGeometry) -> RailGeometry:

@@ -19,6 +19,7 @@ Pipeline (all in numpy, no Python loop over pixels):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -169,22 +170,23 @@ class RailPerception:
         best_conf = -1.0
         qx_min = 0.0
         geometry_why = ""
-        # a pair that failed a check but showed another geometry, and its weaker pipe's support
-        pending: tuple[str, int] | None = None
+        # a pair that failed a check but may show another geometry, and its weaker pipe's support
+        pending: tuple[Callable[[], str], int] | None = None
         for guess in search_pair(qx, qy, h, sigma_up, p, grid=self._grid):
             if not tried:
                 tried = True
                 qx_min = float(qx.min())
             fit, why, other = self._fit(depth, floor, guess, qx_min, ns)
-            if other and not why:  # a pair that passes shows another geometry: no rail
-                geometry_why = other
-                break
             if why:
                 first_why = first_why or why
-                if other and pending is None:
+                if other is not None and pending is None:
                     assert fit is not None
                     pending = (other, min(st.inliers for st in fit.pipes))
                 continue
+            if other is not None:
+                geometry_why = other()
+                if geometry_why:  # a pair that passes shows another geometry: no rail
+                    break
             assert fit is not None
             conf = self._confidence(fit)
             if conf > best_conf:
@@ -193,15 +195,15 @@ class RailPerception:
                 break
         # Told a wrong geometry, the right rail can fail a check while a pair shifted by a
         # gauge (one pipe and a leaf curtain or canopy face) passes: a well-supported pair that
-        # showed another geometry outweighs a passing one whose weaker pipe has less support.
+        # shows another geometry outweighs a passing one whose weaker pipe has less support.
         if (
             pair_ok
             and pending is not None
             and pair is not None
             and pending[1] > min(st.inliers for st in pair.pipes)
         ):
-            pair_ok = False
-            geometry_why = pending[0]
+            geometry_why = pending[0]()
+            pair_ok = not geometry_why
         if not tried:
             if need_rail:
                 reasons.append(self._other_geometry(depth, pts) or "no rail pair in view")
@@ -213,7 +215,7 @@ class RailPerception:
                 reasons.append(
                     geometry_why
                     or self._other_geometry(depth, pts)
-                    or (pending[0] if pending else "")
+                    or (pending[0]() if pending else "")
                     or first_why
                 )
         if pair_ok and need_rail:
@@ -293,6 +295,7 @@ class RailPerception:
             max_candidates=2,
             start_radii_m=(self.params.pipe_radius_m,),
             passes=(2, 2),
+            quick=True,
         )
         p = self.params
         if seen is None or min(st.inliers for st in seen.pipes) < (
@@ -308,14 +311,16 @@ class RailPerception:
         guess: PairGuess,
         qx_min: float,
         noise_scale: float,
-    ) -> tuple[PairFit | None, str, str]:
-        """Fit one candidate: (fit, why it is not the rail or "", the reason when its pixels
-        show another geometry than the site's or "")."""
+    ) -> tuple[PairFit | None, str, Callable[[], str] | None]:
+        """Fit one candidate: (fit, why it is not the rail or "", and for a pair that may show
+        another geometry than the site's, a function that says whether it does: the reason,
+        or ""; None when the question does not arise). Asking costs a fit, so it is asked
+        only when the answer matters."""
 
         p = self.params
         pix = self.windows.sample(depth, floor, guess, qx_min, noise_scale)
         if pix is None:
-            return None, "rail pair out of view", ""
+            return None, "rail pair out of view", None
         # One wide step from the coarse guess, then the fine fit on the pixels near it. The
         # windows' margin covers what the coarse guess can be off by: re-centring them and
         # fitting again changed no result in the evaluation.
@@ -335,15 +340,22 @@ class RailPerception:
         )
         # Does the frame show the site's geometry? Asked of every pair that passes, and of one
         # whose two pipes are both well supported but fail another check (see measure).
-        if supported and suspect(fit):  # (docs: geometry_check)
+        if not (supported and suspect(fit)):  # (docs: geometry_check)
+            return fit, why, None
+
+        def other_geometry() -> str:
             seen = fit_pair_geometry(pix, fit, p)
             other = disagreement(seen, fit, p)
-            if other:
-                # say what the frame shows as well as it can be measured: the fit above
-                # started from the site's geometry and may have stopped short of the frame's
-                better = remeasure(self, depth, floor, qx_min, fit, seen.geometry, (2, 2))
-                return fit, why, (better is not None and disagreement(better, fit, p)) or other
-        return fit, why, ""
+            if not other:
+                return ""
+            # say what the frame shows as well as it can be measured: the fit above started
+            # from the site's geometry and may have stopped short of the frame's
+            better = remeasure(
+                self, depth, floor, qx_min, fit, seen.geometry, (2, 2, 2, 2), settle=True
+            )
+            return (better is not None and disagreement(better, fit, p)) or other
+
+        return fit, why, other_geometry
 
     def _checks(self, fit: PairFit) -> str:
         """Why the fitted pair is not the rail (support, extent, agreement, ridge, range)."""
