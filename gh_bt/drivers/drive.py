@@ -109,6 +109,7 @@ class CiA402Drive:
         self.node.TIMEOUT_SWITCH_OP_MODE = t
         tpdo_s = 3.0 * self.config.tpdo_event_ms / 1000.0
         self.node.TIMEOUT_CHECK_TPDO = max(BaseNode402.TIMEOUT_CHECK_TPDO, tpdo_s)
+        self.node.sdo.RESPONSE_TIMEOUT = self.config.sdo_timeout_s
 
     def _on_heartbeat(self, state: int) -> None:
         self.last_heartbeat = self.clock()

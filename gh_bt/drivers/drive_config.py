@@ -93,6 +93,8 @@ class DriveBusConfig:
             three master periods; 0: 0x1016 is left as it is.
         abort_connection: key of :data:`ABORT_CONNECTION_OPTIONS`, written to 0x6007.
         clear_faults_on_start: reset drives that are in FAULT at start (otherwise refuse).
+        sdo_timeout_s: how long one SDO request waits for the drive's answer before canopen
+            retries it once (canopen's ``SdoClient.RESPONSE_TIMEOUT``, set on each node).
     """
 
     outer: tuple[WheelDrive, ...]
@@ -110,6 +112,7 @@ class DriveBusConfig:
     consumer_heartbeat_ms: int | None = None
     abort_connection: str = "quick_stop"
     clear_faults_on_start: bool = False
+    sdo_timeout_s: float = 0.3
 
     def wheels(self, wheel_set: WheelSet) -> tuple[WheelDrive, ...]:
         """The drives of one wheel set."""

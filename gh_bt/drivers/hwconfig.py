@@ -235,6 +235,7 @@ def _drives(d: Section) -> DriveBusConfig:
             "abort_connection", "quick_stop", choices=tuple(ABORT_CONNECTION_OPTIONS)
         ),
         clear_faults_on_start=d.boolean("clear_faults_on_start", False),
+        sdo_timeout_s=d.positive("sdo_timeout_s", 0.3, unit="s", max=10.0),
     )
     if cfg.heartbeat_ms and cfg.heartbeat_timeout_s * 1000.0 < 2 * cfg.heartbeat_ms:
         raise d.error(

@@ -37,6 +37,7 @@ can: {{interface: socketcand, channel: can0, host: 127.0.0.1, port: {port}}}
 drives:
   units: 0.1rpm
   gear_ratio: 15
+  sdo_timeout_s: 2.0
   outer: {{fl: {{node: 1}}, fr: {{node: 2, invert: true}}, rl: {{node: 3}}, rr: {{node: 4, invert: true}}}}
   inner: {{fl: {{node: 5}}}}
 lidar: {{port: {lidar}}}

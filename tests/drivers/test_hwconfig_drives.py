@@ -34,17 +34,18 @@ def test_supervision_defaults(tmp_path):
     assert (d.master_node_id, d.master_heartbeat_ms, d.consumer_ms) == (127, 100, 300)
     assert d.abort_connection == "quick_stop" and d.abort_connection_code == 3
     assert d.clear_faults_on_start is False and d.enable_timeout_s == 2.0
+    assert d.sdo_timeout_s == 0.3  # canopen's own default
 
 
 def test_supervision_keys(tmp_path):
     extra = (
         "master_node_id: 100\nmaster_heartbeat_ms: 50\nabort_connection: disable_voltage\n"
-        "clear_faults_on_start: true\nenable_timeout_s: 3.5\n"
+        "clear_faults_on_start: true\nenable_timeout_s: 3.5\nsdo_timeout_s: 1.5\n"
     )
     d = load(tmp_path, extra).drives
     assert (d.master_node_id, d.master_heartbeat_ms, d.consumer_ms) == (100, 50, 150)
     assert d.abort_connection_code == 2 and d.clear_faults_on_start is True
-    assert d.enable_timeout_s == 3.5
+    assert d.enable_timeout_s == 3.5 and d.sdo_timeout_s == 1.5
     assert load(tmp_path, "consumer_heartbeat_ms: 500\n").drives.consumer_ms == 500
     assert load(tmp_path, "consumer_heartbeat_ms: 0\n").drives.consumer_ms == 0
     assert load(tmp_path, "abort_connection: unchanged\n").drives.abort_connection_code is None
@@ -65,6 +66,7 @@ def test_supervision_keys(tmp_path):
         ),
         ("clear_faults_on_start: maybe\n", r"drives.clear_faults_on_start"),
         ("clear_fault_on_start: true\n", r"did you mean clear_faults_on_start\?"),
+        ("sdo_timeout_s: 0\n", r"drives.sdo_timeout_s: expected a number > 0"),
     ],
 )
 def test_supervision_errors_are_located(tmp_path, extra, message):

@@ -34,6 +34,9 @@ def make_config(**kw) -> DriveBusConfig:
     outer = tuple(WheelDrive(w, i + 1, invert=w in INVERTED) for i, w in enumerate(WHEELS))
     inner = tuple(WheelDrive(w, i + 11, invert=w in INVERTED) for i, w in enumerate(WHEELS))
     kw.setdefault("units", UNITS)
+    # eight emulators and the master share two cores with the rest of the suite: an answer
+    # can be late on a loaded machine. Tests of unanswered SDO set canopen's 0.3 s back.
+    kw.setdefault("sdo_timeout_s", 2.0)
     return DriveBusConfig(outer=outer, inner=inner, **kw)
 
 
@@ -211,7 +214,7 @@ def test_sdo_only_drives():
 
 
 def test_missing_node_is_a_clear_error():
-    b = Bench(make_config(), missing=(13,))
+    b = Bench(make_config(sdo_timeout_s=0.3), missing=(13,))
     try:
         with pytest.raises(DriverError, match=r"node 13 \(rl\) is not answering SDO"):
             b.drives.start()
