@@ -97,29 +97,25 @@ def linear_geometry_step(
     n12, n13 = inv_s * (lt[1] + rt[1]), 0.5 * inv_s * (lt[0] - rt[0])
     n14, n23, n24 = r * inv_s * (ql[2] + qr[2]), 0.5 * (lw[0] - rw[0]), r * (ql[1] + qr[1])
     n34 = 0.5 * r * (ql[0] - qr[0])
+    n00, n11 = i2 * s_uu, i2 * (lt[2] + rt[2])
+    n22, n33 = lw[1] + rw[1] + prior_dh, 0.25 * s_uu + _PRIOR_GAUGE
+    n44 = r * r * qq + _PRIOR_RADIUS
     normal = np.array(
-        [
-            [i2 * s_uu, n01, n02, n03, n04],
-            [n01, i2 * (lt[2] + rt[2]), n12, n13, n14],
-            [n02, n12, lw[1] + rw[1] + prior_dh, n23, n24],
-            [n03, n13, n23, 0.25 * s_uu + _PRIOR_GAUGE, n34],
-            [n04, n14, n24, n34, r * r * qq + _PRIOR_RADIUS],
-        ]
-    )
-    rhs = np.array(
-        [
-            -inv_s * (lu[3] + ru[3]),
-            -inv_s * (lt[3] + rt[3]),
-            -(lw[3] + rw[3] + prior_dh * dh),
-            -0.5 * (lu[3] - ru[3]),
-            -r * (ql[3] + qr[3]),
-        ]
+        (n00, n01, n02, n03, n04, n01, n11, n12, n13, n14, n02, n12, n22, n23, n24,
+         n03, n13, n23, n33, n34, n04, n14, n24, n34, n44)
+    ).reshape(5, 5)  # fmt: skip
+    rhs = (
+        -inv_s * (lu[3] + ru[3]),
+        -inv_s * (lt[3] + rt[3]),
+        -(lw[3] + rw[3] + prior_dh * dh),
+        -0.5 * (lu[3] - ru[3]),
+        -r * (ql[3] + qr[3]),
     )
     try:
         cov = np.linalg.inv(normal)
     except np.linalg.LinAlgError:
         return NO_STEP
-    x = (cov @ rhs).tolist()
+    x = cov.dot(rhs).tolist()
     var = cov.diagonal().tolist()
     if not all(math.isfinite(v) for v in x) or min(var) <= 0.0:
         return NO_STEP
