@@ -21,6 +21,11 @@ Exit status 0 when every trial ran (whatever the numbers), 2 on bad arguments.
 the packaged ``fault_trial`` mission unless ``--mission`` names another; it prints the safety counts per
 fault kind (``--json``: one JSON object; ``--out DIR`` writes ``faults.json``) and exits 0 when
 every trial survived (completed or stopped safely), 1 otherwise.
+
+``--cluster ray`` runs the trials as Ray tasks (:mod:`gh_bt.evaluation.cluster`, ``pip install
+'gh-bt[cluster]'``): on a local Ray of ``--jobs`` CPUs (default all cores) that listens on
+127.0.0.1 only, or, with ``--ray-address ADDR``, on that running cluster (``--jobs``: how many
+trials at a time, default its CPUs). The same results as the process pools for the same seed.
 """
 
 from __future__ import annotations
@@ -80,6 +85,18 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument(
+        "--cluster",
+        choices=("ray",),
+        help="run the trials as Ray tasks (pip install 'gh-bt[cluster]'): a local Ray of "
+        "--jobs CPUs, or the cluster at --ray-address",
+    )
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="with --cluster ray: join this running Ray cluster (HOST:PORT of its head, "
+        "ray://HOST:10001, or auto) instead of starting a local one",
+    )
+    p.add_argument(
         "--camera-calibration",
         choices=CALIBRATION_CHOICES,
         default="pid",
@@ -128,7 +145,36 @@ def _groups_and_counts(args: argparse.Namespace) -> tuple[list[str], list[str]]:
         raise ConfigError(f"--trials must be at least 1, got {args.trials}", _CLI)
     if args.jobs is not None and args.jobs < 1:
         raise ConfigError(f"--jobs must be at least 1, got {args.jobs}", _CLI)
+    _check_cluster(args)
     return conditions, controllers
+
+
+def _check_cluster(args: argparse.Namespace) -> None:
+    """``--cluster`` and ``--ray-address`` checked, and that Ray is installed: a missing Ray
+    is said before any work."""
+
+    cluster = getattr(args, "cluster", None)
+    if getattr(args, "ray_address", None) and cluster != "ray":
+        raise ConfigError("--ray-address needs --cluster ray", _CLI)
+    if cluster == "ray":
+        from gh_bt.evaluation.cluster import check_ray
+
+        check_ray()
+
+
+def _cluster(args: argparse.Namespace, jobs: int) -> Any:
+    """A context giving the backend the trials run on: a started
+    :class:`~gh_bt.evaluation.cluster.RayCluster` with ``--cluster ray``, else None (this
+    machine's process pools)."""
+
+    import contextlib
+
+    if getattr(args, "cluster", None) != "ray":
+        return contextlib.nullcontext()
+    from gh_bt.evaluation.cluster import RayCluster
+
+    address = getattr(args, "ray_address", None)
+    return RayCluster(address, cpus=args.jobs if address else jobs)
 
 
 def _check_mission_file(path: str) -> str:
@@ -205,10 +251,12 @@ def cmd_eval(args: argparse.Namespace) -> int:
         mount_error_deg=sigma,
         camera_calibration=args.camera_calibration,
     )
-    progress = Progress(sys.stderr, len(specs))
-    t0 = time.perf_counter()
     try:
-        trials = run_trials(specs, jobs, progress=progress)
+        with _cluster(args, jobs) as cluster:  # a Ray cluster's start-up is not timed
+            jobs = cluster.workers if cluster is not None else jobs
+            progress = Progress(sys.stderr, len(specs))
+            t0 = time.perf_counter()
+            trials = run_trials(specs, jobs, progress=progress, backend=cluster)
     finally:
         if tmp is not None:
             tmp.cleanup()
@@ -281,10 +329,16 @@ def cmd_eval_faults(args: argparse.Namespace) -> int:
     mission = load_mission(mission_file)
     jobs = args.jobs or default_jobs()
     specs = plan_fault_trials(mission_file, args.trials, conditions, controllers, args.seed, kinds)
-    t0 = time.perf_counter()
-    trials = run_trials(
-        specs, jobs, progress=Progress(sys.stderr, len(specs)), trial_fn=run_fault_trial
-    )
+    with _cluster(args, jobs) as cluster:  # a Ray cluster's start-up is not timed
+        jobs = cluster.workers if cluster is not None else jobs
+        t0 = time.perf_counter()
+        trials = run_trials(
+            specs,
+            jobs,
+            progress=Progress(sys.stderr, len(specs)),
+            trial_fn=run_fault_trial,
+            backend=cluster,
+        )
     wall = time.perf_counter() - t0
     groups = [summarise(ts) for ts in group_trials(trials).values()]
     rep = fault_report(trials, kinds)  # type: ignore[arg-type]

@@ -6,6 +6,11 @@
 action, not the parent's handlers); a trial whose worker dies is retried once on a fresh pool,
 then reported as an ``error`` result; the pools always end (a normal shutdown, else their
 workers are terminated). :class:`Progress` prints a line (or a bar) as trials finish.
+
+Where the trials run is a :class:`Backend`: it runs one *round* of trials and says which were
+lost to a dead worker. The retries, the errors and the progress are the runner's, the same for
+every backend: the process pools here (the default) and a Ray cluster
+(:class:`gh_bt.evaluation.cluster.RayCluster`, ``run_trials(..., backend=cluster)``).
 """
 
 from __future__ import annotations
@@ -19,14 +24,26 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import BrokenExecutor, Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
 from multiprocessing.connection import wait as wait_for_exits
-from typing import Any
+from typing import Any, Protocol
 
 from gh_bt.evaluation.metrics import TrialResult
 from gh_bt.evaluation.runner import run_trial, trial_result
 from gh_bt.evaluation.trials import TrialSpec
 
-__all__ = ["Progress", "ProgressFn", "default_jobs", "how_it_died", "run_trials"]
+__all__ = [
+    "Backend",
+    "Finish",
+    "Item",
+    "Progress",
+    "ProgressFn",
+    "Round",
+    "default_jobs",
+    "how_it_died",
+    "run_item",
+    "run_trials",
+]
 
 ProgressFn = Callable[[int, int, TrialResult], None]
 
@@ -42,9 +59,44 @@ def default_jobs() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _worker(item: tuple[int, TrialSpec, Callable[[TrialSpec], TrialResult]]) -> tuple[int, Any]:
-    """Run one trial; a fault outside the run itself (building the robot, say) becomes a trial
-    with status ``error`` and the reason, so that one bad trial does not end the evaluation."""
+#: one trial to run: its index in the plan, its spec and the trial function
+Item = tuple[int, TrialSpec, Callable[[TrialSpec], TrialResult]]
+#: ``finish(i, result)``: trial ``i`` has ended with ``result`` (called in this process)
+Finish = Callable[[int, TrialResult], None]
+
+
+@dataclass
+class Round:
+    """What a backend's round of trials left undone: the trials that were running when their
+    worker died (``died``), those that the breakage kept from starting (``unstarted``), the
+    breakage (``broken``; None when every trial of the round ended) and how the worker died,
+    in words (``how``: what a lone retry's error reason names)."""
+
+    died: list[int] = field(default_factory=list)
+    unstarted: list[int] = field(default_factory=list)
+    broken: BaseException | None = None
+    how: str = "exit status unknown"
+
+
+class Backend(Protocol):
+    """Where trials run. ``run_round`` runs ``items`` on ``workers`` workers, calls
+    ``finish(i, result)`` (in this process) as each trial ends, and returns what a dead worker
+    left undone. ``retry=True``: ``items`` is one trial lost to a dead worker, run again alone,
+    on a worker other than the one that died. An exception (SystemExit from SIGTERM, Ctrl-C)
+    ends the round's work at once and propagates. ``retry_on`` says where a retry runs (the
+    error reason of a trial whose retry died too: "on the retry ``retry_on`` too")."""
+
+    retry_on: str
+
+    def run_round(
+        self, workers: int, items: Sequence[Item], finish: Finish, *, retry: bool = False
+    ) -> Round: ...
+
+
+def run_item(item: Item) -> tuple[int, Any]:
+    """Run one trial (in a worker, whatever the backend); a fault outside the run itself
+    (building the robot, say) becomes a trial with status ``error`` and the reason, so that one
+    bad trial does not end the evaluation."""
 
     i, spec, fn = item
     try:
@@ -62,6 +114,7 @@ def run_trials(
     *,
     progress: ProgressFn | None = None,
     trial_fn: Callable[[TrialSpec], TrialResult] = run_trial,
+    backend: Backend | None = None,
 ) -> list[TrialResult]:
     """Run every trial, ``jobs`` at a time (default: all cores); results in the order of ``specs``.
 
@@ -70,6 +123,9 @@ def run_trials(
     whose worker process dies (killed, a crash in native code) is retried once on a fresh pool,
     then becomes a result with status ``error``; the other trials still run
     (:func:`_run_parallel`). SIGTERM (as SystemExit) and Ctrl-C stop the workers at once.
+    ``backend``: where the trials run (default: process pools of this machine; one job or one
+    trial then runs in this process); another backend runs every trial on its workers, with the
+    same retries and errors.
     """
 
     jobs = default_jobs() if jobs is None else max(1, int(jobs))
@@ -85,12 +141,12 @@ def run_trials(
         if progress:
             progress(done, total, res)
 
-    if jobs == 1 or total <= 1:
+    if backend is None and (jobs == 1 or total <= 1):
         for item in items:
-            finish(*_worker(item))
-    else:
+            finish(*run_item(item))
+    elif items:
         with _terminate_on_sigterm():
-            _run_parallel(items, jobs, finish)
+            _run_parallel(items, jobs, finish, backend or _ProcessPools(total))
     return [r for r in out if r is not None]
 
 
@@ -116,7 +172,7 @@ def _terminate_on_sigterm() -> Iterator[None]:
         signal.signal(signal.SIGTERM, old)
 
 
-_Item = tuple[int, TrialSpec, Callable[[TrialSpec], TrialResult]]
+_Item = Item
 
 #: the signals that stop an evaluation; a worker dies of them at once (their default action)
 _STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
@@ -144,12 +200,12 @@ def _init_worker(started: Any) -> None:
 
 
 def _pool_worker(item: _Item) -> tuple[int, Any]:
-    """:func:`_worker` in a pool's process; the trial's started flag is set first, so that the
+    """:func:`run_item` in a pool's process; the trial's started flag is set first, so that the
     parent knows which trials were running when a worker died."""
 
     if _started is not None:
         _started[item[0]] = 1
-    return _worker(item)
+    return run_item(item)
 
 
 @contextlib.contextmanager
@@ -288,89 +344,88 @@ def _run_round(
     return [i for i in lost if started[i]], [i for i in lost if not started[i]], broken
 
 
-def _run_parallel(
-    items: list[_Item], jobs: int, finish: Callable[[int, TrialResult], None]
-) -> None:
-    """Run ``items`` (trial ``i`` is ``items[i]``) on pools of ``jobs`` worker processes,
+def _run_parallel(items: list[_Item], jobs: int, finish: Finish, backend: Backend) -> None:
+    """Run ``items`` (trial ``i`` is ``items[i]``) in rounds of ``jobs`` workers of ``backend``,
     ``finish(i, result)`` as each trial ends.
 
-    A worker that dies (killed, a crash in native code) breaks its pool. The trials that had not
-    started go on on a fresh pool; each trial that was running is retried once, alone on a fresh
-    pool of one worker (a death there is its own), and becomes an ``error`` result if that worker
-    dies too. Pools that break twice in a row before any trial starts end the remaining trials
-    as errors. An exception here (SystemExit from SIGTERM, KeyboardInterrupt) ends the workers at
-    once and propagates.
+    A worker that dies (killed, a crash in native code) ends its round (a process pool breaks:
+    every trial of it that had not ended is lost). The trials that had not started go on in a
+    fresh round; each trial that was running is retried once, alone (a death there is its
+    own), and becomes an ``error`` result if its worker dies too. Rounds that break twice in a
+    row before any trial starts end the remaining trials as errors. An exception here
+    (SystemExit from SIGTERM, KeyboardInterrupt) ends the workers at once and propagates.
     """
 
-    ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    started = ctx.RawArray("b", len(items))
     todo = list(items)
     fruitless = 0
     while todo:
-        died, unstarted, broken = _pool_round(min(jobs, len(todo)), ctx, todo, started, finish)
-        if broken is None:
+        r = backend.run_round(min(jobs, len(todo)), todo, finish)
+        if r.broken is None:
             return
         log.warning(
             "evaluation: a worker process died (%s); %d trial(s) to retry alone, %d to rerun",
-            broken,
-            len(died),
-            len(unstarted),
+            r.broken,
+            len(r.died),
+            len(r.unstarted),
         )
-        for i in died:
-            _retry_alone(items[i], ctx, started, finish)
-        fruitless = fruitless + 1 if len(unstarted) == len(todo) else 0
-        todo = [items[i] for i in unstarted]
+        for i in r.died:
+            _retry_alone(items[i], backend, finish)
+        fruitless = fruitless + 1 if len(r.unstarted) == len(todo) else 0
+        todo = [items[i] for i in r.unstarted]
         if todo and fruitless >= 2:
-            reason = f"the worker pool broke before the trial started, twice: {broken}"
+            reason = f"the worker pool broke before the trial started, twice: {r.broken}"
             for i, spec, _ in todo:
                 finish(i, trial_result(spec, status="error", reason=reason))
             return
 
 
-def _pool_round(
-    workers: int,
-    ctx: Any,
-    items: Sequence[_Item],
-    started: Any,
-    finish: Callable[[int, TrialResult], None],
-    codes: list[int | None] | None = None,
-) -> tuple[list[int], list[int], BaseException | None]:
-    """:func:`_run_round` on a fresh :class:`_Pool` of ``workers``, closed after it (stopped if
-    the round raises); the workers' exit codes are appended to ``codes``."""
-
-    pool = _Pool(workers, ctx, started)
-    try:
-        result = _run_round(pool, items, started, finish)
-        pool.close()
-    except BaseException:
-        pool.stop()
-        raise
-    if codes is not None:
-        codes.extend(pool.exit_codes())
-    return result
-
-
-def _retry_alone(
-    item: _Item, ctx: Any, started: Any, finish: Callable[[int, TrialResult], None]
-) -> None:
-    """Trial ``item`` again, alone on a fresh pool of one worker; an ``error`` result naming
-    how the worker died if it dies again."""
+def _retry_alone(item: _Item, backend: Backend, finish: Finish) -> None:
+    """Trial ``item`` again, alone (:meth:`Backend.run_round` with ``retry``); an ``error``
+    result naming how the worker died if it dies again."""
 
     i, spec, _ = item
-    started[i] = 0
-    codes: list[int | None] = []
-    died, unstarted, broken = _pool_round(1, ctx, [item], started, finish, codes)
-    if broken is None:
+    r = backend.run_round(1, [item], finish, retry=True)
+    if r.broken is None:
         return
-    how = how_it_died(codes[0] if codes else None)
-    if died:
-        reason = f"its worker process died ({how}), on the retry on a fresh pool too"
+    if r.died:
+        reason = f"its worker process died ({r.how}), on the retry {backend.retry_on} too"
     else:
-        reason = f"the worker pool broke before the retry started ({how}): {broken}"
+        reason = f"the worker pool broke before the retry started ({r.how}): {r.broken}"
     log.warning(
         "evaluation: trial %s/%s #%d: %s", spec.condition, spec.controller, spec.index, reason
     )
     finish(i, trial_result(spec, status="error", reason=reason))
+
+
+class _ProcessPools:
+    """The default :class:`Backend`: each round on a fresh :class:`_Pool` of worker processes
+    of this machine, closed after it (stopped if the round raises); a retry on a fresh pool of
+    one worker. ``total``: the number of trials of the evaluation (their started flags)."""
+
+    retry_on = "on a fresh pool"
+
+    def __init__(self, total: int):
+        self.ctx = multiprocessing.get_context(
+            "fork" if sys.platform.startswith("linux") else "spawn"
+        )
+        self.started = self.ctx.RawArray("b", total)
+
+    def run_round(
+        self, workers: int, items: Sequence[_Item], finish: Finish, *, retry: bool = False
+    ) -> Round:
+        if retry:
+            for i, _, _ in items:
+                self.started[i] = 0
+        pool = _Pool(workers, self.ctx, self.started)
+        try:
+            died, unstarted, broken = _run_round(pool, items, self.started, finish)
+            pool.close()
+        except BaseException:
+            pool.stop()
+            raise
+        codes = pool.exit_codes()
+        how = how_it_died(codes[0] if len(codes) == 1 else None)
+        return Round(died, unstarted, broken, how)
 
 
 class Progress:
