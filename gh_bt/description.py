@@ -8,12 +8,16 @@ load; an error names the file, line and field.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from gh_bt.camera import CameraModel
 from gh_bt.config import Section
 from gh_bt.errors import ConfigError
+from gh_bt.geometry import THESIS_RAIL_GEOMETRY, RailGeometry
+
+#: Largest difference (m) between a site's gauge and a robot's rail-wheel gauge that runs.
+MAX_GAUGE_MISMATCH_M = 0.010
 
 DATA_DIR = Path(__file__).parent / "data"
 
@@ -88,6 +92,53 @@ class RobotDescription:
     lidar: LidarSpec
     proximity: ProximitySpec
     source: str = field(default="<built-in>", compare=False)
+
+    def rail_misfit(self, site: RailGeometry) -> str | None:
+        """Why this robot cannot run on ``site``'s rail, or None when it can: its rail wheels'
+        gauge (``inner_wheels.gauge_m``) must be within :data:`MAX_GAUGE_MISMATCH_M` of the
+        site's, and its proximity sensor over the left pipe, its face no lower than the pipe
+        top and within its range above it (on the rail the sensor is what says "on-rail")."""
+
+        gauge = self.inner.track_m
+        if abs(site.gauge_m - gauge) > MAX_GAUGE_MISMATCH_M + 1e-12:
+            return (
+                f"the site's gauge {site.gauge_m:g} m differs from the robot's rail wheels "
+                f"(inner_wheels.gauge_m {gauge:g} m) by {1e3 * abs(site.gauge_m - gauge):.0f} mm;"
+                f" at most {1e3 * MAX_GAUGE_MISMATCH_M:.0f} mm, or the rail wheels miss the pipes"
+            )
+        p = self.proximity
+        left_pipe = site.gauge_m / 2.0
+        if abs(p.mount.y - left_pipe) > site.pipe_radius_m:
+            return (
+                f"the proximity sensor (y {p.mount.y:g} m) is not over the left pipe "
+                f"(y {left_pipe:g} m, {1e3 * site.pipe_diameter_m:g} mm across)"
+            )
+        gap = p.mount.z - site.pipe_top_m
+        if not 0.0 <= gap <= p.range_m:
+            where = f"{1e3 * gap:.1f} mm above" if gap >= 0 else f"{-1e3 * gap:.1f} mm below"
+            return (
+                f"the proximity sensor's face (z {p.mount.z:g} m) is {where} the pipe tops "
+                f"({site.pipe_top_m:.4g} m); it must be 0 to {1e3 * p.range_m:g} mm (its range) "
+                "above them to see the rail"
+            )
+        return None
+
+    def built_for(
+        self, site: RailGeometry, reference: RailGeometry = THESIS_RAIL_GEOMETRY
+    ) -> RobotDescription:
+        """This robot as built for ``site``'s rail instead of ``reference``'s (the rail its
+        file is for): rail wheels at the site's gauge, the proximity sensor moved with the
+        left pipe (half the gauge change sideways, the pipe-top change up)."""
+
+        inner = replace(self.inner, track_m=site.gauge_m)
+        m = self.proximity.mount
+        mount = replace(
+            m,
+            y=m.y + (site.gauge_m - reference.gauge_m) / 2.0,
+            z=m.z + site.pipe_top_m - reference.pipe_top_m,
+        )
+        proximity = replace(self.proximity, mount=mount)
+        return replace(self, inner=inner, proximity=proximity)
 
     @staticmethod
     def resolve(name_or_path: str | Path) -> Path:

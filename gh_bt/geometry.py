@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from gh_bt.config import ConfigError, Section
+from gh_bt.errors import InputError
 
 __all__ = [
     "DIAMETER_RANGE_M",
@@ -85,7 +86,7 @@ def rail_geometry_from_section(sec: Section) -> RailGeometry:
 
 
 def load_rail_geometry(
-    path: str | Path, error_class: type[ConfigError] = ConfigError
+    path: str | Path, error_class: type[InputError] = ConfigError
 ) -> RailGeometry:
     """Read a rail-geometry file (the three keys; ``gh-bt survey --write`` writes one)."""
 

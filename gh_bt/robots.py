@@ -99,19 +99,24 @@ def build_robot(options: RobotOptions) -> Robot:
 
 def sim_world(mission: Any = None, world: str | Path | World | None = None) -> World:
     """The simulated greenhouse: ``world`` (a file or a World), else the mission's ``world:``
-    file, else one built from the mission's layout, else the default greenhouse."""
+    file, else one built from the mission's layout, else the default greenhouse. The mission's
+    ``layout.rail_geometry`` is the rail of a world built from the layout and of a world file
+    without a ``rails:`` section."""
 
     from gh_bt.sim import World
 
     if isinstance(world, World):
         return world
     path = world or (mission.world if mission is not None else None)
+    geometry = mission.layout.rail_geometry if mission is not None else None
     if path is not None:
-        return World.load(path)
+        return World.load(path, geometry)
     if mission is None:
         return World()
     lay = mission.layout
-    return World.from_layout(lay.rails, lay.rail_pitch_m, lay.rail_length_m, lay.next_rail)
+    return World.from_layout(
+        lay.rails, lay.rail_pitch_m, lay.rail_length_m, lay.next_rail, geometry=geometry
+    )
 
 
 def _description(options: RobotOptions) -> RobotDescription:

@@ -36,6 +36,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "gh_bt.cli.replay",
     "gh_bt.cli.probe",
     "gh_bt.cli.calibrate",
+    "gh_bt.cli.survey",
     "gh_bt.cli.ros2",
 )
 

@@ -130,9 +130,11 @@ def cmd_show(args: argparse.Namespace) -> int:
         print(graph.to_string())
     elif args.format == "ascii":
         print(mission.summary_line())
+        print(f"rail: {mission.layout.rail_geometry_line()}")
         print(py_trees.display.ascii_tree(root))
     else:
         print(mission.summary_line())
+        print(f"rail: {mission.layout.rail_geometry_line()}")
         print(box_tree(root))
     return 0
 

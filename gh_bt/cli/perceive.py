@@ -1,7 +1,10 @@
 """``gh-bt perceive``: run rail perception on 16-bit depth PNGs or on the depth frames of a bag.
 
-    gh-bt perceive FRAME.png [FRAME.png ...] --camera camera.yaml [--json]
-    gh-bt perceive --bag PATH --camera camera.yaml [--topic T] [--json]
+    gh-bt perceive FRAME.png [FRAME.png ...] --camera camera.yaml [--rail-geometry G.yaml] [--json]
+    gh-bt perceive --bag PATH --camera camera.yaml [--topic T] [--rail-geometry G.yaml] [--json]
+
+``--rail-geometry`` names the site's rail (a file of ``gauge_m``, ``pipe_diameter_m`` and
+``pipe_height_m``, as ``gh-bt survey --write`` writes); without it the thesis's rail.
 
 One result per image. With ``--json`` one JSON object per line with exactly the keys of
 :data:`gh_bt.perception.report.MEASUREMENT_KEYS` (after ``file``, or after ``topic`` and
@@ -48,6 +51,12 @@ def register(subparsers: Any) -> None:
         "/camera/camera/depth/image_rect_raw)",
     )
     p.add_argument("--camera", required=True, metavar="CAMERA.yaml", help="camera file")
+    p.add_argument(
+        "--rail-geometry",
+        metavar="G.yaml",
+        help="the site's rail: gauge_m, pipe_diameter_m, pipe_height_m (default: the thesis's "
+        "0.55 m, 51 mm, 0.10 m)",
+    )
     p.add_argument("--json", action="store_true", help="one JSON object per line")
     p.add_argument(
         "--correction",
@@ -98,6 +107,7 @@ def _bag_frames(args: argparse.Namespace, camera: Any) -> Iterator[tuple[str, fl
 def run(args: argparse.Namespace) -> int:
     from gh_bt.camera import CameraModel
     from gh_bt.errors import InputError, Location
+    from gh_bt.geometry import THESIS_RAIL_GEOMETRY, load_rail_geometry
     from gh_bt.messages import Correction, DepthFrame
     from gh_bt.perception.rail_perception import RailPerception
 
@@ -117,7 +127,10 @@ def run(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         camera = replace(camera, depth_scale=0.001)  # ROS depth images are millimetres
-    perception = RailPerception(camera)
+    geometry = THESIS_RAIL_GEOMETRY
+    if args.rail_geometry is not None:
+        geometry = load_rail_geometry(args.rail_geometry)
+    perception = RailPerception(camera, geometry=geometry)
     want = None if args.correction == "all" else Correction(args.correction)
     frames = _bag_frames(args, camera) if args.bag is not None else _png_frames(args, camera)
     first = "stamp_s" if args.bag is not None else "file"

@@ -101,6 +101,9 @@ class TrialResult:
         mount_yaw_residual_deg, mount_y_residual_mm: what the mission's robot did not know of
             its camera: true minus believed mount yaw (deg) and y (mm); the as-built error
             when not calibrated.
+        site: the trial's true rail geometry (``gauge_m``, ``pipe_diameter_m``,
+            ``pipe_height_m``) when it ran on a site of its own, else None.
+        survey: the commissioning survey of that site (``gh-bt survey --json``'s object).
     """
 
     condition: str
@@ -122,6 +125,8 @@ class TrialResult:
     camera_calibrated: bool = False
     mount_yaw_residual_deg: float | None = None
     mount_y_residual_mm: float | None = None
+    site: dict[str, float] | None = None
+    survey: dict[str, Any] | None = None
 
     @property
     def entry_attempts(self) -> int:
@@ -153,6 +158,11 @@ class TrialResult:
             "mount_yaw_residual_deg": _round(self.mount_yaw_residual_deg),
             "mount_y_residual_mm": _round(self.mount_y_residual_mm),
         }
+        if self.site is not None:
+            for key, value in self.site.items():
+                base[f"site_{key}"] = value
+                surveyed = (self.survey or {}).get(key)
+                base[f"surveyed_{key}"] = surveyed
         rails = self.rails or [RailSample(rail=-1)]
         rows = []
         for r in rails:

@@ -35,6 +35,8 @@ __all__ = [
     "make_robot",
     "run_in_sim",
     "run_trial",
+    "site_mission",
+    "survey_site",
     "trial_result",
 ]
 
@@ -91,6 +93,7 @@ def make_robot(
     mount_error: MountError | None = None,
     believed: Any = None,
     min_rail_length_m: float = 0.0,
+    site: Any = None,
 ) -> Any:
     """The simulator robot for ``mission`` (world from the mission, else from its layout),
     placed at ``start(world)`` (None: the simulator's default), with ``model``'s changes.
@@ -99,13 +102,20 @@ def make_robot(
     ``model.mount_error``); ``believed``: the camera the robot believes in (default the
     description's, e.g. a calibrated one). The simulator renders through the true camera.
     ``min_rail_length_m``: rails shorter than this are lengthened (the calibration's stand).
+    ``site``: the true rail geometry (a :class:`~gh_bt.geometry.RailGeometry`) of the world,
+    whatever the mission believes; the robot is built for it
+    (:meth:`~gh_bt.description.RobotDescription.built_for`).
     """
 
     from gh_bt.description import RobotDescription
     from gh_bt.robots import RobotOptions, build_robot, sim_world
 
     model = model or TrialModel()
-    description = model.description(RobotDescription.load(mission.robot))
+    description = RobotDescription.load(mission.robot)
+    if site is not None:  # the robot bought for that greenhouse, in a world on its rail
+        description = description.built_for(site)
+        mission = site_mission(mission, site)
+    description = model.description(description)
     world = model.world(sim_world(mission))
     if world.rail_length_m < min_rail_length_m:
         world = dataclasses.replace(world, rail_length_m=float(min_rail_length_m))
@@ -127,6 +137,44 @@ def make_robot(
     return model.wrap(robot)
 
 
+def site_mission(mission: Any, geometry: Any, source: str = "survey") -> Any:
+    """``mission`` with ``layout.rail_geometry`` replaced (``source`` says where it came from)."""
+
+    layout = dataclasses.replace(mission.layout, rail_geometry=geometry, rail_geometry_from=source)
+    return dataclasses.replace(mission, layout=layout)
+
+
+#: depth frames the commissioning survey of a trial's site measures
+SURVEY_FRAMES = 10
+
+
+def survey_site(mission: Any, spec: TrialSpec, model: TrialModel | None = None) -> Any:
+    """Survey trial ``spec``'s site the way a technician commissions the robot in a new
+    greenhouse: a simulated robot with the trial's mount error (its camera not yet calibrated)
+    stands 1.5 m before rail 0, square to it, and :func:`gh_bt.perception.survey.survey`
+    measures :data:`SURVEY_FRAMES` of its frames; returns the
+    :class:`~gh_bt.perception.survey.SurveyResult`."""
+
+    from gh_bt.errors import DriverError
+    from gh_bt.perception.capture import capture_frames
+    from gh_bt.perception.survey import survey
+
+    robot = make_robot(
+        mission,
+        spec.condition,
+        spec.calibration_seed,
+        None,
+        model,
+        mount_error=MountError(yaw_deg=spec.mount_yaw_error_deg),
+        site=spec.site,
+    )
+    try:
+        frames = capture_frames(robot, SURVEY_FRAMES, DriverError)
+    finally:
+        robot.close()
+    return survey(frames, robot.camera)
+
+
 #: depth frames measured by the commissioning calibration of a trial's camera
 CALIBRATION_FRAMES = 30
 #: where the commissioning calibration stands the robot: rail 0, this far in (m)
@@ -145,6 +193,7 @@ def commission_camera(mission: Any, spec: TrialSpec, model: TrialModel | None = 
     when it refuses)."""
 
     from gh_bt.perception.extrinsics import calibrate_on_rail
+    from gh_bt.perception.rail_perception import RailPerception
 
     robot = make_robot(
         mission,
@@ -154,10 +203,12 @@ def commission_camera(mission: Any, spec: TrialSpec, model: TrialModel | None = 
         model,
         mount_error=MountError(yaw_deg=spec.mount_yaw_error_deg),
         min_rail_length_m=CALIBRATION_MIN_RAIL_M,
+        site=spec.site,
     )
     try:
         robot.place_on_rail(0, CALIBRATION_RAIL_X_M)
-        return calibrate_on_rail(robot, CALIBRATION_FRAMES)
+        perception = RailPerception(robot.camera, geometry=mission.layout.rail_geometry)
+        return calibrate_on_rail(robot, CALIBRATION_FRAMES, perception=perception)
     finally:
         robot.close()
 
@@ -212,6 +263,7 @@ def run_in_sim(
         model,
         mount_error=mount_error,
         believed=believed,
+        site=spec.site,
     )
     observer = TruthObserver.for_robot(robot, path_every_s=spec.path_every_s)
     try:
@@ -244,14 +296,24 @@ def run_trial(spec: TrialSpec, model: TrialModel | None = None) -> TrialResult:
 
     model = model or TrialModel()
     mission = load_mission(spec.mission).with_controller(spec.controller)
+    as_built = MountError(yaw_deg=spec.mount_yaw_error_deg)
+    site_fields: dict[str, Any] = {}
+    if spec.site is not None:  # a new greenhouse: survey its rail first
+        surveyed = survey_site(mission, spec, model)
+        site_fields = {"site": spec.site.as_dict(), "survey": surveyed.to_dict()}
+        if not surveyed.ok:
+            result = trial_result(spec, mount_yaw_error_deg=as_built.yaw_deg, **site_fields)
+            result.status, result.reason = "failure", f"survey refused: {surveyed.reason}"
+            return result
+        mission = site_mission(mission, surveyed.geometry)
     believed = None
     if spec.calibrate_camera:
         believed = commission_camera(mission, spec, model).calibrated
-    as_built = MountError(yaw_deg=spec.mount_yaw_error_deg)
     result = trial_result(
         spec,
         mount_yaw_error_deg=model.mount_error(as_built).yaw_deg,
         camera_calibrated=believed is not None,
+        **site_fields,
     )
     robot, summary, observer = run_in_sim(
         spec, mission, model, result, mount_error=as_built, believed=believed

@@ -17,6 +17,13 @@ controller and condition. A *commissioned* trial (``camera_calibration``: the PI
 first calibrates that robot's camera on a rail (:mod:`gh_bt.perception.extrinsics`) with its own
 simulator seed ``SeedSequence(seed, spawn_key=(CALIBRATION, condition, index))`` (the same for
 both controllers: with ``all`` both get the same calibration).
+
+With ``sites="random"`` every trial runs in a greenhouse of its own rail geometry
+(:func:`random_site`: gauge, pipe diameter and pipe-centre height uniform over the accepted
+ranges, from ``SeedSequence(seed, spawn_key=(SITE, index))``, so trial ``i`` is the same site
+under every controller and condition). Its robot's rail wheels are built for that gauge, and
+the site is surveyed at commissioning (:func:`gh_bt.evaluation.runner.survey_site`) before the
+mission runs on the surveyed geometry.
 """
 
 from __future__ import annotations
@@ -28,11 +35,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from gh_bt.evaluation.options import CALIBRATION_CHOICES, MOUNT_ERROR_SIGMA_DEG
+from gh_bt.geometry import DIAMETER_RANGE_M, GAUGE_RANGE_M, HEIGHT_MAX_M, RailGeometry
 
 _SIM_STREAM = 1
 _POSE_STREAM = 2
 _MOUNT_STREAM = 3
 _CALIBRATION_STREAM = 4
+_SITE_STREAM = 5
+
+#: ``plan``'s choices of where the trials run: the mission's rail, or a random site per trial
+SITE_CHOICES = ("mission", "random")
 
 MAX_OFFSET_M = 0.15
 MAX_YAW_DEG = 3.0
@@ -94,6 +106,18 @@ def start_pose(
     return float(offset * max_offset_m), float(yaw * max_yaw_deg)
 
 
+def random_site(seed: int, index: int) -> RailGeometry:
+    """Trial ``index``'s site: gauge, pipe diameter and pipe-centre height (from the pipe
+    radius up) uniform over the accepted ranges."""
+
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(_SITE_STREAM, index)))
+    u_gauge, u_diameter, u_height = rng.uniform(0.0, 1.0, size=3)
+    gauge = GAUGE_RANGE_M[0] + u_gauge * (GAUGE_RANGE_M[1] - GAUGE_RANGE_M[0])
+    diameter = DIAMETER_RANGE_M[0] + u_diameter * (DIAMETER_RANGE_M[1] - DIAMETER_RANGE_M[0])
+    height = diameter / 2.0 + u_height * (HEIGHT_MAX_M - diameter / 2.0)
+    return RailGeometry(round(gauge, 4), round(diameter, 4), round(height, 4))
+
+
 @dataclass(frozen=True)
 class TrialSpec:
     """Everything one worker needs to run one trial (picklable).
@@ -111,6 +135,8 @@ class TrialSpec:
             description's).
         calibrate_camera: calibrate the camera on a rail before the mission (commissioning).
         calibration_seed: the calibration's simulator seed (:func:`calibration_seed`).
+        site: the trial's true rail geometry (:func:`random_site`); None: the mission's. A
+            trial with a site is surveyed at commissioning and runs on the surveyed geometry.
     """
 
     mission: str
@@ -124,6 +150,7 @@ class TrialSpec:
     mount_yaw_error_deg: float = 0.0
     calibrate_camera: bool = False
     calibration_seed: int = 0
+    site: RailGeometry | None = None
 
 
 def plan(
@@ -136,15 +163,19 @@ def plan(
     path_every_s: float = 0.0,
     mount_error_deg: float = MOUNT_ERROR_SIGMA_DEG,
     camera_calibration: str = "pid",
+    sites: str = "mission",
 ) -> list[TrialSpec]:
     """All trials, grouped by condition, then controller, then index.
 
     ``mount_error_deg``: sigma of the as-built camera mount yaw error (deg; 0: none);
-    ``camera_calibration``: whose robots are calibrated before the mission (pid, all, none).
+    ``camera_calibration``: whose robots are calibrated before the mission (pid, all, none);
+    ``sites``: "mission" (the mission's rail) or "random" (:func:`random_site` per trial).
     """
 
     for ctrl in controllers:
         calibrates(ctrl, camera_calibration)  # refuses a bad choice before anything runs
+    if sites not in SITE_CHOICES:
+        raise ValueError(f"sites must be one of {SITE_CHOICES}, got {sites!r}")
     poses = [start_pose(seed, i) for i in range(trials)]
     mounts = [mount_yaw_error(seed, i, mount_error_deg) for i in range(trials)]
     return [
@@ -160,6 +191,7 @@ def plan(
             mount_yaw_error_deg=mounts[i],
             calibrate_camera=calibrates(ctrl, camera_calibration),
             calibration_seed=calibration_seed(seed, cond, i),
+            site=random_site(seed, i) if sites == "random" else None,
         )
         for cond in conditions
         for ctrl in controllers

@@ -62,7 +62,7 @@ class Executive:
         mission: the validated mission.
         robot: anything implementing :class:`gh_bt.robot.Robot`.
         perception: object with ``measure(frame, want)``; default
-            ``gh_bt.perception.RailPerception(robot.camera)``.
+            ``RailPerception(robot.camera, geometry=mission.layout.rail_geometry)``.
         log: JSON-lines target (path or text stream), or None.
         governor_limits: sensor ages and the rail-end margin for the governor.
         on_tick: called after every tick with the executive (live views, progress lines).
@@ -95,7 +95,7 @@ class Executive:
         if perception is None:
             from gh_bt.perception.rail_perception import RailPerception
 
-            perception = RailPerception(robot.camera)
+            perception = RailPerception(robot.camera, geometry=mission.layout.rail_geometry)
         self.perception = perception
         self.corrector = Corrector(perception, robot.camera)
         self.governor = Governor(

@@ -232,30 +232,27 @@ def calibrate_on_rail(
         from gh_bt.perception.rail_perception import RailPerception
 
         perception = RailPerception(robot.camera)
-    clock = robot.clock
-    robot.stop()
-    timeout = 1.0 + 0.5 * frames if timeout_s is None else float(timeout_s)
-    deadline = clock.now() + timeout
-    out: list[RailMeasurement] = []
-    last_stamp = -math.inf
-    while len(out) < frames:
-        snap = robot.read(depth=True)
+
+    def on_rail(snap: Any) -> None:
         if snap.on_rail is not True:
             state = "unknown" if snap.on_rail is None else "off the rail"
             raise CalibrationError(
                 f"the proximity sensor says {state}: stand the robot on a rail (inner wheels "
                 "on the pipes) for the camera calibration"
             )
-        f = snap.depth
-        if f is not None and f.stamp > last_stamp:
-            last_stamp = f.stamp
-            out.append(perception.measure(f))  # everything: Y gives the offset, YAW the yaw
-            continue
-        if clock.now() >= deadline:
-            raise CalibrationError(
-                f"the camera delivered {len(out)} of {frames} frames in {timeout:.1f} s"
-            )
-        clock.sleep_until(clock.now() + frame_interval_s)
+
+    from gh_bt.perception.capture import capture_frames
+
+    taken = capture_frames(
+        robot,
+        frames,
+        CalibrationError,
+        frame_interval_s=frame_interval_s,
+        timeout_s=timeout_s,
+        check=on_rail,
+    )
+    # everything: Y gives the offset, YAW the yaw
+    out: list[RailMeasurement] = [perception.measure(f) for f in taken]
     return estimate_extrinsics(robot.camera, out, limits=limits)
 
 

@@ -251,10 +251,15 @@ class World:
         return world if geometry is None else world.with_geometry(geometry)
 
     @staticmethod
-    def load(path: str | Path) -> World:
-        """Read a world file; errors name the file, line and field."""
+    def load(path: str | Path, geometry: RailGeometry | None = None) -> World:
+        """Read a world file; errors name the file, line and field. ``geometry`` (the
+        mission's rail) applies when the file has no ``rails:`` section of its own (a file
+        that has one sets the simulated rail, e.g. to try a wrong site file)."""
 
-        return World.from_section(Section.from_file(path, ConfigError))
+        sec = Section.from_file(path, ConfigError)
+        own_rails = sec.has("rails")
+        world = World.from_section(sec)
+        return world if geometry is None or own_rails else world.with_geometry(geometry)
 
     @staticmethod
     def from_section(sec: Section) -> World:

@@ -400,7 +400,7 @@ def load_mission(path: str | Path) -> Mission:
     mission = parse_mission(load_yaml(path, MissionError), str(path))
     from gh_bt.description import RobotDescription
 
-    RobotDescription.load(mission.robot)
+    _check_robot_fits(mission, RobotDescription.load(mission.robot))
     if mission.world is not None and not mission.world.exists():
         raise MissionError(
             "world file not found", Location(str(path)), field="world", hint=str(mission.world)
@@ -413,6 +413,25 @@ def loads_mission(text: str, file: str = "<mission>") -> Mission:
     """Validate mission YAML text (no robot, world or gains file checks): for tests and tools."""
 
     return parse_mission(loads_yaml(text, file, MissionError), file)
+
+
+def _check_robot_fits(mission: Mission, description: Any) -> None:
+    """Refuse a site whose rail the robot cannot run on (:meth:`RobotDescription.rail_misfit`:
+    the rail-wheel gauge within 10 mm, the proximity sensor over the pipe and in range)."""
+
+    lay = mission.layout
+    why = description.rail_misfit(lay.rail_geometry)
+    if why is None:
+        return
+    if lay.rail_geometry_from is None:
+        why += " (layout.rail_geometry is not set: the thesis's rail)"
+    raise MissionError(
+        f"robot '{mission.robot}' cannot run on this rail: {why}",
+        lay.rail_geometry_where or Location(str(mission.source)),
+        field="layout.rail_geometry",
+        hint="use the robot file built for this greenhouse's rails (robot:), or check the "
+        "rail geometry",
+    )
 
 
 def _check_gains(mission: Mission) -> None:

@@ -17,6 +17,13 @@ from gh_bt.behaviours.base import MissionContext
 from gh_bt.clock import Clock
 from gh_bt.config import Section
 from gh_bt.description import RobotDescription
+from gh_bt.errors import Location
+from gh_bt.geometry import (
+    THESIS_RAIL_GEOMETRY,
+    RailGeometry,
+    load_rail_geometry,
+    rail_geometry_from_section,
+)
 from gh_bt.trees.build import build_tree
 from gh_bt.trees.kinds import NodeSpec
 from gh_bt.trees.model import MissionParams
@@ -33,12 +40,20 @@ class Layout:
         rail_pitch_m: distance between neighbouring rail-pair centrelines (m).
         rail_length_m: length of each rail (m).
         next_rail: side of the next rail seen from the robot facing the rails: "left" or "right".
+        rail_geometry: the site's pipe rail (gauge, pipe diameter, pipe-centre height): what
+            perception, the simulator's world, the rail-wheel check and evaluation use.
+        rail_geometry_from: where it came from: ``"mission"`` (a mapping in the file), the
+            path of a rail-geometry file, or None (absent: the thesis's values).
+        rail_geometry_where: where ``rail_geometry`` is written (for messages), else None.
     """
 
     rails: int = 4
     rail_pitch_m: float = 1.6
     rail_length_m: float = 20.0
     next_rail: str = "left"
+    rail_geometry: RailGeometry = THESIS_RAIL_GEOMETRY
+    rail_geometry_from: str | None = None
+    rail_geometry_where: Location | None = dataclasses.field(default=None, compare=False)
 
     @property
     def side(self) -> int:
@@ -62,14 +77,58 @@ class Layout:
                 f"missing required field 'next_rail' (with {rails} rails, the side on which the "
                 "next rail lies, seen from the robot facing the rails: left or right)",
             )
+        next_rail = sec.string("next_rail", "left", choices=("left", "right"))
+        geometry, source = _rail_geometry(sec)
         layout = Layout(
             rails=rails,
             rail_pitch_m=pitch,
             rail_length_m=length,
-            next_rail=sec.string("next_rail", "left", choices=("left", "right")),
+            next_rail=next_rail,
+            rail_geometry=geometry,
+            rail_geometry_from=source,
+            rail_geometry_where=sec.where("rail_geometry") if source else None,
         )
         sec.finish()
         return layout
+
+    def rail_geometry_line(self) -> str:
+        """The site's rail in words, and where it came from (``gh-bt show``)."""
+
+        g = self.rail_geometry
+        text = (
+            f"gauge {g.gauge_m:g} m, pipes {1e3 * g.pipe_diameter_m:g} mm across, centres "
+            f"{g.pipe_height_m:g} m above the floor"
+        )
+        if self.rail_geometry_from is None:
+            return f"{text} (the thesis's defaults: layout.rail_geometry is not set)"
+        if self.rail_geometry_from == "mission":
+            return f"{text} (layout.rail_geometry)"
+        return f"{text} (from {self.rail_geometry_from})"
+
+
+def _rail_geometry(sec: Section) -> tuple[RailGeometry, str | None]:
+    """``layout.rail_geometry``: a mapping of the three keys, or the path (relative to the
+    mission file) of a file with them; absent, the thesis's rail."""
+
+    if not sec.has("rail_geometry"):
+        return THESIS_RAIL_GEOMETRY, None
+    value = sec.raw("rail_geometry")
+    if isinstance(value, str):
+        path = sec.path_value("rail_geometry")
+        if not path.is_file():
+            raise sec.error(
+                "rail_geometry",
+                f"rail geometry file {value!r} not found (looked for {path.resolve()})",
+                hint="gh-bt survey --write FILE measures one",
+            )
+        return load_rail_geometry(path, sec.error_class), str(path)
+    if not isinstance(value, dict):
+        raise sec.error(
+            "rail_geometry",
+            "expected a mapping {gauge_m, pipe_diameter_m, pipe_height_m} or the path of a "
+            "rail-geometry file",
+        )
+    return rail_geometry_from_section(sec.section("rail_geometry")), "mission"
 
 
 @dataclass(frozen=True)
