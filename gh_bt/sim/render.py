@@ -39,6 +39,7 @@ import cv2
 import numpy as np
 
 from gh_bt.camera import CameraModel
+from gh_bt.sim import render_kernel
 from gh_bt.sim.conditions import CONDITIONS, Condition
 from gh_bt.sim.pipe_pixels import PipeView, silhouette_lines, strip_lines
 from gh_bt.sim.pose import Pose2D
@@ -46,6 +47,7 @@ from gh_bt.sim.stereo import StereoEffects
 from gh_bt.sim.texture import (
     FACE_RES_M,
     FACE_SHAPE,
+    FACE_STEP_M,
     LEAF_RES_M,
     LEAF_SHAPE,
     make_textures,
@@ -95,13 +97,18 @@ class DepthRenderer(Vegetation, StereoEffects):
         camera: intrinsics and mount. The simulated camera has no distortion: the image is
             rendered through the camera's undistorted rays and pinhole projection.
 
-    Work is done in blocks of rows so that every temporary array stays in the CPU cache. A
-    renderer keeps scratch buffers between frames: use one renderer per thread.
+        kernel: use the compiled per-pixel loops of :mod:`gh_bt.sim.render_kernel` where numba
+            is installed (the same frames to the bit, several times faster); False: the numpy
+            path, the reference.
+
+    The numpy path works in blocks of rows so that every temporary array stays in the CPU
+    cache. A renderer keeps scratch buffers between frames: use one renderer per thread.
     """
 
-    def __init__(self, world: World, camera: CameraModel) -> None:
+    def __init__(self, world: World, camera: CameraModel, kernel: bool = True) -> None:
         self.world = world
         self.camera = camera
+        self.kernel = bool(kernel) and render_kernel.AVAILABLE
         m = camera.mount
         if m.z <= world.pipe_top_m + 0.05:
             raise ValueError("the simulated camera must be mounted above the pipes")
@@ -178,6 +185,8 @@ class DepthRenderer(Vegetation, StereoEffects):
         self._ibuf = (np.empty(shape, np.int32), np.empty(shape, np.int32))
         self._u8buf = np.empty(shape, np.uint8)
         self._blob = np.ones((h, w), dtype=np.uint8)
+        self._no_keep = np.ones(1, dtype=bool)
+        self._no_blobs = np.ones((1, 1), dtype=bool)
         self._mask3 = np.empty(shape, dtype=bool)
         self._pad = 128  # columns of -inf right of each row for the occlusion windows
         self._key = np.full((self._block, w + self._pad), -np.inf, dtype=np.float32)
@@ -219,23 +228,89 @@ class DepthRenderer(Vegetation, StereoEffects):
     def depth_m(self, pose: Pose2D) -> np.ndarray:
         """Noise-free optical depth (m) per pixel, float32 (H, W); ``inf`` where nothing is hit."""
 
+        if self.kernel:
+            z = self._trace_kernel(pose)
+            if z is not None:
+                return z
         return self._trace(pose, None)
+
+    def _view(self, pose: Pose2D) -> _View:
+        mx, my, mz = self._m
+        ox, oy = pose.to_world(mx, my)
+        return _View(
+            pose, np.float32(math.cos(pose.yaw)), np.float32(math.sin(pose.yaw)), ox, oy, mz
+        )
+
+    def _trace_kernel(self, pose: Pose2D) -> np.ndarray | None:
+        """:meth:`_trace`'s depth by the compiled loop (:func:`render_kernel.scene_depth`) for
+        the floor, wall, fallen leaves and canopy, the pipes and their leaves as in numpy;
+        None where a depth came out NaN (the numpy path's NaN rules then decide)."""
+
+        view = self._view(pose)
+        pipes = self._pipe_candidates(view)
+        h, wd = self.camera.height, self.camera.width
+        z = np.empty((h, wd), dtype=np.float32)
+        fp, ip = self._kernel_params(view)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            if self._fl_on:
+                self._floor_leaf_mask(view)
+            cu, cv = self._fl_line
+            nans = render_kernel.scene_depth(
+                z, self._rx, self._ry, self._t_floor, self._t_wall_top, self._t_canopy_top,
+                self._fl_row0, self._fl_on, self._fl_leaf, cu[0], cv[:, 0], self._t_floor_leaf,
+                self._dz_leaf, self._dz_face, self._leaves, self._face, fp, ip,
+            )  # fmt: skip
+            if nans:
+                return None
+            zf = z.reshape(-1)
+            idx, pipe, leaf_idx, leaf_pipe = pipes
+            if idx.size:
+                self._pipes(view, zf, idx, pipe)
+            if leaf_idx.size:
+                self._rail_leaves(view, zf, leaf_idx, leaf_pipe)
+        return z
+
+    def _kernel_params(self, v: _View) -> tuple[np.ndarray, np.ndarray]:
+        """The scalars of :func:`render_kernel.scene_depth`, rounded as the numpy path's."""
+
+        w = self.world
+        f32 = np.float32
+        sign, pitch = f32(w.side_sign), f32(w.rail_pitch_m)
+        ox, oy, oz = v.ox, v.oy, v.oz
+        inside = w.edge_x_m <= ox <= w.wall_x_m
+        mode = 0 if inside else (1 if ox < w.edge_x_m else 2)
+        d0 = 0.0
+        if inside:
+            d0 = float(oy) * float(sign)
+            d0 -= min(max(round(d0 / float(pitch)), 0), w.rails - 1) * float(pitch)
+        leaves = w.leaf_density > 0.0 and w.leaf_reach_m > 0.0
+        off_leaf = w.canopy_offset_m - (w.leaf_reach_m if leaves else 0.0)
+        fp = np.array(
+            [
+                v.c, v.s, f32(w.wall_x_m - ox), f32(w.edge_x_m - ox), sign, pitch,
+                f32(1.0) / pitch, f32(oy) * sign, f32(d0), f32(abs(d0)), f32(off_leaf),
+                f32(w.canopy_offset_m), f32((ox + oy) / FACE_RES_M), f32(FACE_RES_M / LEAF_RES_M),
+                f32(FACE_RES_M / FACE_RES_M), f32(oz / LEAF_RES_M), f32(oz / FACE_RES_M),
+                f32(FACE_STEP_M), f32(1.0 / FACE_RES_M),
+            ],
+            dtype=np.float32,
+        )  # fmt: skip
+        ip = np.array(
+            [
+                mode, w.rails, int(leaves), LEAF_SHAPE[0], LEAF_SHAPE[1],
+                int(self._clip_leaf_rows), FACE_SHAPE[0], FACE_SHAPE[1],
+                int(self._clip_face_rows),
+            ],
+            dtype=np.int64,
+        )  # fmt: skip
+        return fp, ip
 
     def _trace(
         self, pose: Pose2D, sink: Callable[[int, int, np.ndarray], None] | None
     ) -> np.ndarray:
         """Depth of every pixel, block of rows by block; ``sink(r0, r1, z_rows)`` after each."""
 
-        mx, my, mz = self._m
-        ox, oy = pose.to_world(mx, my)
-        view = _View(
-            pose,
-            np.float32(math.cos(pose.yaw)),
-            np.float32(math.sin(pose.yaw)),
-            ox,
-            oy,
-            mz,
-        )
+        view = self._view(pose)
         pipes = self._pipe_candidates(view)
         h, w = self.camera.height, self.camera.width
         z = np.empty((h, w), dtype=np.float32)
@@ -424,6 +499,15 @@ class DepthRenderer(Vegetation, StereoEffects):
         fxb = np.float32(fx * BASELINE_M)
         lo, hi = np.float32(MIN_DEPTH_M), np.float32(cond.max_range_m)
         out = np.empty((h, w), dtype=np.uint16)
+        if self.kernel:
+            z = self._trace_kernel(pose)
+            if z is not None:
+                render_kernel.sensor_image(
+                    out, z, fxb, lo, hi, k, table, o1,
+                    drop if drop is not None else self._no_keep, o2, drop is not None,
+                    blobs if blobs is not None else self._no_blobs, blobs is not None,
+                )  # fmt: skip
+                return out
         b = self._buf
 
         def sensor(r0: int, r1: int, z: np.ndarray) -> None:

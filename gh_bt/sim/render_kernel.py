@@ -1,0 +1,316 @@
+"""Compiled per-pixel loops of the depth renderer (numba), bit for bit the numpy path's results.
+
+The numpy renderer (:mod:`gh_bt.sim.render`, :mod:`gh_bt.sim.vegetation`,
+:mod:`gh_bt.sim.stereo`) makes some fifty passes over every block of pixels, each a float32
+array operation. The loops here do the same float32 operations in the same order, one pixel
+at a time, so each pixel's value is the same to the bit (IEEE float32 arithmetic is exact
+rounding in both, and numba contracts nothing into fused multiply-adds without ``fastmath``):
+
+* :func:`scene_depth`: the floor, the end wall, the fallen leaves and the canopy (face, holes,
+  missing plants, hanging leaves), what ``DepthRenderer._depth_rows`` computes; only the rays
+  that enter the canopy read its textures;
+* :func:`sensor_image`: stereo occlusion (a running maximum from the right of each row, which
+  decides the same pixels as the numpy path's windowed maximum, see ``StereoEffects``), the
+  random dropout, the day's blobs, the range limits and the noise, into uint16 millimetres.
+
+The pipes, the leaves on them and the floor texture's homography stay in numpy (few pixels,
+or one OpenCV call). Compiled with ``cache=True``: the first call of a process loads the
+machine code from numba's cache (``__pycache__`` beside this file, or ``NUMBA_CACHE_DIR``);
+compiling, on a cold cache, takes a few seconds once. Without numba (or with
+``GH_BT_NO_KERNEL=1`` in the environment) :data:`AVAILABLE` is False and the renderer uses
+its numpy path.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+
+__all__ = ["AVAILABLE", "scene_depth", "sensor_image"]
+
+try:  # pragma: no cover - which branch runs depends on the installation
+    if os.environ.get("GH_BT_NO_KERNEL", "") not in ("", "0"):
+        raise ImportError("GH_BT_NO_KERNEL is set")
+    from numba import njit
+except ImportError:  # pragma: no cover
+    AVAILABLE = False
+
+    def njit(*_args: Any, **_kwargs: Any) -> Any:
+        return lambda f: f
+
+else:
+    AVAILABLE = True
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _fmin(a: Any, b: Any) -> Any:
+    """np.fmin: the other value where one is NaN."""
+
+    if a != a:
+        return b
+    if b != b:
+        return a
+    return a if a <= b else b
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _fmax(a: Any, b: Any) -> Any:
+    """np.fmax: the other value where one is NaN."""
+
+    if a != a:
+        return b
+    if b != b:
+        return a
+    return a if a >= b else b
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _minimum(a: Any, b: Any) -> Any:
+    """np.minimum: NaN where either is NaN."""
+
+    if a != a or b != b:
+        return a + b
+    return a if a <= b else b
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _trunc_i32(x: Any) -> Any:
+    """float32 -> int32 toward zero as numpy's unsafe cast on x86 (INT_MIN when out of range)."""
+
+    ok = x > np.float32(-2147483648.0) and x < np.float32(2147483648.0)
+    return np.int32(x) if ok else np.int32(-2147483648)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _rint(x: Any) -> Any:
+    """np.rint (to nearest, ties to even) of a float32 of magnitude below 2^22; larger values
+    come out at least 2^22 in magnitude with their sign, which is all the clip after it needs."""
+
+    magic = np.float32(12582912.0)  # 1.5 * 2^23
+    y = x + magic
+    return y - magic
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cell(
+    t: Any, along: Any, along0: Any, k: Any, scale: bool, dzc: Any, oz_res: Any,
+    rows: int, cols: int, clip: bool, size: int,
+) -> Any:  # fmt: skip
+    """Index of the texture cell reached at ``t`` (Vegetation._canopy's ``lookup``): the
+    np.take(mode="wrap") of a texture of 2^k cells is the index modulo 2^k."""
+
+    tf = t * along
+    tf = tf + along0
+    if scale:
+        tf = tf * k
+    i1 = _trunc_i32(tf) & np.int32(cols - 1)
+    tf = t * dzc
+    tf = tf + oz_res
+    i2 = _trunc_i32(tf)
+    if clip:
+        i2 = min(max(i2, np.int32(0)), np.int32(rows - 1))
+    return (i2 * np.int32(cols) + i1) & np.int32(size - 1)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def scene_depth(
+    z: Any, rx: Any, ry: Any, t_floor: Any, t_wall_top: Any, t_canopy_top: Any,
+    fl_row0: int, fl_on: bool, fl_leaf: Any, fl_cu: Any, fl_cv: Any, t_floor_leaf: Any,
+    dz_leaf: Any, dz_face: Any, leaf_tex: Any, face_tex: Any, fparams: Any, iparams: Any,
+) -> int:  # fmt: skip
+    """Fill ``z`` (H, W) float32 with the nearest hit of the floor, end wall, fallen leaves and
+    canopy for one pose; the number of NaN depths (0 on any sane scene).
+
+    ``fparams`` (float32): c, s, wall_x - ox, edge_x - ox, sign, pitch, 1/pitch, oy * sign,
+    dd, |dd| (from inside), leaf layer offset, face offset, along0, k_leaf, k_face,
+    oz / LEAF_RES_M, oz / FACE_RES_M, FACE_STEP_M, 1/FACE_RES_M.
+    ``iparams``: mode (0 inside the x range, 1 in the aisle, 2 beyond the wall), rails,
+    leaves on, leaf rows, leaf cols, clip leaf rows, face rows, face cols, clip face rows.
+
+    Each row goes through three branch-free loops that the compiler vectorises (geometry up
+    to the leaf layer; the leaves and the face's entry; the face) with the two texture reads
+    between them as plain gathers.
+    """
+
+    f32 = np.float32
+    c, s = fparams[0], fparams[1]
+    wall_rel, edge_rel = fparams[2], fparams[3]
+    sign, pitch, inv_pitch, oy_sign = fparams[4], fparams[5], fparams[6], fparams[7]
+    dd_in, ad_in = fparams[8], fparams[9]
+    off_leaf, off_face = fparams[10], fparams[11]
+    along0, k_leaf, k_face = fparams[12], fparams[13], fparams[14]
+    oz_leaf, oz_face, step, inv_face_res = fparams[15], fparams[16], fparams[17], fparams[18]
+    mode, rails, leaves = iparams[0], iparams[1], iparams[2] != 0
+    l_rows, l_cols, l_clip = iparams[3], iparams[4], iparams[5] != 0
+    f_rows, f_cols, f_clip = iparams[6], iparams[7], iparams[8] != 0
+    one, zero, inf, cap = f32(1.0), f32(0.0), f32(np.inf), f32(1e4)
+    rails_max = f32(rails - 1)
+    scale_leaf, scale_face = k_leaf != one, k_face != one
+    inside, aisle = mode == 0, mode == 1
+    neg = not sign > zero
+    off0 = off_leaf if leaves else off_face  # the outermost layer: leaves, or the face
+    # from inside the x range, which layers the camera itself is in (entry's front_all)
+    front0_in = ad_in >= off0
+    front_face_in = ad_in >= off_face
+    l_size, f_size = leaf_tex.size, face_tex.size
+    h, w = z.shape
+    zz_r = np.empty(w, np.float32)
+    hi_r = np.empty(w, np.float32)
+    te_r = np.empty(w, np.float32)
+    along_r = np.empty(w, np.float32)
+    wi_r = np.empty(w, np.float32)
+    ddiv_r = np.empty(w, np.float32)
+    lo_r = np.empty(w, np.float32)
+    ad_r = np.empty(w, np.float32)
+    idx_r = np.empty(w, np.int32)
+    cell_r = np.empty(w, np.uint8)
+    en_r = np.empty(w, np.bool_)
+    nan_count = 0
+    for r in range(h):
+        zr, rxr, ryr = z[r], rx[r], ry[r]
+        tfl, twt, tct = t_floor[r], t_wall_top[r], t_canopy_top[r]
+        dzl, dzf = dz_leaf[r], dz_face[r]
+        leaf_row = fl_on and r >= fl_row0
+        flr, tflr, cvr = fl_leaf[r], t_floor_leaf[r], fl_cv[r]
+        for u in range(w):  # geometry, up to the outermost layer's entry
+            x_r, y_r = rxr[u], ryr[u]
+            dx = x_r * c
+            dx = dx - y_r * s
+            dy = x_r * s
+            dy = dy + y_r * c
+            inv_dx = one / dx
+            # the end wall (in front, below its top) and the floor
+            t = inv_dx * wall_rel
+            t = inf if (t <= zero or t > twt[u]) else t
+            zz = _minimum(tfl[u], t)
+            # fallen leaves (not in the aisle)
+            lin = fl_cu[u] + cvr
+            zl = _minimum(zz, tflr[u])
+            zz = zl if (leaf_row and lin <= zero and flr[u] != 0) else zz
+            zz_r[u] = zz
+            # the canopy: the ray inside the x range [edge, wall]
+            ta = inv_dx * edge_rel
+            tb = inv_dx * wall_rel
+            mx = _fmax(ta, tb)
+            t_lo = zero if inside else (_fmax(ta, zero) if aisle else _fmax(_fmin(ta, tb), zero))
+            t_hi = tb if aisle else mx
+            t_hi = _fmin(t_hi, tct[u])
+            t_hi = _fmin(t_hi, zz)
+            dyr = -dy if neg else dy
+            dd = t_lo * dyr
+            dd = dd + oy_sign
+            q = dd * inv_pitch
+            q = _rint(q)
+            q = min(max(q, zero), rails_max)
+            q = q * pitch
+            dd = dd - q
+            ad = abs(dd)
+            dd = dd_in if inside else dd
+            ad = ad_in if inside else ad
+            iv = one / dyr
+            wi = abs(iv)
+            ddiv = dd * iv
+            te = wi * off0
+            te = te - ddiv
+            te_out = te + t_lo
+            te = (zero if front0_in else te) if inside else (t_lo if ad >= off0 else te_out)
+            en_r[u] = te < t_hi  # the rays that enter the canopy: only these change
+            hi_r[u] = t_hi
+            te_r[u] = te
+            along = dx + dy
+            along_r[u] = along * inv_face_res
+            wi_r[u] = wi
+            ddiv_r[u] = ddiv
+            lo_r[u] = t_lo
+            ad_r[u] = ad
+        if leaves:  # one layer in front of the face, where the texture has a leaf
+            for u in range(w):
+                te = _fmin(te_r[u], hi_r[u])
+                te_r[u] = te
+                idx_r[u] = _cell(te, along_r[u], along0, k_leaf, scale_leaf, dzl[u], oz_leaf,
+                                 l_rows, l_cols, l_clip, l_size)  # fmt: skip
+            for u in range(w):
+                cell_r[u] = leaf_tex[idx_r[u]]
+        for u in range(w):  # the face's entry
+            t_hi = hi_r[u]
+            te0 = te_r[u]
+            if leaves:
+                tf = te0 / f32(cell_r[u])  # te where there is a leaf, inf (or NaN) where not
+                t_hi = _fmin(t_hi, tf)
+                wi, ddiv, t_lo = wi_r[u], ddiv_r[u], lo_r[u]
+                te = wi * off_face
+                te = te - ddiv
+                te_out = te + t_lo
+                te = (
+                    (zero if front_face_in else te)
+                    if inside
+                    else (t_lo if ad_r[u] >= off_face else te_out)
+                )
+            else:
+                te = te0
+            te = _fmin(te, t_hi)
+            hi_r[u] = t_hi
+            lo_r[u] = te  # the face's entry from here on
+            idx_r[u] = _cell(te, along_r[u], along0, k_face, scale_face, dzf[u], oz_face,
+                             f_rows, f_cols, f_clip, f_size)  # fmt: skip
+        for u in range(w):
+            cell_r[u] = face_tex[idx_r[u]]
+        for u in range(w):  # the face, pushed back by its texture
+            x_r, y_r = rxr[u], ryr[u]
+            dx = x_r * c
+            dx = dx - y_r * s
+            inv_dx = one / dx
+            front = front_face_in if inside else ad_r[u] >= off_face
+            wi = abs(inv_dx) if front else wi_r[u]
+            wi = _fmin(wi, cap)
+            wi = wi * step
+            tf = f32(cell_r[u]) * wi
+            tf = tf + lo_r[u]
+            t_hi = _fmin(hi_r[u], tf)
+            zz = zz_r[u]
+            out = t_hi if en_r[u] else zz
+            nan_count += out != out
+            zr[u] = out
+    return nan_count
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def sensor_image(
+    out: Any, z: Any, fxb: Any, lo: Any, hi: Any, k: Any, noise: Any, o1: int,
+    keep: Any, o2: int, use_keep: bool, blobs: Any, use_blobs: bool,
+) -> None:  # fmt: skip
+    """``out`` (H, W) uint16 mm := the depth ``z`` (H, W) float32 m as the D435 gives it: 0
+    outside ``lo..hi`` m, where the right imager cannot see the pixel, where dropped
+    (``keep[o2 + i]`` False, ``blobs`` 0); elsewhere ``rint(z (1000 + k z N))`` with
+    ``N = noise[o1 + i]``, ``i`` the flat pixel index."""
+
+    f32 = np.float32
+    zero, half, thousand = f32(0.0), f32(0.5), f32(1000.0)
+    h, w = z.shape
+    for r in range(h):
+        # max over u' > u of key(u') = fxb / z(u') - u', from the right
+        right = f32(-np.inf)
+        base = r * w
+        for u in range(w - 1, -1, -1):
+            zz = z[r, u]
+            key = fxb / zz
+            key = key - f32(u)
+            valid = zz >= lo and zz <= hi
+            if valid and u < w - 1:
+                valid = right < key + half
+            if valid and use_keep:
+                valid = keep[o2 + base + u]
+            if valid and use_blobs:
+                valid = blobs[r, u] != 0
+            if key > right or key != key:
+                right = key
+            zn = _fmin(zz, hi)
+            if not valid:
+                zn = zn * zero
+            t = zn * noise[o1 + base + u]
+            t = t * k
+            t = t + thousand
+            t = t * zn
+            out[r, u] = np.uint16(np.rint(t))

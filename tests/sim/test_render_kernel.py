@@ -1,0 +1,55 @@
+"""The compiled render loops (gh_bt.sim.render_kernel) give the numpy renderer's frames to the
+bit: geometry, noise, dropouts, blobs and occlusion, from every kind of pose (in the aisle,
+entering, on the rail, inside the leaf layer, beyond the rail ends, looking across rows)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gh_bt.camera import CameraModel, Intrinsics, Mount
+from gh_bt.description import RobotDescription
+from gh_bt.sim import DepthRenderer, Pose2D, World, render_kernel
+
+pytestmark = pytest.mark.skipif(not render_kernel.AVAILABLE, reason="numba is not installed")
+
+POSES = [
+    Pose2D.from_degrees(-1.5, 0.05, 2.0),  # lining up in the aisle
+    Pose2D.from_degrees(-0.2, -0.01, -1.0),  # entering
+    Pose2D.from_degrees(2.0, 0.02, -3.0),  # on the rail
+    Pose2D.from_degrees(4.0, 0.26, 8.0),  # inside the leaf layer: objects nearer than 0.1 m
+    Pose2D.from_degrees(-0.6, 1.1, 25.0),  # in the aisle, looking across two rows
+    Pose2D.from_degrees(24.0, 0.0, 170.0),  # beyond the rail ends, looking back
+    Pose2D.from_degrees(6.0, -1.6, 0.0),  # on rail 1 of a world whose next rail is right
+]
+
+
+def _pair(world: World, camera: CameraModel) -> tuple[DepthRenderer, DepthRenderer]:
+    fast = DepthRenderer(world, camera)
+    assert fast.kernel
+    return fast, DepthRenderer(world, camera, kernel=False)
+
+
+@pytest.mark.parametrize("next_rail", ["left", "right"])
+def test_kernel_frames_equal_numpy_frames(next_rail: str) -> None:
+    world = World.from_layout(3, 1.6, 20.0, next_rail)
+    fast, ref = _pair(world, RobotDescription.load("thesis").camera)
+    for i, pose in enumerate(POSES):
+        np.testing.assert_array_equal(fast.depth_m(pose), ref.depth_m(pose))
+        for condition in ("night", "day"):
+            a = fast.render(pose, condition, np.random.default_rng(i))
+            b = ref.render(pose, condition, np.random.default_rng(i))
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(fast.render_clean(pose), ref.render_clean(pose))
+
+
+def test_kernel_without_hanging_leaves_and_small_camera() -> None:
+    world = World.from_layout(2, 1.6, 12.0, "left", leaf_density=0.0, floor_leaf_density=0.0)
+    k = Intrinsics(424, 240, 213.0, 213.0, 211.5, 119.5)
+    cam = CameraModel(k, Mount(x=0.915, y=0.0, z=0.45, pitch=math.radians(25.0)))
+    fast, ref = _pair(world, cam)
+    for i, pose in enumerate(POSES[:5]):
+        a = fast.render(pose, "day", np.random.default_rng(i))
+        np.testing.assert_array_equal(a, ref.render(pose, "day", np.random.default_rng(i)))
