@@ -242,7 +242,7 @@ class DepthRenderer(Vegetation, StereoEffects):
         )
 
     def _trace_kernel(self, pose: Pose2D) -> np.ndarray | None:
-        """:meth:`_trace`'s depth by the compiled loop (:func:`render_kernel.scene_depth`) for
+        """:meth:`_trace`'s depth by the compiled loop (the compiled ``scene_depth``) for
         the floor, wall, fallen leaves and canopy, the pipes and their leaves as in numpy;
         None where a depth came out NaN (the numpy path's NaN rules then decide)."""
 
@@ -255,7 +255,7 @@ class DepthRenderer(Vegetation, StereoEffects):
             if self._fl_on:
                 self._floor_leaf_mask(view)
             cu, cv = self._fl_line
-            nans = render_kernel.scene_depth(
+            nans = render_kernel.loops().scene_depth(
                 z, self._rx, self._ry, self._t_floor, self._t_wall_top, self._t_canopy_top,
                 self._fl_row0, self._fl_on, self._fl_leaf, cu[0], cv[:, 0], self._t_floor_leaf,
                 self._dz_leaf, self._dz_face, self._leaves, self._face, fp, ip,
@@ -271,7 +271,7 @@ class DepthRenderer(Vegetation, StereoEffects):
         return z
 
     def _kernel_params(self, v: _View) -> tuple[np.ndarray, np.ndarray]:
-        """The scalars of :func:`render_kernel.scene_depth`, rounded as the numpy path's."""
+        """The scalars of the compiled ``scene_depth``, rounded as the numpy path's."""
 
         w = self.world
         f32 = np.float32
@@ -502,7 +502,7 @@ class DepthRenderer(Vegetation, StereoEffects):
         if self.kernel:
             z = self._trace_kernel(pose)
             if z is not None:
-                render_kernel.sensor_image(
+                render_kernel.loops().sensor_image(
                     out, z, fxb, lo, hi, k, table, o1,
                     drop if drop is not None else self._no_keep, o2, drop is not None,
                     blobs if blobs is not None else self._no_blobs, blobs is not None,

@@ -23,28 +23,56 @@ its numpy path.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from typing import Any
 
 import numpy as np
 
-__all__ = ["AVAILABLE", "scene_depth", "sensor_image"]
+__all__ = ["AVAILABLE", "loops"]
 
-try:  # pragma: no cover - which branch runs depends on the installation
-    if os.environ.get("GH_BT_NO_KERNEL", "") not in ("", "0"):
-        raise ImportError("GH_BT_NO_KERNEL is set")
-    from numba import njit
-except ImportError:  # pragma: no cover
-    AVAILABLE = False
+#: numba is installed and not switched off (``GH_BT_NO_KERNEL=1``); numba itself is imported
+#: only when :func:`loops` is first called (its import and the first call cost about a second)
+AVAILABLE = (
+    os.environ.get("GH_BT_NO_KERNEL", "") in ("", "0")
+    and importlib.util.find_spec("numba") is not None
+)
 
-    def njit(*_args: Any, **_kwargs: Any) -> Any:
-        return lambda f: f
-
-else:
-    AVAILABLE = True
+_INLINE: list[str] = []  # helpers inlined into the loops
+_LOOPS: list[str] = []
+_compiled: Any = None
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+def _helper(f: Any) -> Any:
+    _INLINE.append(f.__name__)
+    return f
+
+
+def _loop(f: Any) -> Any:
+    _LOOPS.append(f.__name__)
+    return f
+
+
+def loops() -> Any:
+    """The compiled loops as a namespace (``scene_depth``, ``sensor_image``), compiled or
+    loaded from numba's cache on the first call of a process."""
+
+    global _compiled
+    if _compiled is None:
+        from types import SimpleNamespace
+
+        from numba import njit
+
+        g = globals()
+        for name in _INLINE:  # the loops find the compiled helpers as this module's globals
+            g[name] = njit(cache=True, inline="always", error_model="numpy")(g[name])
+        _compiled = SimpleNamespace(
+            **{name: njit(cache=True, nogil=True, error_model="numpy")(g[name]) for name in _LOOPS}
+        )
+    return _compiled
+
+
+@_helper
 def _fmin(a: Any, b: Any) -> Any:
     """np.fmin: the other value where one is NaN."""
 
@@ -55,7 +83,7 @@ def _fmin(a: Any, b: Any) -> Any:
     return a if a <= b else b
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@_helper
 def _fmax(a: Any, b: Any) -> Any:
     """np.fmax: the other value where one is NaN."""
 
@@ -66,7 +94,7 @@ def _fmax(a: Any, b: Any) -> Any:
     return a if a >= b else b
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@_helper
 def _minimum(a: Any, b: Any) -> Any:
     """np.minimum: NaN where either is NaN."""
 
@@ -75,7 +103,7 @@ def _minimum(a: Any, b: Any) -> Any:
     return a if a <= b else b
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@_helper
 def _trunc_i32(x: Any) -> Any:
     """float32 -> int32 toward zero as numpy's unsafe cast on x86 (INT_MIN when out of range)."""
 
@@ -83,7 +111,7 @@ def _trunc_i32(x: Any) -> Any:
     return np.int32(x) if ok else np.int32(-2147483648)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@_helper
 def _rint(x: Any) -> Any:
     """np.rint (to nearest, ties to even) of a float32 of magnitude below 2^22; larger values
     come out at least 2^22 in magnitude with their sign, which is all the clip after it needs."""
@@ -93,7 +121,7 @@ def _rint(x: Any) -> Any:
     return y - magic
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@_helper
 def _cell(
     t: Any, along: Any, along0: Any, k: Any, scale: bool, dzc: Any, oz_res: Any,
     rows: int, cols: int, clip: bool, size: int,
@@ -114,7 +142,7 @@ def _cell(
     return (i2 * np.int32(cols) + i1) & np.int32(size - 1)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@_loop
 def scene_depth(
     z: Any, rx: Any, ry: Any, t_floor: Any, t_wall_top: Any, t_canopy_top: Any,
     fl_row0: int, fl_on: bool, fl_leaf: Any, fl_cu: Any, fl_cv: Any, t_floor_leaf: Any,
@@ -276,7 +304,7 @@ def scene_depth(
     return nan_count
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@_loop
 def sensor_image(
     out: Any, z: Any, fxb: Any, lo: Any, hi: Any, k: Any, noise: Any, o1: int,
     keep: Any, o2: int, use_keep: bool, blobs: Any, use_blobs: bool,
