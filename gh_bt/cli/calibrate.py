@@ -56,17 +56,28 @@ def register(subparsers: Any) -> None:
         help="sim: the camera's true mount yaw error (deg, +CCW); default: drawn as built "
         "(N(0, 1 deg)) from --seed",
     )
+    cam.add_argument(
+        "--rail-geometry",
+        metavar="G.yaml",
+        help="the site's rail (gauge_m, pipe_diameter_m, pipe_height_m; gh-bt survey --write); "
+        "default the thesis's. sim: the simulated rail too",
+    )
     cam.add_argument("--write", metavar="CAMERA.yaml", help="write the corrected camera file")
     cam.add_argument("--json", action="store_true", help="print one JSON object")
     cam.set_defaults(func=cmd_calibrate_camera)
 
 
 def cmd_calibrate_camera(args: argparse.Namespace) -> int:
+    from gh_bt.geometry import THESIS_RAIL_GEOMETRY, load_rail_geometry
     from gh_bt.perception.extrinsics import calibrate_on_rail
+    from gh_bt.perception.rail_perception import RailPerception
     from gh_bt.robots import RobotOptions, build_robot
 
     if args.frames < 5:
         raise ConfigError(f"--frames must be at least 5, got {args.frames}", _CLI)
+    site = THESIS_RAIL_GEOMETRY
+    if args.rail_geometry:
+        site = load_rail_geometry(args.rail_geometry)
     if args.robot == "hardware":
         for opt, v in (
             ("--seed", args.seed),
@@ -87,8 +98,13 @@ def cmd_calibrate_camera(args: argparse.Namespace) -> int:
         from gh_bt.sim import MountError, as_built_mount_error
 
         seed = args.seed or 0
+        from gh_bt.description import RobotDescription
+        from gh_bt.sim import World
+
         options = RobotOptions(
             "sim",
+            world=World().with_geometry(site),
+            description=RobotDescription.load("thesis").built_for(site),
             condition=args.condition or "night",
             seed=seed,
             mount_error=as_built_mount_error(seed) if d is None else MountError(yaw_deg=d),
@@ -96,7 +112,8 @@ def cmd_calibrate_camera(args: argparse.Namespace) -> int:
         )
     robot = build_robot(options)
     try:
-        result = calibrate_on_rail(robot, args.frames)
+        perception = RailPerception(robot.camera, geometry=site)
+        result = calibrate_on_rail(robot, args.frames, perception=perception)
     finally:
         robot.close()
     doc: dict[str, Any] = {"robot": args.robot, **result.to_dict()}

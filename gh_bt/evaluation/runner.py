@@ -151,8 +151,10 @@ SURVEY_FRAMES = 10
 def survey_site(mission: Any, spec: TrialSpec, model: TrialModel | None = None) -> Any:
     """Survey trial ``spec``'s site the way a technician commissions the robot in a new
     greenhouse: a simulated robot with the trial's mount error (its camera not yet calibrated)
-    stands 1.5 m before rail 0, square to it, and :func:`gh_bt.perception.survey.survey`
-    measures :data:`SURVEY_FRAMES` of its frames; returns the
+    stands 1.5 m before rail 0, square to it (rails shorter than
+    :data:`CALIBRATION_MIN_RAIL_M` lengthened: a technician picks a long straight rail), and
+    :func:`gh_bt.perception.survey.survey` measures :data:`SURVEY_FRAMES` of its frames;
+    returns the
     :class:`~gh_bt.perception.survey.SurveyResult`."""
 
     from gh_bt.errors import DriverError
@@ -166,6 +168,7 @@ def survey_site(mission: Any, spec: TrialSpec, model: TrialModel | None = None) 
         None,
         model,
         mount_error=MountError(yaw_deg=spec.mount_yaw_error_deg),
+        min_rail_length_m=CALIBRATION_MIN_RAIL_M,
         site=spec.site,
     )
     try:

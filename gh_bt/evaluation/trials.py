@@ -115,7 +115,7 @@ def random_site(seed: int, index: int) -> RailGeometry:
     gauge = GAUGE_RANGE_M[0] + u_gauge * (GAUGE_RANGE_M[1] - GAUGE_RANGE_M[0])
     diameter = DIAMETER_RANGE_M[0] + u_diameter * (DIAMETER_RANGE_M[1] - DIAMETER_RANGE_M[0])
     height = diameter / 2.0 + u_height * (HEIGHT_MAX_M - diameter / 2.0)
-    return RailGeometry(round(gauge, 4), round(diameter, 4), round(height, 4))
+    return RailGeometry(round(float(gauge), 4), round(float(diameter), 4), round(float(height), 4))
 
 
 @dataclass(frozen=True)
