@@ -5,6 +5,7 @@
     gh-bt eval [--trials N] [--conditions day,night] [--controllers pid,bangbang] [--seed S]
                [--mission M] [--rails R] [--rail-length L] [--jobs J] [--out DIR] [--json]
                [--camera-calibration pid|all|none] [--mount-error-deg SIGMA]
+               [--sites mission|random]
 
 Prints the thesis's tables with its figures beside this project's (RMSE and max per condition
 and controller) and the issue's checks; ``--json`` prints one JSON object instead. ``--out DIR``
@@ -14,6 +15,11 @@ run the mission on a smaller layout (the same tree and parameters). A progress b
 stderr. Every trial's robot has an as-built camera mount yaw error (N(0, ``--mount-error-deg``),
 from the seed and the trial index); the robots of the controllers named by
 ``--camera-calibration`` (default: pid) are calibrated on a rail before their missions.
+``--sites random`` runs every trial in a greenhouse of its own rail geometry (gauge, pipe
+diameter and pipe-centre height uniform over the accepted ranges, from the seed and the trial
+index; the robot's rail wheels built for that gauge), surveyed at commissioning as ``gh-bt
+survey`` does before the mission runs on the surveyed geometry; the report adds the figures per
+site range and pooled (``--json``: ``site_ranges``).
 Exit status 0 when every trial ran (whatever the numbers), 2 on bad arguments.
 
 ``gh-bt eval --faults all|KIND[,KIND...]`` runs fault-injection trials instead
@@ -110,6 +116,13 @@ def register(subparsers: Any) -> None:
         metavar="SIGMA",
         help=f"sigma of the as-built camera mount yaw error (deg, default "
         f"{MOUNT_ERROR_SIGMA_DEG:g}; 0: the camera sits exactly as described)",
+    )
+    p.add_argument(
+        "--sites",
+        choices=("mission", "random"),
+        default="mission",
+        help="the rail of every trial: the mission's (default), or a random site per trial "
+        "(surveyed at commissioning)",
     )
     p.add_argument("--out", help="directory for trials.csv, results.json and the PNG plots")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -250,6 +263,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
         path_every_s=0.5 if out_dir is not None else 0.0,
         mount_error_deg=sigma,
         camera_calibration=args.camera_calibration,
+        sites=args.sites,
     )
     try:
         with _cluster(args, jobs) as cluster:  # a Ray cluster's start-up is not timed
@@ -278,7 +292,14 @@ def cmd_eval(args: argparse.Namespace) -> int:
         wall_time_s=round(wall, 2),
         camera_calibration=args.camera_calibration,
         mount_error_deg=sigma,
+        sites=args.sites,
     )
+    site_rows = None
+    if args.sites == "random":
+        from gh_bt.evaluation.site_report import site_ranges
+
+        site_rows = site_ranges(trials)
+        doc["site_ranges"] = site_rows
     if out_dir is not None:
         _write_outputs(out_dir, trials, groups, doc, mission)
     if args.json:
@@ -294,6 +315,11 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print(format_tables(groups))
         print()
         print(format_checks(doc["checks"]))
+        if site_rows is not None:
+            from gh_bt.evaluation.site_report import format_site_ranges
+
+            print()
+            print(format_site_ranges(site_rows))
         failed = [t for t in trials if t.status != "success"]
         if failed:
             print()
