@@ -142,9 +142,13 @@ class RayCluster:
             cpus = self.cpus or default_jobs()
             kwargs.update(num_cpus=cpus, include_dashboard=False, _node_ip_address="127.0.0.1")
         where = "start a local Ray" if local else f"join the Ray cluster at {self.address}"
+        if not local:
+            _check_reachable(str(self.address))  # Ray would retry an unreachable head for ever
         try:
             with _sigterm_kept():  # ray.init installs its own SIGTERM handler
-                ray.init(address=self.address, **kwargs)
+                # "local": a new Ray even when RAY_ADDRESS or a running one on this machine
+                # would be found by the default
+                ray.init(address=self.address or "local", **kwargs)
         except Exception as exc:
             with contextlib.suppress(Exception):
                 ray.shutdown()  # whatever it had started
@@ -191,26 +195,28 @@ class RayCluster:
         pending: dict[Any, int] = {}
         out = Round()
         try:
-            while queue or pending:
-                while queue and len(pending) < workers:
-                    item = queue.pop(0)
-                    pending[self._task.remote(item)] = item[0]
-                ready, _ = ray.wait(list(pending), num_returns=1, timeout=_WAIT_S)
-                for ref in ready:
-                    i = pending.pop(ref)
-                    try:
-                        result = ray.get(ref)
-                    except died_errors as exc:
-                        out.died.append(i)
-                        out.broken = exc
-                        out.how = type(exc).__name__
-                        continue
-                    except ray.exceptions.RayError as exc:
-                        cause = getattr(exc, "cause", None) or exc
-                        reason = f"{type(cause).__name__}: {_first_line(cause)}"
-                        finish(i, trial_result(specs[i], status="error", reason=reason))
-                        continue
-                    finish(*result)
+            with _sigterm_between_waits() as check_sigterm:
+                while queue or pending:
+                    while queue and len(pending) < workers:
+                        item = queue.pop(0)
+                        pending[self._task.remote(item)] = item[0]
+                    ready, _ = ray.wait(list(pending), num_returns=1, timeout=_WAIT_S)
+                    check_sigterm()
+                    for ref in ready:
+                        i = pending.pop(ref)
+                        try:
+                            result = ray.get(ref)
+                        except died_errors as exc:
+                            out.died.append(i)
+                            out.broken = exc
+                            out.how = type(exc).__name__
+                            continue
+                        except ray.exceptions.RayError as exc:
+                            cause = getattr(exc, "cause", None) or exc
+                            reason = f"{type(cause).__name__}: {_first_line(cause)}"
+                            finish(i, trial_result(specs[i], status="error", reason=reason))
+                            continue
+                        finish(*result)
         except BaseException:
             for ref in pending:
                 with contextlib.suppress(Exception):
@@ -225,6 +231,30 @@ def _death_errors(ray: Any) -> tuple[type[BaseException], ...]:
 
     names = ("WorkerCrashedError", "NodeDiedError", "LocalRayletDiedError", "OutOfMemoryError")
     return tuple(getattr(ray.exceptions, n) for n in names if hasattr(ray.exceptions, n))
+
+
+#: how long the head of a cluster to join may take to accept a connection (s)
+_CONNECT_TIMEOUT_S = 10.0
+
+
+def _check_reachable(address: str) -> None:
+    """:class:`ClusterError` unless ``HOST:PORT`` accepts a TCP connection within
+    :data:`_CONNECT_TIMEOUT_S` (``auto`` and ``ray://`` addresses are left to Ray)."""
+
+    import socket
+
+    if address == "auto" or "://" in address:
+        return
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        raise ClusterError(f"--ray-address must be HOST:PORT, ray://HOST:PORT or auto: {address!r}")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), _CONNECT_TIMEOUT_S):
+            pass
+    except OSError as exc:
+        raise ClusterError(
+            f"--cluster ray: no Ray cluster answers at {address}: {exc.strerror or exc}"
+        ) from None
 
 
 def _first_line(exc: BaseException) -> str:
@@ -249,6 +279,29 @@ def _environment(values: dict[str, str], defaults: dict[str, str]) -> Any:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+@contextlib.contextmanager
+def _sigterm_between_waits() -> Any:
+    """SIGTERM noted while a round waits on Ray, then raised as ``SystemExit(128 + SIGTERM)``
+    by the check this yields (called between waits): an exception raised by a handler inside
+    Ray's wait comes out of it as ``SystemExit(1)``, losing the signal. Off the main thread the
+    check does nothing."""
+
+    if threading.current_thread() is not threading.main_thread():
+        yield lambda: None
+        return
+    got: list[int] = []
+
+    def check() -> None:
+        if got:
+            raise SystemExit(128 + got[0])
+
+    old = signal.signal(signal.SIGTERM, lambda signum, frame: got.append(signum))
+    try:
+        yield check
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 @contextlib.contextmanager
