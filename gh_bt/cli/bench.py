@@ -55,11 +55,17 @@ def format_report(doc: dict[str, Any]) -> str:
                 f"({r['sim_time_s']:.1f} s simulated in {r['wall_time_s']:.1f} s, {r['status']}"
                 + (f"; CPU {r['cpu_time_s']:.1f} s" if "cpu_time_s" in r else "")
                 + (
+                    f", {r['realtime_factor_cpu']:.1f} x per CPU second"
+                    if r.get("realtime_factor_cpu")
+                    else ""
+                )
+                + (
                     f", of it the recorder's writer {r['writer_cpu_s']:.1f} s"
                     if "writer_cpu_s" in r
                     else ""
                 )
                 + ")"
+                + (f"  target >= {r['target_min']:.0f}x" if "target_min" in r else "")
             )
             continue
         if "mb_per_min" in r:
@@ -72,6 +78,10 @@ def format_report(doc: dict[str, Any]) -> str:
         if "baseline" in r:
             ratio = "-" if r["ratio"] is None else f"{r['ratio']:.2f}x"
             line += f"  {r['baseline']:<36} {r['baseline_median_ms']:>8.3f} ms  {ratio:>7}"
+        if "target_ratio_max" in r:
+            line += f"  target <= {r['target_ratio_max']:g}x"
+        if "target_max_ms" in r:
+            line += f"  (numba import {r['import_ms']:.0f} ms + first call {r['first_call_extra_ms']:.0f} ms; target <= {r['target_max_ms']:.0f} ms)"
         lines.append(line)
     return "\n".join(lines)
 

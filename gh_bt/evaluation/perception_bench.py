@@ -24,9 +24,17 @@ __all__ = [
     "bench_perception",
     "best_of",
     "format_report",
+    "frame_pass",
     "interleaved_times",
     "measure_with",
 ]
+
+
+def frame_pass(frame: DepthFrame) -> np.ndarray:
+    """One full-frame pass, the unit of the perception step's cost: the uint16 frame converted
+    to float32 metres once (``np.multiply(depth, 0.001, dtype=np.float32)``)."""
+
+    return np.multiply(frame.depth, 0.001, dtype=np.float32)
 
 
 def measure_with(cls: type) -> Callable[[DepthFrame], RailMeasurement]:
@@ -45,7 +53,7 @@ def measure_with(cls: type) -> Callable[[DepthFrame], RailMeasurement]:
 
 
 def interleaved_times(
-    methods: dict[str, Callable[[DepthFrame], RailMeasurement]],
+    methods: dict[str, Callable[[DepthFrame], Any]],
     samples: list[Sample],
     repeats: int,
 ) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
@@ -88,15 +96,23 @@ def bench_perception(
     ``median_best_ms`` the median over frames of each frame's fastest run, ``median_cpu_ms``
     and ``median_best_cpu_ms`` the same in on-CPU time), ``ratio``/``ratio_best``/``ratio_cpu``
     (baseline time over ours), the frame count and the 1-minute load average before and after
-    the timing.
+    the timing. ``frame_pass`` holds the same medians of one full-frame pass
+    (:func:`frame_pass`), timed interleaved with both methods on the same frames, and
+    ``pass_ratio``/``pass_ratio_best``/``pass_ratio_cpu`` our step's time over it.
     """
 
     samples = make_samples(n_frames, n_no_rail, seed=seed)
     methods = {"ours": measure_with(RailPerception), "baseline": measure_with(HoughBaseline)}
     scores: dict[str, Score] = {name: score(name, fn, samples) for name, fn in methods.items()}
     load_before = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    wall, cpu = interleaved_times(methods, samples, repeats)
+    wall, cpu = interleaved_times({**methods, "frame_pass": frame_pass}, samples, repeats)
     out: dict[str, Any] = {"frames": len(samples), "repeats": repeats}
+    out["frame_pass"] = {
+        "median_ms": float(np.median(wall["frame_pass"]) * 1e3),
+        "median_best_ms": float(np.median(best_of(wall["frame_pass"], repeats)) * 1e3),
+        "median_cpu_ms": float(np.median(cpu["frame_pass"]) * 1e3),
+        "median_best_cpu_ms": float(np.median(best_of(cpu["frame_pass"], repeats)) * 1e3),
+    }
     for name, sc in scores.items():
         sc.times_s = wall[name]
         out[name] = sc.summary()
@@ -105,6 +121,7 @@ def bench_perception(
         out[name]["median_best_cpu_ms"] = float(np.median(best_of(cpu[name], repeats)) * 1e3)
     for key, suffix in (("median_ms", ""), ("median_best_ms", "_best"), ("median_cpu_ms", "_cpu")):
         out["ratio" + suffix] = out["baseline"][key] / out["ours"][key]
+        out["pass_ratio" + suffix] = out["ours"][key] / out["frame_pass"][key]
     load_after = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     out["load_average"] = [load_before, load_after]
     return out
@@ -139,6 +156,14 @@ def format_report(result: dict[str, Any]) -> str:
     lines.append(
         f"speed ratio (baseline / ours): {result['ratio']:.2f} all runs, "
         f"{result['ratio_best']:.2f} best of runs, {result['ratio_cpu']:.2f} on-CPU all runs"
+    )
+    fp = result["frame_pass"]
+    lines.append(
+        f"one full-frame pass (uint16 -> float32 m), same frames, interleaved: "
+        f"{fp['median_ms']:.3f} ms all runs, {fp['median_best_ms']:.3f} ms best of runs, "
+        f"{fp['median_cpu_ms']:.3f} ms on-CPU; our step / the pass: {result['pass_ratio']:.2f} "
+        f"all runs, {result['pass_ratio_best']:.2f} best of runs, {result['pass_ratio_cpu']:.2f} "
+        "on-CPU"
     )
     lb, la = result["load_average"]
     lines.append(f"load average (1 min) before / after timing: {lb:.2f} / {la:.2f}")

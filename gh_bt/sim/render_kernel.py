@@ -315,30 +315,36 @@ def sensor_image(
     ``N = noise[o1 + i]``, ``i`` the flat pixel index."""
 
     f32 = np.float32
-    zero, half, thousand = f32(0.0), f32(0.5), f32(1000.0)
+    half, thousand = f32(0.5), f32(1000.0)
     h, w = z.shape
+    key = np.empty(w, np.float32)
+    val = np.empty(w, np.float32)
+    ok = np.empty(w, np.bool_)
     for r in range(h):
-        # max over u' > u of key(u') = fxb / z(u') - u', from the right
-        right = f32(-np.inf)
+        zr, outr = z[r], out[r]
         base = r * w
-        for u in range(w - 1, -1, -1):
-            zz = z[r, u]
-            key = fxb / zz
-            key = key - f32(u)
+        for u in range(w):  # branch-free: vectorised
+            zz = zr[u]
+            k_u = fxb / zz
+            key[u] = k_u - f32(u)
             valid = zz >= lo and zz <= hi
-            if valid and u < w - 1:
-                valid = right < key + half
-            if valid and use_keep:
-                valid = keep[o2 + base + u]
-            if valid and use_blobs:
-                valid = blobs[r, u] != 0
-            if key > right or key != key:
-                right = key
+            if use_keep:
+                valid = valid and keep[o2 + base + u]
+            if use_blobs:
+                valid = valid and blobs[r, u] != 0
+            ok[u] = valid
             zn = _fmin(zz, hi)
-            if not valid:
-                zn = zn * zero
             t = zn * noise[o1 + base + u]
             t = t * k
             t = t + thousand
-            t = t * zn
-            out[r, u] = np.uint16(np.rint(t))
+            val[u] = t * zn  # used where valid; an invalid pixel is 0 (numpy: its zn is 0)
+        # stereo occlusion: max over u' > u of key(u'), from the right (NaN sticks, as in
+        # numpy's maximum)
+        right = key[w - 1]
+        for u in range(w - 2, -1, -1):
+            k_u = key[u]
+            ok[u] = ok[u] and right < k_u + half
+            bigger = k_u > right or k_u != k_u
+            right = right if right != right else (k_u if bigger else right)
+        for u in range(w):
+            outr[u] = np.uint16(np.rint(val[u])) if ok[u] else np.uint16(0)
