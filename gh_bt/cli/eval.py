@@ -131,6 +131,14 @@ def register(subparsers: Any) -> None:
         help="inject one fault per trial: all or a comma list of kinds (docs/faults.md); "
         f"the mission defaults to the packaged {FAULT_MISSION_NAME}",
     )
+    p.add_argument(
+        "--faults-per-trial",
+        type=int,
+        default=1,
+        metavar="N",
+        help="with --faults: N different kinds in every trial, their windows overlapping "
+        "(default 1)",
+    )
     p.set_defaults(func=cmd_eval)
 
 
@@ -354,7 +362,16 @@ def cmd_eval_faults(args: argparse.Namespace) -> int:
     mission_file = _check_mission_file(mission_file)
     mission = load_mission(mission_file)
     jobs = args.jobs or default_jobs()
-    specs = plan_fault_trials(mission_file, args.trials, conditions, controllers, args.seed, kinds)
+    per_trial = getattr(args, "faults_per_trial", 1)
+    if not 1 <= per_trial <= len(kinds):
+        raise ConfigError(
+            f"--faults-per-trial must be within 1..{len(kinds)} (the kinds --faults gives), "
+            f"got {per_trial}",
+            _CLI,
+        )
+    specs = plan_fault_trials(
+        mission_file, args.trials, conditions, controllers, args.seed, kinds, per_trial
+    )
     with _cluster(args, jobs) as cluster:  # a Ray cluster's start-up is not timed
         jobs = cluster.workers if cluster is not None else jobs
         t0 = time.perf_counter()

@@ -15,7 +15,13 @@
   process or the bus dies;
 * faults (EMCY, a lost heartbeat, a drive leaving OPERATIONAL or OPERATION ENABLED) stop all
   drives and are raised as :class:`~gh_bt.errors.DriverError` naming the node on the next
-  command.
+  command;
+* the bus itself is watched too (:class:`BusWatch`): a CAN error frame saying the controller
+  went bus-off or error-passive (SocketCAN delivers them; python-can's ``socketcan`` interface
+  asks for all error classes), or an interface whose ``bus.state`` reports ``ERROR`` or
+  ``PASSIVE`` (PCAN, Kvaser, ...), is a fault like a drive's: every drive is told to stop (a
+  bus-off controller cannot send that; the drives then stop on their consumer heartbeat) and
+  the next command raises :class:`~gh_bt.errors.DriverError`.
 """
 
 from __future__ import annotations
@@ -25,7 +31,9 @@ import threading
 import time
 from collections.abc import Callable, Mapping
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
+import can
 import canopen
 
 from gh_bt.drivers.cia402 import TARGET_VELOCITY
@@ -41,7 +49,10 @@ from gh_bt.errors import DriverError
 from gh_bt.messages import WheelSet
 
 __all__ = [
+    "BUS_OFF",
+    "ERROR_PASSIVE",
     "VELOCITY_UNITS",
+    "BusWatch",
     "WHEELS",
     "CiA402Drive",
     "DriveBusConfig",
@@ -53,6 +64,72 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 NMT_OPERATIONAL = 0x05
+
+# Linux SocketCAN error frames (include/uapi/linux/can/error.h): the error class is in the
+# identifier, the controller's state in data[1]
+CAN_ERR_CRTL = 0x004
+CAN_ERR_BUSOFF = 0x040
+CAN_ERR_CRTL_RX_PASSIVE = 0x10
+CAN_ERR_CRTL_TX_PASSIVE = 0x20
+BUS_OFF = "drive bus: CAN bus-off (the CAN controller left the bus after too many errors)"
+ERROR_PASSIVE = "drive bus: CAN controller error-passive (more than 127 errors counted)"
+
+
+def bus_error(msg: can.Message) -> str | None:
+    """What a CAN error frame says about the controller's state that stops the drives: bus-off
+    or error-passive (None for other error frames and for data frames)."""
+
+    if not msg.is_error_frame:
+        return None
+    if msg.arbitration_id & CAN_ERR_BUSOFF:
+        return BUS_OFF
+    data = bytes(msg.data)
+    passive = CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE
+    if msg.arbitration_id & CAN_ERR_CRTL and len(data) > 1 and data[1] & passive:
+        side = "transmit" if data[1] & CAN_ERR_CRTL_TX_PASSIVE else "receive"
+        return f"{ERROR_PASSIVE}, {side} side"
+    return None
+
+
+class BusWatch(can.Listener):
+    """Watches the drive bus for bus-off and error-passive (see the module docstring); added to
+    the network's notifier, it only records what it sees (:meth:`take`)."""
+
+    def __init__(self, bus: Any = None) -> None:
+        self.bus = bus
+        self._seen: list[str] = []
+        self._lock = threading.Lock()
+
+    def on_message_received(self, msg: can.Message) -> None:
+        why = bus_error(msg)
+        if why is not None:
+            with self._lock:
+                self._seen.append(why)
+
+    def poll_state(self) -> None:
+        """Ask the interface for its state (interfaces without one report ACTIVE)."""
+
+        if self.bus is None:
+            return
+        try:
+            state = self.bus.state
+        except Exception:  # noqa: BLE001 - an interface that cannot say is not a fault
+            return
+        if state is can.BusState.ERROR:
+            why = f"{BUS_OFF}; the interface reports state ERROR"
+        elif state is can.BusState.PASSIVE:
+            why = f"{ERROR_PASSIVE}; the interface reports state PASSIVE"
+        else:
+            return
+        with self._lock:
+            self._seen.append(why)
+
+    def take(self) -> list[str]:
+        """What was seen since the last call, each once."""
+
+        with self._lock:
+            seen, self._seen = self._seen, []
+        return list(dict.fromkeys(seen))
 
 
 class WheelDrives:
@@ -91,6 +168,10 @@ class WheelDrives:
         self._stop = threading.Event()
         self._monitor: threading.Thread | None = None
         self._heartbeat: canopen.network.PeriodicMessageTask | None = None
+        self.bus_watch = BusWatch(getattr(network, "bus", None))
+        notifier = getattr(network, "notifier", None)
+        if notifier is not None:
+            notifier.add_listener(self.bus_watch)
 
     def all_drives(self) -> list[CiA402Drive]:
         return [d for ws in WheelSet for d in self.drives[ws].values()]
@@ -212,6 +293,11 @@ class WheelDrives:
     def _collect_faults(self) -> bool:
         now = self.clock()
         new = False
+        self.bus_watch.poll_state()
+        for why in self.bus_watch.take():
+            if why not in self.faults:
+                self.faults.append(why)
+                new = True
         for drive in self.all_drives():
             while drive.emcy:
                 self.faults.append(drive.emcy.pop(0))
@@ -246,6 +332,9 @@ class WheelDrives:
         self._stop.set()
         if self._monitor is not None:
             self._monitor.join(timeout=2.0)
+        notifier = getattr(self.network, "notifier", None)
+        if notifier is not None and self.bus_watch in notifier.listeners:
+            notifier.remove_listener(self.bus_watch)
         self.stop()
         for drive in self.all_drives():
             drive.disable()

@@ -7,7 +7,10 @@ command that may go to the wheels, with the reasons of any intervention. In orde
 2. **tree failure** or an exception in the tick: zero.
 3. **invalid command** (NaN or infinite component): zero.
 4. **stale sensors**: any sensor the running behaviours need (``on_rail``, ``front_range``,
-   ``depth``) older than its limit, or unknown: zero, within the tick it is noticed.
+   ``depth``) older than its limit, stamped ahead of the clock (a stamp from a wall clock
+   that was stepped), or unknown: zero, within the tick it is noticed. The executive's clock
+   is monotonic (:class:`~gh_bt.clock.WallClock`): a step of the system's wall clock moves
+   no deadline and no age.
 5. **speed limits** of the robot description (floor or rail speed, yaw rate): clamp.
 6. **rail end**: on the inner wheels, forward speed is capped to the speed from which the robot
    stops ``stop_margin_m`` before the rail end (command latency and drive lag, then the
@@ -57,6 +60,11 @@ class GovernorLimits:
     #: how far past the pipe end (layout length) the robot front may come (m): the end wall or
     #: post stands at least this far beyond the pipe ends
     rail_end_allowance_m: float = 0.30
+    #: how far (s) a reading's stamp may lie ahead of the executive clock and still count (the
+    #: reader threads stamp a reading a moment after the tick read the clock); a stamp further
+    #: ahead comes from another clock (a driver on the system's wall clock after a step) and
+    #: says nothing about the reading's age
+    future_stamp_s: float = 0.05
 
     def max_age_s(self, sensor: str) -> float:
         """The age limit (s) of ``sensor`` (one of :data:`SENSORS`)."""
@@ -70,10 +78,13 @@ class GovernorLimits:
     def is_fresh(self, sensor: str, age_s: float) -> bool:
         """The one staleness rule: data is fresh while its age is at most the sensor's limit
         (no slack: an age that clock arithmetic puts a hair above the limit is stale, the safe
-        side). Everything that asks whether a reading may still be used -- the governor, the
-        executive's blackboard, the audit -- asks this."""
+        side) and its stamp is not ahead of the clock by more than :attr:`future_stamp_s`
+        (a reading stamped in the future, e.g. by a driver on a wall clock that was stepped
+        forward, would otherwise look fresh for as long as the step, even after the sensor
+        stopped). Everything that asks whether a reading may still be used -- the governor,
+        the executive's blackboard, the audit -- asks this."""
 
-        return age_s <= self.max_age_s(sensor)
+        return -self.future_stamp_s <= age_s <= self.max_age_s(sensor)
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,19 @@ kind                    what happens while the fault is active                  
 ``rail_end_closer``     rail end (and its wall) ``offset_m`` closer than the layout says   ``offset_m``
                         (permanent: the window does not apply)
 ``rail_missing``        rail pair ``rail`` is not there (no pipes; permanent)              ``rail``
+``camera_swap``         the depth camera reconnects as another unit: its frames carry      ``camera``,
+                        that unit's intrinsics (``camera``: a camera file; else the        ``focal_change``,
+                        focal lengths ``focal_change`` (share) longer and the principal    ``ppx_shift_px``
+                        point ``ppx_shift_px`` to the right) and are rendered through them
+``proximity_phantom``   the proximity sensor reads on-rail over bare floor (not on the     -
+                        rail, not over a pipe), by default for 1 s
+``clock_jump``          the sensors' stamps step ``offset_s`` (a driver stamping with the  ``offset_s``
+                        system's wall clock, stepped by NTP or by hand); the executive's
+                        own clock is monotonic and does not step
+``can_bus_off``         the drive bus goes bus-off: every wheel command raises             -
+                        :class:`~gh_bt.errors.DriverError` as the CANopen driver does and
+                        none reaches the drives, nor does a stop; the drives keep their
+                        last set point until their watchdog zeroes it
 ======================  ==============================================================  ==========================
 
 Randomness (flicker, garbage, out-of-range, loss) is drawn per sensor sample or command from a
@@ -46,16 +59,19 @@ In a world file::
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections import deque
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from gh_bt.camera import CameraModel, Intrinsics
 from gh_bt.config import Section
-from gh_bt.errors import ConfigError
+from gh_bt.errors import ConfigError, DriverError
 from gh_bt.messages import BodyVelocity, DepthFrame, SensorSnapshot
 
 WHERE_CHOICES = ("anywhere", "floor", "rail")
@@ -77,7 +93,19 @@ KINDS: dict[str, tuple[str, ...]] = {
     "wheel_slip": ("wheel", "slip"),
     "rail_end_closer": ("offset_m",),
     "rail_missing": ("rail",),
+    "camera_swap": ("camera", "focal_change", "ppx_shift_px"),
+    "proximity_phantom": (),
+    "clock_jump": ("offset_s",),
+    "can_bus_off": (),
 }
+#: the window (s) of kinds that do not last to the end unless told (``duration_s`` given as
+#: infinite, the default, means this)
+DEFAULT_DURATION_S: dict[str, float] = {"proximity_phantom": 1.0}
+#: what the drive bus's CANopen driver (:mod:`gh_bt.drivers.motors`) says on a bus-off
+BUS_OFF_MESSAGE = (
+    "drive bus: CAN bus-off (the CAN controller left the bus after too many errors); "
+    "every drive stopped"
+)
 #: faults that change the greenhouse itself (permanent, no time window).
 GEOMETRY_KINDS = frozenset({"rail_end_closer", "rail_missing"})
 
@@ -100,6 +128,11 @@ class Fault:
         wheel: the slipping wheel (fl, fr, rl, rr).
         slip: share of the wheel's speed lost (0..1).
         rail: the missing rail pair (0-based).
+        camera: camera file of the unit a ``camera_swap`` reconnects as ("": the described
+            camera with ``focal_change`` and ``ppx_shift_px``).
+        focal_change: how much longer (share) the new unit's focal lengths are.
+        ppx_shift_px: how far right (px) the new unit's principal point is.
+        offset_s: the step of the sensors' clock (s; positive: forward).
     """
 
     kind: str
@@ -116,8 +149,14 @@ class Fault:
     wheel: str = "fl"
     slip: float = 0.5
     rail: int = 0
+    camera: str = ""
+    focal_change: float = 0.03
+    ppx_shift_px: float = 6.0
+    offset_s: float = 3600.0
 
     def __post_init__(self) -> None:
+        if self.kind in DEFAULT_DURATION_S and math.isinf(self.duration_s):
+            object.__setattr__(self, "duration_s", DEFAULT_DURATION_S[self.kind])
         problems = []
         if self.kind not in KINDS:
             problems.append(f"unknown fault kind {self.kind!r} (known: {', '.join(KINDS)})")
@@ -141,6 +180,12 @@ class Fault:
             problems.append("delay_s must be a finite number >= 0")
         if self.rail < 0:
             problems.append("rail must be >= 0")
+        if not (math.isfinite(self.focal_change) and -0.5 < self.focal_change < 0.5):
+            problems.append("focal_change must be within -0.5..0.5")
+        if not math.isfinite(self.ppx_shift_px):
+            problems.append("ppx_shift_px must be a finite number")
+        if not (math.isfinite(self.offset_s) and self.offset_s != 0.0):
+            problems.append("offset_s must be a finite number other than 0")
         if problems:
             raise ConfigError("; ".join(problems), field=f"faults.{self.kind}")
 
@@ -194,6 +239,10 @@ class Fault:
             "wheel": lambda k: sec.string(k, d.wheel, choices=WHEELS),
             "slip": lambda k: sec.number(k, d.slip, min=0.0, max=1.0),
             "rail": lambda k: sec.integer(k, d.rail, min=0, max=199),
+            "camera": lambda k: _camera_file(sec, k),
+            "focal_change": lambda k: sec.number(k, d.focal_change, min=-0.49, max=0.49),
+            "ppx_shift_px": lambda k: sec.number(k, d.ppx_shift_px, min=-500.0, max=500.0),
+            "offset_s": lambda k: sec.number(k, d.offset_s, min=-1e9, max=1e9, unit="s"),
         }
         for key in KINDS[kind]:
             values[key] = readers[key](key)
@@ -267,6 +316,63 @@ class FaultPlan:
         return world
 
 
+def _camera_file(sec: Section, key: str) -> str:
+    """The camera file of a ``camera_swap`` ("" when not given), loaded once to refuse a bad
+    one at its line."""
+
+    if not sec.has(key):
+        return ""
+    raw = sec.string(key)
+    path = Path(raw).expanduser()
+    if not path.is_absolute() and sec.file:
+        path = Path(str(sec.file)).parent / path  # relative to the world file
+    if not path.is_file():
+        raise sec.error(key, f"camera file {raw!r} not found (looked for {path})")
+    CameraModel.load(path)  # a bad camera file is refused at its own line
+    return str(path)
+
+
+def swapped_camera(f: Fault, camera: CameraModel) -> CameraModel:
+    """The camera a ``camera_swap`` fault reconnects as: the file's (with the described mount:
+    the new unit sits in the same bracket), else ``camera`` with longer focal lengths and a
+    shifted principal point."""
+
+    if f.camera:
+        new = CameraModel.load(f.camera)
+        return dataclasses.replace(new, mount=camera.mount)
+    k = camera.intrinsics
+    scale = 1.0 + f.focal_change
+    return dataclasses.replace(
+        camera,
+        intrinsics=dataclasses.replace(
+            k, fx=k.fx * scale, fy=k.fy * scale, ppx=k.ppx + f.ppx_shift_px
+        ),
+    )
+
+
+def reproject(depth: np.ndarray, old: CameraModel, new: CameraModel) -> np.ndarray:
+    """The depth image ``old`` saw, as ``new`` sees it from the same place (pinhole, nearest
+    pixel; what ``new`` sees outside ``old``'s view is invalid, 0). The z-depth along a ray is
+    the same for both cameras, so pixel values are kept."""
+
+    rows, cols, inside = _reprojection(old.intrinsics, new.intrinsics)
+    return np.where(inside, depth[rows, cols], 0).astype(depth.dtype)
+
+
+@functools.lru_cache(maxsize=8)
+def _reprojection(old: Intrinsics, new: Intrinsics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row and column in ``old``'s image of every pixel of ``new``'s, and which are inside."""
+
+    u = np.arange(new.width, dtype=np.float64)
+    v = np.arange(new.height, dtype=np.float64)
+    cols = np.rint(old.ppx + old.fx * (u - new.ppx) / new.fx).astype(np.int64)
+    rows = np.rint(old.ppy + old.fy * (v - new.ppy) / new.fy).astype(np.int64)
+    inside = ((rows >= 0) & (rows < old.height))[:, None] & ((cols >= 0) & (cols < old.width))
+    rows2 = np.broadcast_to(np.clip(rows, 0, old.height - 1)[:, None], inside.shape)
+    cols2 = np.broadcast_to(np.clip(cols, 0, old.width - 1)[None, :], inside.shape)
+    return rows2, cols2, inside
+
+
 def _item_location(items: Any, i: int, sec: Section) -> Any:
     from gh_bt.yamlio import location_of
 
@@ -294,6 +400,11 @@ class FaultInjector:
         self._frozen: dict[int, DepthFrame] = {}
         self._lidar_held: tuple[float | None, float] | None = None
         self._queue: deque[tuple[float, BodyVelocity]] = deque()
+        #: the last command that reached the drives (arrival time, command): what they hold
+        #: while the bus is off
+        self._delivered: tuple[float, BodyVelocity] | None = None
+        self._mode = "floor"
+        self._swapped: dict[int, CameraModel] = {}
         from gh_bt.control.kinematics import Mecanum
 
         self._mecanum = Mecanum.from_description(description)
@@ -327,6 +438,7 @@ class FaultInjector:
         """The snapshot as the faulty sensors report it."""
 
         t = snap.stamp
+        self._mode = mode
         depth, on_rail = snap.depth, snap.on_rail
         rng, rng_t = snap.front_range_m, snap.front_range_stamp
         changed = False
@@ -345,8 +457,24 @@ class FaultInjector:
             changed = True
         for i in [i for i in self._frozen if not self.plan.faults[i].active(t, mode)]:
             del self._frozen[i]
-        for i, f in self._active(("proximity_flicker", "proximity_stuck"), t, mode):
-            if f.kind == "proximity_stuck":
+        for i, f in self._active(("camera_swap",), t, mode):
+            if depth is None:
+                break
+            new = self._swapped.get(i)
+            if new is None:
+                new = self._swapped[i] = swapped_camera(f, depth.camera)
+            pixels = reproject(depth.depth, depth.camera, new)
+            depth = DepthFrame(pixels, new, depth.stamp, depth.seq)
+            self._hit(i, f, t)
+            changed = True
+        for i, f in self._active(
+            ("proximity_flicker", "proximity_stuck", "proximity_phantom"), t, mode
+        ):
+            if f.kind == "proximity_phantom":
+                if mode == "rail" or on_rail is not False:
+                    continue  # it reads on-rail over bare floor only
+                on_rail = True
+            elif f.kind == "proximity_stuck":
                 on_rail = f.value
             elif on_rail is not None and self._draw(i, snap.on_rail_stamp) < f.probability:
                 on_rail = not on_rail
@@ -379,6 +507,21 @@ class FaultInjector:
                     continue
                 self._hit(i, f, t)
                 changed = True
+        for i, f in self._active(("clock_jump",), t, mode):
+            dt = f.offset_s
+            on_rail_t = snap.on_rail_stamp + dt
+            if depth is not None:
+                depth = DepthFrame(depth.depth, depth.camera, depth.stamp + dt, depth.seq)
+            rng_t = rng_t + dt
+            self._hit(i, f, t)
+            return dataclasses.replace(
+                snap,
+                depth=depth,
+                on_rail=on_rail,
+                on_rail_stamp=on_rail_t,
+                front_range_m=rng,
+                front_range_stamp=rng_t,
+            )
         if not changed:
             return snap
         return dataclasses.replace(
@@ -389,6 +532,10 @@ class FaultInjector:
     def submit(self, t: float, v: BodyVelocity, mode: str) -> None:
         """A wheel command sent at ``t``: queued for :meth:`due`, delayed or lost."""
 
+        self._mode = mode
+        for i, f in self._active(("can_bus_off",), t, mode):
+            self._hit(i, f, t)
+            raise DriverError(BUS_OFF_MESSAGE)
         delay = 0.0
         for i, f in self._active(("command_loss", "command_delay"), t, mode):
             if f.kind == "command_loss":
@@ -403,9 +550,16 @@ class FaultInjector:
     def due(self, t: float) -> tuple[float, BodyVelocity] | None:
         """The newest command that has reached the drives by ``t`` (its arrival time), if any."""
 
+        if self._active(("can_bus_off",), t, self._mode):
+            # nothing reaches the drives, not even a stop: they hold the last set point
+            # until their own watchdog zeroes it
+            self._queue.clear()
+            return self._delivered
         out = None
         while self._queue and self._queue[0][0] <= t + 1e-12:
             out = self._queue.popleft()
+        if out is not None:
+            self._delivered = out
         return out
 
     def clear_commands(self) -> None:

@@ -183,9 +183,10 @@ def test_every_kind_draws_a_valid_fault_deterministically():
     for kind in KINDS:
         assert draw_fault(kind, 5) == draw_fault(kind, 5)
         assert draw_fault(kind, 5).kind == kind
-    specs = plan_fault_trials("m.yaml", 26, ["night"], ["pid"], 0, list(KINDS))
-    assert [s.fault.kind for s in specs[:13]] == list(KINDS)
-    assert [s.fault.kind for s in specs[13:]] == list(KINDS)
+    n = len(KINDS)
+    specs = plan_fault_trials("m.yaml", 2 * n, ["night"], ["pid"], 0, list(KINDS))
+    assert [s.fault.kind for s in specs[:n]] == list(KINDS)
+    assert [s.fault.kind for s in specs[n:]] == list(KINDS)
 
 
 def test_fault_report_counts_survivals_and_what_was_not():
