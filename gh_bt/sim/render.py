@@ -164,6 +164,9 @@ class DepthRenderer(Vegetation, StereoEffects):
             k_inv = np.linalg.inv(self._camera_matrix())
             lin = np.asarray(self._mount_r, dtype=np.float64) @ k_inv
             self._ray_coeffs = [(np.float32(a), np.float32(b), np.float32(c)) for a, b, c in lin]
+        self._ray_table = (
+            None if self._ray_coeffs is None else np.array(self._ray_coeffs, dtype=np.float32)
+        )
         self._fl_xy: tuple[np.ndarray, np.ndarray] | None = None
         if camera.intrinsics.has_distortion:  # rays are not a homography of the pixels
             self._fl_xy = plane_points(self._t_floor_leaf)
@@ -264,7 +267,20 @@ class DepthRenderer(Vegetation, StereoEffects):
                 return None
             zf = z.reshape(-1)
             idx, pipe, leaf_idx, leaf_pipe = pipes
-            if idx.size:
+            if idx.size and self._ray_table is not None:
+                w = self.world
+                f32 = np.float32
+                dzc, r = f32(view.oz - w.pipe_height_m), f32(w.pipe_radius_m)
+                fpp = np.array(
+                    [view.c, view.s, dzc, dzc * dzc - r * r, f32(-view.ox),
+                     f32(w.rail_length_m - view.ox)],
+                    dtype=np.float32,
+                )  # fmt: skip
+                dyc = (np.float32(view.oy) - self._pipe_y).astype(np.float32)
+                render_kernel.loops().pipe_hits(
+                    zf, idx, pipe, wd, self._ray_table, dyc, fpp
+                )  # fmt: skip
+            elif idx.size:
                 self._pipes(view, zf, idx, pipe)
             if leaf_idx.size:
                 self._rail_leaves(view, zf, leaf_idx, leaf_pipe)

@@ -104,6 +104,22 @@ def _minimum(a: Any, b: Any) -> Any:
 
 
 @_helper
+def _maximum(a: Any, b: Any) -> Any:
+    """np.maximum: NaN where either is NaN."""
+
+    if a != a or b != b:
+        return a + b
+    return a if a >= b else b
+
+
+@_helper
+def _minimum_nan_max0(x: Any) -> Any:
+    """np.maximum(x, 0): NaN stays NaN."""
+
+    return x if (x != x or x >= np.float32(0.0)) else np.float32(0.0)
+
+
+@_helper
 def _trunc_i32(x: Any) -> Any:
     """float32 -> int32 toward zero as numpy's unsafe cast on x86 (INT_MIN when out of range)."""
 
@@ -348,3 +364,58 @@ def sensor_image(
             right = right if right != right else (k_u if bigger else right)
         for u in range(w):
             outr[u] = np.uint16(np.rint(val[u])) if ok[u] else np.uint16(0)
+
+
+@_loop
+def pipe_hits(
+    zf: Any, idx: Any, pipe: Any, width: int, ray_coeffs: Any, dyc_table: Any, fparams: Any
+) -> None:  # fmt: skip
+    """The pipes on their candidate pixels (``DepthRenderer._pipes``): each pixel's ray (linear
+    in its column and row, ``ray_coeffs`` (3, 3) float32) against its pipe's cylinder and the
+    slab 0 <= x <= rail length; ``zf`` (flat depth) keeps the nearer of its depth and the hit.
+
+    ``dyc_table``: oy - pipe y per pipe (float32); ``fparams``: c, s, oz - pipe height,
+    (oz - pipe height)^2 - r^2, -ox, rail length - ox (float32).
+    """
+
+    c, s, dzc, cc0, mox, lox = (
+        fparams[0], fparams[1], fparams[2], fparams[3], fparams[4], fparams[5],
+    )  # fmt: skip
+    one, zero = np.float32(1.0), np.float32(0.0)
+    for i in range(idx.size):
+        k = idx[i]
+        row = k // width
+        u = np.float32(k - row * width)
+        vv = np.float32(row)
+        rx = u * ray_coeffs[0, 0]
+        rx = rx + vv * ray_coeffs[0, 1]
+        rx = rx + ray_coeffs[0, 2]
+        ry = u * ray_coeffs[1, 0]
+        ry = ry + vv * ray_coeffs[1, 1]
+        ry = ry + ray_coeffs[1, 2]
+        dz = u * ray_coeffs[2, 0]
+        dz = dz + vv * ray_coeffs[2, 1]
+        dz = dz + ray_coeffs[2, 2]
+        dx = c * rx
+        dx = dx - s * ry
+        dy = s * rx
+        dy = dy + c * ry
+        dyc = dyc_table[pipe[i]]
+        a = dy * dy
+        a = a + dz * dz
+        bb = dyc * dy
+        bb = bb + dzc * dz
+        cc = dyc * dyc
+        cc = cc + cc0
+        disc = bb * bb
+        disc = disc - a * cc
+        ok = disc >= zero
+        sq = np.sqrt(_minimum_nan_max0(disc))
+        ivx = one / dx
+        tx0 = mox * ivx
+        tx1 = lox * ivx
+        nb = -bb
+        t_in = _maximum((nb - sq) / a, _minimum(tx0, tx1))
+        t_out = _minimum((nb + sq) / a, _maximum(tx0, tx1))
+        if ok and t_in <= t_out and t_in > zero:
+            zf[k] = _minimum(zf[k], t_in)
