@@ -116,7 +116,8 @@ def run_trials(
     trial_fn: Callable[[TrialSpec], TrialResult] = run_trial,
     backend: Backend | None = None,
 ) -> list[TrialResult]:
-    """Run every trial, ``jobs`` at a time (default: all cores); results in the order of ``specs``.
+    """Run every trial, ``jobs`` at a time (default: all cores, or the backend's ``workers``);
+    results in the order of ``specs``.
 
     ``trial_fn`` must be a module-level function (it is sent to the worker processes).
     ``progress(done, total, result)`` is called in this process as each trial finishes. A trial
@@ -128,7 +129,9 @@ def run_trials(
     same retries and errors.
     """
 
-    jobs = default_jobs() if jobs is None else max(1, int(jobs))
+    if jobs is None:
+        jobs = getattr(backend, "workers", 0) or default_jobs()
+    jobs = max(1, int(jobs))
     total = len(specs)
     out: list[TrialResult | None] = [None] * total
     items = [(i, s, trial_fn) for i, s in enumerate(specs)]

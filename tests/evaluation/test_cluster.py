@@ -136,9 +136,8 @@ def test_a_ray_worker_killed_mid_trial_is_retried_once_then_an_error(
     before = _descendants()
     with RayCluster(cpus=2) as cluster:
         assert cluster.workers == 2
-        out = run_trials(
+        out = run_trials(  # jobs: the cluster's workers
             specs,
-            cluster.workers,
             progress=lambda d, n, r: done.append(d),
             trial_fn=killed_trial,
             backend=cluster,
