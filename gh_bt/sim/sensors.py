@@ -76,31 +76,57 @@ def lidar_hit_m(
     """
 
     ox, oy = pose.to_world(mount_x, mount_y)
-    heading = pose.yaw + yaw
+    return _beam_hit(_Scene.of(world), ox, oy, mount_z, pose.yaw + yaw)
+
+
+@dataclass(frozen=True)
+class _Scene:
+    """The world's numbers a LiDAR beam needs, read once for the beam's three rays."""
+
+    wall_x: float
+    wall_height: float
+    canopy_height: float
+    edge_x: float
+    side_sign: float
+    pitch: float
+    rails: int
+    offset: float
+
+    @staticmethod
+    def of(world: World) -> _Scene:
+        return _Scene(
+            world.wall_x_m, world.wall_height_m, world.canopy_height_m, world.edge_x_m,
+            world.side_sign, world.rail_pitch_m, world.rails, world.canopy_offset_m,
+        )  # fmt: skip
+
+
+def _beam_hit(w: _Scene, ox: float, oy: float, mount_z: float, heading: float) -> float:
+    """:func:`lidar_hit_m` of a ray from (ox, oy, mount_z) (world) along ``heading``."""
+
     dx, dy = math.cos(heading), math.sin(heading)
     best = math.inf
-    if dx > 1e-12 and mount_z <= world.wall_height_m:
-        t = (world.wall_x_m - ox) / dx
+    if dx > 1e-12 and mount_z <= w.wall_height:
+        t = (w.wall_x - ox) / dx
         if t > 0:
             best = t
-    if mount_z > world.canopy_height_m:
+    if mount_z > w.canopy_height:
         return best
     # the canopy region: edge_x <= x <= wall_x and lateral offset from the nearest rail >= off
     if abs(dx) > 1e-12:
-        ta, tb = (world.edge_x_m - ox) / dx, (world.wall_x_m - ox) / dx
+        ta, tb = (w.edge_x - ox) / dx, (w.wall_x - ox) / dx
         t_lo, t_hi = max(min(ta, tb), 0.0), max(ta, tb)
-    elif world.edge_x_m <= ox <= world.wall_x_m:
+    elif w.edge_x <= ox <= w.wall_x:
         t_lo, t_hi = 0.0, math.inf
     else:
         return best
     if t_lo >= min(t_hi, best):
         return best
-    s = world.side_sign
+    s = w.side_sign
     yr = (oy + t_lo * dy) * s
     dyr = dy * s
-    k = min(max(round(yr / world.rail_pitch_m), 0), world.rails - 1)
-    dd = yr - k * world.rail_pitch_m
-    off = world.canopy_offset_m
+    k = min(max(round(yr / w.pitch), 0), w.rails - 1)
+    dd = yr - k * w.pitch
+    off = w.offset
     if abs(dd) >= off:
         t_e = t_lo
     elif abs(dyr) > 1e-12:
@@ -150,9 +176,13 @@ class LidarModel:
         """A raw reading (cm) for the robot at ``pose``; mount = (x, y, z, yaw) robot frame."""
 
         mx, my, mz, myaw = mount
-        d = min(
-            lidar_hit_m(world, pose, mx, my, mz, myaw + a)
-            for a in (-self.half_beam, 0.0, self.half_beam)
+        scene = _Scene.of(world)
+        ox, oy = pose.to_world(mx, my)
+        half = self.half_beam
+        d = min(  # the beam's two edges and its centre
+            _beam_hit(scene, ox, oy, mz, pose.yaw + (myaw - half)),
+            _beam_hit(scene, ox, oy, mz, pose.yaw + (myaw + 0.0)),
+            _beam_hit(scene, ox, oy, mz, pose.yaw + (myaw + half)),
         )
         noise = float(rng.standard_normal())
         if not math.isfinite(d) or d > TF03_MAX_RANGE_M or d < TF03_MIN_RANGE_M:
