@@ -2,10 +2,12 @@
 
 Run: ``python benchmarks/bench_render.py [--frames 200] [--condition all|night|day]``
 
-Compared in the same run against a baseline: a straightforward full-image float64 ray caster
-of the same scene's main surfaces (floor, every pipe, end wall, plain canopy faces; no
-texture, no noise), i.e. what the scene costs without the renderer's blocking, culling and
-float32 work. Prints the machine, the load average (other jobs on a shared machine slow every
+Compared in the same run against baselines: the renderer's numpy path (``kernel=False``,
+the reference the compiled loops of ``gh_bt.sim.render_kernel`` reproduce to the bit), one
+full-frame pass (``np.multiply(frame, 0.001, dtype=np.float32)`` of each rendered frame), and
+a straightforward full-image float64 ray caster of the same scene's main surfaces (floor,
+every pipe, end wall, plain canopy faces; no texture, no noise), i.e. what the scene costs
+without the renderer's blocking, culling and float32 work. Prints the machine, the load average (other jobs on a shared machine slow every
 figure down), wall-clock and on-CPU times, and the ratios. On-CPU time is the process's
 (``time.process_time``: every thread, in case OpenCV uses more than one), which other jobs on
 the machine disturb much less than the wall clock. By default both conditions (night, day)
@@ -127,12 +129,14 @@ def main() -> int:
     description = RobotDescription.load("thesis")
     world = World()
     renderer = DepthRenderer(world, description.camera)
+    reference = DepthRenderer(world, description.camera, kernel=False)
     naive = NaiveRenderer(world, renderer)
     items = poses(world, args.frames, args.seed)
     rng = np.random.default_rng(args.seed)
     for p in items[:5]:  # warm up caches and allocator
         for cond in conditions:
             renderer.render(p, cond, rng)
+            reference.render(p, cond, rng)
         naive.render(p)
 
     rows = []
@@ -140,6 +144,14 @@ def main() -> int:
         rows.append((f"render ({cond}, noise + dropout)", timed(
             lambda p, c=cond: renderer.render(p, c, rng), items)))  # fmt: skip
     rows.append(("render_clean (geometry only)", timed(renderer.render_clean, items)))
+    ref_rows = [
+        (f"numpy path ({cond})", timed(lambda p, c=cond: reference.render(p, c, rng), items))
+        for cond in conditions
+    ]
+    frame = renderer.render(items[0], conditions[0], rng)
+    one_pass = timed(lambda p: np.multiply(frame, 0.001, dtype=np.float32), items)
+    rows += ref_rows
+    rows.append(("one full-frame pass (uint16 -> float32)", one_pass))
     base = timed(naive.render, items[: max(20, args.frames // 4)])
     rows.append(("baseline: naive full-image float64", base))
     k = description.camera.intrinsics
@@ -160,6 +172,13 @@ def main() -> int:
         print(
             f"speed-up of render ({cond}) over the baseline (median): "
             f"wall {ratio:.2f}x, cpu {cratio:.2f}x"
+        )
+    for (_name, full), (_n, ref), cond in zip(rows, ref_rows, conditions, strict=False):
+        print(
+            f"render ({cond}): {summary(ref[1])[0] / summary(full[1])[0]:.2f}x faster than the "
+            f"numpy path, {summary(full[1])[0] / summary(one_pass[1])[0]:.1f} full-frame passes "
+            f"(cpu medians; target <= 10 passes; wall: "
+            f"{summary(full[0])[0] / summary(one_pass[0])[0]:.1f})"
         )
     for (_name, full), cond in zip(rows, conditions, strict=False):
         verdict = "met" if summary(full[0])[0] <= 20.0 else "NOT met"
