@@ -44,12 +44,15 @@ import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import yaml
 
 from gh_bt.config import Section
 from gh_bt.errors import ConfigError, InputError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 DISTORTION_MODELS = (
     "none",
@@ -65,20 +68,40 @@ _RS_BROWN = ("modified_brown_conrady", "inverse_brown_conrady")
 _FIXED_POINT_STEPS = 50  # librealsense takes 10; more only tightens the same fixed point
 
 #: Optical frame (x right, y down, z forward) to a level forward camera in the robot frame.
-R_ROBOT_FROM_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+_R_ROBOT_FROM_OPTICAL = ((0.0, 0.0, 1.0), (-1.0, 0.0, 0.0), (0.0, -1.0, 0.0))
+
+
+def __getattr__(name: str) -> Any:
+    """``R_ROBOT_FROM_OPTICAL`` (a numpy array) made at first use: loading camera and robot
+    files (``gh-bt validate``) does not import numpy."""
+
+    if name == "R_ROBOT_FROM_OPTICAL":
+        import numpy as np
+
+        value = np.array(_R_ROBOT_FROM_OPTICAL)
+        value.setflags(write=False)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def rot_x(a: float) -> np.ndarray:
+    import numpy as np
+
     c, s = math.cos(a), math.sin(a)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def rot_y(a: float) -> np.ndarray:
+    import numpy as np
+
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
 def rot_z(a: float) -> np.ndarray:
+    import numpy as np
+
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
@@ -88,6 +111,8 @@ def distort(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Normalised image coordinates of rays ``(x, y) = (X/Z, Y/Z)`` after the lens distortion
     of ``model`` (librealsense's ``rs2_project_point_to_pixel`` before fx, fy, ppx, ppy)."""
+
+    import numpy as np
 
     x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
     if model == "none" or not any(coeffs):
@@ -126,6 +151,8 @@ def undistort(
     Points the iteration cannot invert (far outside the field the coefficients were fitted on)
     get NaN rays rather than wrong ones.
     """
+
+    import numpy as np
 
     xd, yd = np.asarray(xd, dtype=np.float64), np.asarray(yd, dtype=np.float64)
     if model == "none" or not any(coeffs):
@@ -205,12 +232,16 @@ class Mount:
     def rotation(self) -> np.ndarray:
         """Rotation from the optical frame to the robot frame (3x3, read-only; computed once)."""
 
-        r = rot_z(self.yaw) @ rot_y(self.pitch) @ rot_x(self.roll) @ R_ROBOT_FROM_OPTICAL
+        import numpy as np
+
+        r = rot_z(self.yaw) @ rot_y(self.pitch) @ rot_x(self.roll) @ np.array(_R_ROBOT_FROM_OPTICAL)
         r.setflags(write=False)
         return r
 
     @property
     def translation(self) -> np.ndarray:
+        import numpy as np
+
         return np.array([self.x, self.y, self.z])
 
 
@@ -238,6 +269,8 @@ class CameraModel:
         with the model's deprojection (:func:`undistort`).
         """
 
+        import numpy as np
+
         k = self.intrinsics
         u, v = np.meshgrid(
             np.arange(k.width, dtype=np.float64), np.arange(k.height, dtype=np.float64)
@@ -255,6 +288,8 @@ class CameraModel:
         A pixel with depth z (m) sees the robot-frame point ``mount.translation + z * ray``.
         """
 
+        import numpy as np
+
         r = self.mount.rotation.astype(np.float32)
         return self.optical_rays @ r.T
 
@@ -263,6 +298,8 @@ class CameraModel:
 
         Invalid pixels (0) give NaN points.
         """
+
+        import numpy as np
 
         z = depth.astype(np.float32) * np.float32(self.depth_scale)
         z[depth == 0] = np.nan
@@ -274,6 +311,8 @@ class CameraModel:
 
         Points behind the camera get z <= 0; callers must mask them.
         """
+
+        import numpy as np
 
         k = self.intrinsics
         p = (

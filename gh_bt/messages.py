@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from gh_bt.camera import CameraModel
+
+if TYPE_CHECKING:
+    import numpy as np
 
 
 class WheelSet(enum.Enum):

@@ -23,16 +23,17 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gh_bt.control import gains as gains_mod
 from gh_bt.control.bangbang import BangBang, default_slow_zone
 from gh_bt.control.pid import PID, PIDGains
 from gh_bt.description import RobotDescription
 from gh_bt.errors import ConfigError, Location, MissionError
-from gh_bt.estimation.error_filter import ErrorFilter, boundary_filter, cx_filter, vx_filter
-from gh_bt.estimation.sensitivity import cx_gain_px_per_m, vx_gain_px_per_rad
 from gh_bt.messages import Correction
+
+if TYPE_CHECKING:  # the filters (numpy, filterpy) are imported when a law is built
+    from gh_bt.estimation.error_filter import ErrorFilter
 
 __all__ = [
     "BangBangLaw",
@@ -250,6 +251,8 @@ class LawSpec:
 def error_gain(correction: Correction, desc: RobotDescription) -> float:
     """Error units per metre (Y), per radian (yaw) or per metre (X) of robot motion."""
 
+    from gh_bt.estimation.sensitivity import cx_gain_px_per_m, vx_gain_px_per_rad
+
     if correction is Correction.Y:
         return cx_gain_px_per_m(desc.camera)
     if correction is Correction.YAW:
@@ -269,6 +272,8 @@ def make_law(spec: LawSpec, desc: RobotDescription, gains: Any) -> Law:
                 spec.speed, dead, error_gain(spec.correction, desc), spec.threshold
             )
         return BangBangLaw(BangBang(spec.speed, spec.threshold, slow, spec.slow_factor))
+    from gh_bt.estimation.error_filter import boundary_filter, cx_filter, vx_filter
+
     if spec.correction is Correction.Y:
         kf = cx_filter(desc.camera, desc)
     elif spec.correction is Correction.YAW:

@@ -14,7 +14,6 @@ from gh_bt.behaviours.corrections.base import CorrectionAction, common_params
 from gh_bt.behaviours.events import AlignedY
 from gh_bt.behaviours.schema import metres, pixels, register, speed
 from gh_bt.control.laws import error_gain
-from gh_bt.estimation.sensitivity import cx_error_px
 from gh_bt.messages import Correction, RailMeasurement
 
 __all__ = ["AlignY", "entry_offset_m", "square_cx_offset_px"]
@@ -120,5 +119,7 @@ def square_cx_offset_px(camera: Any) -> float:
     through ``camera`` (:func:`gh_bt.estimation.sensitivity.cx_error_px` at offset 0): about 0
     for a camera mounted on the centreline looking straight ahead (width / 2 - ppx); a
     calibrated mount's yaw or lateral offset moves it."""
+
+    from gh_bt.estimation.sensitivity import cx_error_px  # numpy: imported when a run starts
 
     return cx_error_px(camera, 0.0)

@@ -9,7 +9,6 @@ from gh_bt.behaviours.base import MissionContext
 from gh_bt.behaviours.corrections.base import CorrectionAction, common_params
 from gh_bt.behaviours.events import AlignedYaw
 from gh_bt.behaviours.schema import DEG, Param, pixels, register
-from gh_bt.estimation.sensitivity import vx_error_px
 from gh_bt.messages import Correction, RailMeasurement
 
 __all__ = ["AlignYaw", "square_vx_offset_px"]
@@ -87,5 +86,7 @@ def square_vx_offset_px(camera: Any) -> float:
     at the image column of the robot's forward direction. About 0 for a camera looking straight
     ahead (width / 2 - ppx); ``fx tan(yaw) / cos(pitch)`` for a mount turned by ``yaw`` (a
     calibrated camera), so align_yaw squares the robot, not the camera."""
+
+    from gh_bt.estimation.sensitivity import vx_error_px  # numpy: imported when a run starts
 
     return vx_error_px(camera, 0.0)
