@@ -9,7 +9,9 @@ the simulated robot, and watches the run with a :class:`~gh_bt.executive.observe
 
 * per tick, the wall time from the previous tick's end to this one's (one loop period: the
   executive's step and the simulator's physics and rendering between two ticks; on a robot the
-  period is fixed, in the simulator it is what a tick costs);
+  period is fixed, in the simulator it is what a tick costs), and the CPU time the run's
+  thread spent in it (``time.thread_time``: on a shared machine the wall time also measures
+  the other jobs, the CPU time does not);
 * at the end of every rail, the process's resident memory (RSS, from ``/proc/self/statm``) and
   the Python heap's allocated blocks.
 
@@ -47,6 +49,8 @@ EARLY_RAIL = 20
 #: how many rails ending at each mark the tick statistics pool
 WINDOW_RAILS = 10
 RSS_TOLERANCE = 0.10
+#: the run's time limit per rail (s, robot clock): the mission's own limit is for one mission
+DAY_S_PER_RAIL = 600.0
 
 
 def rss_bytes() -> int:
@@ -75,25 +79,32 @@ class DayObserver(TickObserver):
         self.rows: list[dict[str, Any]] = []
         # arrays, not lists of floats: the observer's own samples must not show as heap growth
         self.periods: dict[int, array.array[float]] = {}
+        self.cpu: dict[int, array.array[float]] = {}
         self._current: array.array[float] = array.array("d")
+        self._current_cpu: array.array[float] = array.array("d")
         self._last: float | None = None
+        self._last_cpu = 0.0
 
     def on_start(self, ex: Any) -> None:
         self._last = self._t0 = time.perf_counter()
+        self._last_cpu = time.thread_time()
 
     def on_tick(self, ex: Any, tick: Any) -> None:
-        now = time.perf_counter()
+        now, cpu = time.perf_counter(), time.thread_time()
         if self._last is not None:
             self._current.append(now - self._last)
-        self._last = now
+            self._current_cpu.append(cpu - self._last_cpu)
+        self._last, self._last_cpu = now, cpu
 
     def on_event(self, ex: Any, event: Any) -> None:
         if not isinstance(event, RailDone | RailFailed):
             return
         rail = event.rail
         periods, self._current = self._current, array.array("d")
+        cpu, self._current_cpu = self._current_cpu, array.array("d")
         if rail in self.keep:
             self.periods[rail] = periods
+            self.cpu[rail] = cpu
         self.rows.append(
             {
                 "rail": rail + 1,
@@ -102,6 +113,8 @@ class DayObserver(TickObserver):
                 "ticks": len(periods),
                 "tick_median_ms": round(1e3 * statistics.median(periods), 3) if periods else None,
                 "tick_p99_ms": round(1e3 * percentile(periods, 0.99), 3) if periods else None,
+                "cpu_median_ms": round(1e3 * statistics.median(cpu), 3) if cpu else None,
+                "cpu_p99_ms": round(1e3 * percentile(cpu, 0.99), 3) if cpu else None,
                 "rss_mb": round(rss_bytes() / 2**20, 2),
                 "heap_blocks": sys.getallocatedblocks(),
                 "wall_s": round(time.perf_counter() - self._t0, 1),
@@ -117,6 +130,7 @@ def window_stats(obs: DayObserver, last_rail: int, first_rail: int = 0) -> dict[
 
     rails = range(max(first_rail, last_rail - WINDOW_RAILS), last_rail)
     periods = [p for r in rails for p in obs.periods.get(r, [])]
+    cpu = [p for r in rails for p in obs.cpu.get(r, [])]
     if not periods:
         return {"rails": None, "ticks": 0, "median_ms": None, "p99_ms": None}
     return {
@@ -124,6 +138,8 @@ def window_stats(obs: DayObserver, last_rail: int, first_rail: int = 0) -> dict[
         "ticks": len(periods),
         "median_ms": round(1e3 * statistics.median(periods), 3),
         "p99_ms": round(1e3 * percentile(periods, 0.99), 3),
+        "cpu_median_ms": round(1e3 * statistics.median(cpu), 3),
+        "cpu_p99_ms": round(1e3 * percentile(cpu, 0.99), 3),
     }
 
 
@@ -247,7 +263,8 @@ def run(args: argparse.Namespace) -> int:
             run_info={"condition": args.condition, "seed": args.seed, "world": "layout"},
         )
         wall0 = time.perf_counter()
-        summary = ex.run()
+        # a day is longer than a mission's time limit (the tree still limits each rail)
+        summary = ex.run(max(mission.params.time_limit_s, DAY_S_PER_RAIL * rails))
         wall = time.perf_counter() - wall0
         robot.close()
     rows = {r["rail"]: r for r in obs.rows}
@@ -309,7 +326,8 @@ def run(args: argparse.Namespace) -> int:
             w = doc[name]
             print(
                 f"tick time, rails {w['rails']}: median {w['median_ms']} ms, "
-                f"99th percentile {w['p99_ms']} ms ({w['ticks']} ticks)"
+                f"99th percentile {w['p99_ms']} ms; CPU median {w.get('cpu_median_ms')} ms, "
+                f"99th percentile {w.get('cpu_p99_ms')} ms ({w['ticks']} ticks)"
             )
         print(f"summary: {doc['summary_rails']} rail records, complete: {doc['summary_complete']}")
         if args.log:
