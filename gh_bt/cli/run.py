@@ -243,7 +243,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             observers=RunTruth.of(robot, path=bool(args.plot))
             + _observers(recorder)
             + _ros2_observers(args, robot),
-            perception=_timed_perception(recorder, robot),
+            perception=_timed_perception(recorder, robot, mission),
             run_info=_run_info(args, mission),
         )
         with _estop_on_sigterm(ex):
@@ -306,15 +306,16 @@ def _ros2_observers(args: argparse.Namespace, robot: Any) -> list[Any]:
     return [ExecutiveTopics(robot)]
 
 
-def _timed_perception(recorder: Any, robot: Any) -> Any:
-    """The executive's default perception, timed for the recorded ``latency_ms``."""
+def _timed_perception(recorder: Any, robot: Any, mission: Any) -> Any:
+    """The executive's default perception (on the mission's rail), timed for the recorded
+    ``latency_ms``."""
 
     if recorder is None:
         return None
     from gh_bt.perception.rail_perception import RailPerception
     from gh_bt.recording.recorder import TimedPerception
 
-    return TimedPerception(RailPerception(robot.camera))
+    return TimedPerception(RailPerception(robot.camera, geometry=mission.layout.rail_geometry))
 
 
 def format_summary(s: Any) -> str:

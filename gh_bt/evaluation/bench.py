@@ -423,7 +423,11 @@ def _timed_run(mission: Any, recorder: Any) -> tuple[Any, list[float]]:
             mission,
             robot,
             observers=[*RunTruth.of(robot), *([rec] if rec else [])],
-            perception=TimedPerception(RailPerception(robot.camera)) if rec else None,
+            perception=(
+                TimedPerception(RailPerception(robot.camera, geometry=mission.layout.rail_geometry))
+                if rec
+                else None
+            ),
         )
         steps: list[float] = []
         step = ex.step
