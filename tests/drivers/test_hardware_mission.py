@@ -56,6 +56,7 @@ def test_thesis_mission_drives_fake_hardware_from_a_recording(tmp_path):
         f"""robot: thesis
 can: {{interface: virtual, channel: {channel}}}
 drives:
+  heartbeat_timeout_s: 1.5  # the fakes share this process with perception's start-up
   outer: {{fl: {{node: 1}}, fr: {{node: 2, invert: true}}, rl: {{node: 3}}, rr: {{node: 4, invert: true}}}}
   inner: {{fl: {{node: 5}}, fr: {{node: 6, invert: true}}, rl: {{node: 7}}, rr: {{node: 8, invert: true}}}}
 lidar: {{port: {lidar.path}}}
