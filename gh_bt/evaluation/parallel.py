@@ -251,14 +251,28 @@ class _Pool:
         )
         self.processes: list[Any] = []
 
-    def submit(self, items: Sequence[_Item]) -> dict[Future[tuple[int, Any]], int]:
-        """Send ``items`` to the workers; returns each future with its trial's index."""
+    def submit(
+        self, items: Sequence[_Item]
+    ) -> tuple[dict[Future[tuple[int, Any]], int], list[int], BaseException | None]:
+        """Send ``items`` to the workers; returns each future with its trial's index, and,
+        when the pool broke while they were being sent (a worker that died at once), the
+        indices of those not sent and the pool's error."""
 
+        futures: dict[Future[tuple[int, Any]], int] = {}
+        unsent: list[int] = []
+        broken: BaseException | None = None
         with _signals_held():  # a fork context starts every worker at the first submit
-            futures = {self.executor.submit(_pool_worker, item): item[0] for item in items}
+            for item in items:
+                if broken is None:
+                    try:
+                        futures[self.executor.submit(_pool_worker, item)] = item[0]
+                        continue
+                    except BrokenExecutor as exc:
+                        broken = exc
+                unsent.append(item[0])
             # Python < 3.14 has no public way to end an executor's workers: kept for stop()
             self.processes = list((getattr(self.executor, "_processes", None) or {}).values())
-        return futures
+        return futures, unsent, broken
 
     def close(self) -> None:
         """A normal shutdown (:meth:`~concurrent.futures.Executor.shutdown` with ``wait``);
@@ -329,9 +343,7 @@ def _run_round(
     (None when every trial ended)."""
 
     specs = {i: spec for i, spec, _ in items}
-    futures = pool.submit(items)
-    lost: list[int] = []
-    broken: BaseException | None = None
+    futures, lost, broken = pool.submit(items)  # lost: not sent, the pool broke first
     for fut in as_completed(futures):
         i = futures[fut]
         exc = fut.exception()
