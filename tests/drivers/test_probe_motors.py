@@ -10,6 +10,7 @@ import pytest
 
 from gh_bt.cli import main
 from gh_bt.drivers.cia402 import fault_meaning, state_name
+from tests.drivers.conftest import eventually
 from tests.drivers.drive_emulator import DriveEmulator
 
 
@@ -50,7 +51,8 @@ def bus():
         2: DriveEmulator(net, 2, mains_on=False),  # 0x0260
         3: DriveEmulator(net, 3, fault_at_boot=0x2310, mains_on=False),  # 0x0228
     }
-    for d in drives.values():
+    for d in drives.values():  # booted: past NOT READY TO SWITCH ON (the emulator's first tick)
+        assert eventually(lambda d=d: d.state != "NOT READY TO SWITCH ON", timeout=5.0)
         d.close()  # stop the ticking; SDO answers go on (the node stays on the bus)
     yield channel, drives
     net.disconnect()
