@@ -13,7 +13,9 @@ from gh_bt.camera import CameraModel, Intrinsics, Mount
 from gh_bt.description import RobotDescription
 from gh_bt.sim import DepthRenderer, Pose2D, World, render_kernel
 
-pytestmark = pytest.mark.skipif(not render_kernel.AVAILABLE, reason="numba is not installed")
+pytestmark = pytest.mark.skipif(
+    not render_kernel.AVAILABLE, reason="numba is not installed, or GH_BT_NO_KERNEL=1 is set"
+)
 
 POSES = [
     Pose2D.from_degrees(-1.5, 0.05, 2.0),  # lining up in the aisle
