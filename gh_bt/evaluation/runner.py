@@ -148,20 +148,14 @@ def site_mission(mission: Any, geometry: Any, source: str = "survey") -> Any:
 SURVEY_FRAMES = 10
 
 
-def survey_site(mission: Any, spec: TrialSpec, model: TrialModel | None = None) -> Any:
-    """Survey trial ``spec``'s site the way a technician commissions the robot in a new
-    greenhouse: a simulated robot with the trial's mount error (its camera not yet calibrated)
-    stands 1.5 m before rail 0, square to it (rails shorter than
-    :data:`CALIBRATION_MIN_RAIL_M` lengthened: a technician picks a long straight rail), and
-    :func:`gh_bt.perception.survey.survey` measures :data:`SURVEY_FRAMES` of its frames;
-    returns the
-    :class:`~gh_bt.perception.survey.SurveyResult`."""
+def _commissioning_robot(mission: Any, spec: TrialSpec, model: TrialModel | None) -> Any:
+    """The simulated robot of trial ``spec``'s commissioning (survey, camera calibration): the
+    trial's robot with its as-built mount error, ``model``'s changes and its site, on the
+    calibration's simulator seed, at the simulator's start (1.5 m before rail 0, square to
+    it), rails shorter than :data:`CALIBRATION_MIN_RAIL_M` lengthened (a technician picks a
+    long straight rail)."""
 
-    from gh_bt.errors import DriverError
-    from gh_bt.perception.capture import capture_frames
-    from gh_bt.perception.survey import survey
-
-    robot = make_robot(
+    return make_robot(
         mission,
         spec.condition,
         spec.calibration_seed,
@@ -171,6 +165,20 @@ def survey_site(mission: Any, spec: TrialSpec, model: TrialModel | None = None) 
         min_rail_length_m=CALIBRATION_MIN_RAIL_M,
         site=spec.site,
     )
+
+
+def survey_site(mission: Any, spec: TrialSpec, model: TrialModel | None = None) -> Any:
+    """Survey trial ``spec``'s site the way a technician commissions the robot in a new
+    greenhouse: the commissioning robot (:func:`_commissioning_robot`, its camera not yet
+    calibrated) stands 1.5 m before rail 0, square to it, and
+    :func:`gh_bt.perception.survey.survey` measures :data:`SURVEY_FRAMES` of its frames;
+    returns the :class:`~gh_bt.perception.survey.SurveyResult`."""
+
+    from gh_bt.errors import DriverError
+    from gh_bt.perception.capture import capture_frames
+    from gh_bt.perception.survey import survey
+
+    robot = _commissioning_robot(mission, spec, model)
     try:
         frames = capture_frames(robot, SURVEY_FRAMES, DriverError)
     finally:
@@ -198,16 +206,7 @@ def commission_camera(mission: Any, spec: TrialSpec, model: TrialModel | None = 
     from gh_bt.perception.extrinsics import calibrate_on_rail
     from gh_bt.perception.rail_perception import RailPerception
 
-    robot = make_robot(
-        mission,
-        spec.condition,
-        spec.calibration_seed,
-        None,
-        model,
-        mount_error=MountError(yaw_deg=spec.mount_yaw_error_deg),
-        min_rail_length_m=CALIBRATION_MIN_RAIL_M,
-        site=spec.site,
-    )
+    robot = _commissioning_robot(mission, spec, model)
     try:
         robot.place_on_rail(0, CALIBRATION_RAIL_X_M)
         perception = RailPerception(robot.camera, geometry=mission.layout.rail_geometry)
