@@ -13,24 +13,10 @@ from gh_bt.evaluation.runner import run_trial
 from gh_bt.evaluation.site_report import format_site_ranges, site_ranges
 from gh_bt.evaluation.trials import plan, random_site
 from gh_bt.geometry import DIAMETER_RANGE_M, GAUGE_RANGE_M, HEIGHT_MAX_M
+from tests.evaluation.test_sim_trials import SHORT_MISSION as SIM_TRIALS_MISSION
 
-SHORT_MISSION = """\
-name: short_site
-layout: {rails: 1, rail_pitch_m: 1.6, rail_length_m: 3.0, next_rail: left}
-params: {controller: pid, speed_x_m_s: 1.0, edge_distance_m: 1.5}
-tree:
-  sequence:
-    children:
-      - align_yaw
-      - align_y
-      - enter_rail: {max_distance_m: 2.5}
-      - set_wheels: {wheels: inner}
-      - traverse_rail
-      - escape_rail
-      - set_wheels: {wheels: outer}
-      - approach_edge
-      - align_yaw
-"""
+#: the one-rail mission of the simulator trials, driven by the PID
+SHORT_MISSION = SIM_TRIALS_MISSION.replace("controller: bangbang", "controller: pid")
 
 
 def test_random_sites_cover_the_ranges_and_depend_only_on_seed_and_index() -> None:
