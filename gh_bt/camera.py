@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cache, cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -71,17 +71,23 @@ _FIXED_POINT_STEPS = 50  # librealsense takes 10; more only tightens the same fi
 _R_ROBOT_FROM_OPTICAL = ((0.0, 0.0, 1.0), (-1.0, 0.0, 0.0), (0.0, -1.0, 0.0))
 
 
+@cache
+def _robot_from_optical() -> np.ndarray:
+    """:data:`_R_ROBOT_FROM_OPTICAL` as a read-only numpy array, made at first use: loading
+    camera and robot files (``gh-bt validate``) does not import numpy."""
+
+    import numpy as np
+
+    value = np.array(_R_ROBOT_FROM_OPTICAL)
+    value.setflags(write=False)
+    return value
+
+
 def __getattr__(name: str) -> Any:
-    """``R_ROBOT_FROM_OPTICAL`` (a numpy array) made at first use: loading camera and robot
-    files (``gh-bt validate``) does not import numpy."""
+    """``R_ROBOT_FROM_OPTICAL``: :func:`_robot_from_optical`."""
 
     if name == "R_ROBOT_FROM_OPTICAL":
-        import numpy as np
-
-        value = np.array(_R_ROBOT_FROM_OPTICAL)
-        value.setflags(write=False)
-        globals()[name] = value
-        return value
+        return _robot_from_optical()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -232,9 +238,7 @@ class Mount:
     def rotation(self) -> np.ndarray:
         """Rotation from the optical frame to the robot frame (3x3, read-only; computed once)."""
 
-        import numpy as np
-
-        r = rot_z(self.yaw) @ rot_y(self.pitch) @ rot_x(self.roll) @ np.array(_R_ROBOT_FROM_OPTICAL)
+        r = rot_z(self.yaw) @ rot_y(self.pitch) @ rot_x(self.roll) @ _robot_from_optical()
         r.setflags(write=False)
         return r
 
