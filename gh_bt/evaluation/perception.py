@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gh_bt.camera import CameraModel, Mount
+from gh_bt.geometry import RailGeometry
 from gh_bt.messages import DepthFrame, RailMeasurement
 from gh_bt.perception.params import PerceptionParams
 from gh_bt.sim import DepthRenderer, GroundTruth, Pose2D, World, ground_truth
@@ -129,8 +130,10 @@ def make_samples(
     max_yaw_deg: float = 5.0,
     max_edge_ahead_m: float = 2.0,
     params: PerceptionParams | None = None,
+    geometry: RailGeometry | None = None,
 ) -> list[Sample]:
-    """Render the evaluation frames (deterministic for a seed).
+    """Render the evaluation frames (deterministic for a seed), in worlds on ``geometry``'s
+    rail (:meth:`~gh_bt.sim.World.with_geometry`; None: the thesis's).
 
     Rail frames: lateral offset uniform in +/-max_lateral_m, yaw in +/-max_yaw_deg, the aisle
     edge uniformly between the nearest floor in view and ``max_edge_ahead_m`` ahead of the
@@ -142,7 +145,10 @@ def make_samples(
     base = base_camera or CameraModel()
     p = params or PerceptionParams()
     cams = [mount_camera(base, h, pd) for h, pd in mounts]
-    worlds = [World.from_layout(4, 1.6, 30.0, "left", seed=1000 + i) for i in range(n_worlds)]
+    worlds = [
+        World.from_layout(4, 1.6, 30.0, "left", geometry=geometry, seed=1000 + i)
+        for i in range(n_worlds)
+    ]
     renderers: dict[tuple[int, int], DepthRenderer] = {}
 
     def renderer(wi: int, mi: int) -> DepthRenderer:

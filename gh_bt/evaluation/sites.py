@@ -32,23 +32,18 @@ from gh_bt.camera import CameraModel
 from gh_bt.evaluation.perception import (
     CONDITIONS,
     DEFAULT_MOUNTS,
-    MIN_PIPE_PIXELS,
-    MIN_PIPE_SPAN_M,
     Sample,
     Score,
-    any_pipe_pixels,
+    make_samples,
     mount_camera,
-    nearest_floor_ahead,
-    pipe_pixels,
     score,
 )
 from gh_bt.geometry import THESIS_RAIL_GEOMETRY, RailGeometry
 from gh_bt.messages import DepthFrame, RailMeasurement
 from gh_bt.perception.geometry_check import SURVEY_HINT
-from gh_bt.perception.params import PerceptionParams
 from gh_bt.perception.rail_perception import RailPerception
 from gh_bt.perception.survey import QUANTITIES, SurveyResult, survey
-from gh_bt.sim import DepthRenderer, Pose2D, World, ground_truth
+from gh_bt.sim import DepthRenderer, Pose2D, World
 
 __all__ = [
     "DEFAULT_SITES",
@@ -126,44 +121,7 @@ def site_samples(
     """Perception frames of ``site`` drawn as the perception benchmark draws them
     (:func:`gh_bt.evaluation.perception.make_samples`), on worlds built on the site's rail."""
 
-    rng = np.random.default_rng(seed)
-    base = base_camera or CameraModel()
-    cams = [mount_camera(base, h, pd) for h, pd in mounts]
-    worlds = _worlds(site, n_worlds, 1000)
-    renderers: dict[tuple[int, int], DepthRenderer] = {}
-    samples: list[Sample] = []
-    max_range = PerceptionParams().max_range_m
-    for i in range(n_frames + n_no_rail):
-        mi = i % len(cams)
-        cond = CONDITIONS[(i // len(cams)) % 2]
-        wi = int(rng.integers(n_worlds))
-        world, cam = worlds[wi], cams[mi]
-        near = nearest_floor_ahead(cam)
-        ahead = float(rng.uniform(near + 0.02, 2.0))
-        yaw = math.radians(float(rng.uniform(-5.0, 5.0)))
-        x = world.edge_x_m - (cam.mount.x + ahead) * math.cos(yaw)
-        rail_frame = i < n_frames
-        if rail_frame:
-            k = int(rng.integers(world.rails))
-            y = world.rail_centre_y(k) - float(rng.uniform(-0.15, 0.15)) * math.cos(yaw)
-        else:
-            side = -1.0 if i % 2 else 1.0
-            far_y = world.rail_centre_y(world.rails - 1) if side > 0 else world.rail_centre_y(0)
-            y = far_y + side * float(rng.uniform(2.2, 3.0))
-        pose = Pose2D(x, y, yaw)
-        rend = renderers.setdefault((wi, mi), DepthRenderer(world, cam))
-        depth = rend.render(pose, cond, rng)
-        clean = rend.render_clean(pose)
-        frame = DepthFrame(depth, cam, stamp=float(i), seq=i)
-        if rail_frame:
-            truth = ground_truth(world, pose)
-            pipes = pipe_pixels(world, pose, cam, clean, truth.rail_index, max_range)
-            in_view = all(n >= MIN_PIPE_PIXELS and s >= MIN_PIPE_SPAN_M for n, s in pipes)
-            samples.append(Sample(frame, truth, in_view, True, cond, mi, ahead))
-        else:
-            has = any_pipe_pixels(world, pose, cam, clean)
-            samples.append(Sample(frame, None, False, has, cond, mi, ahead))
-    return samples
+    return make_samples(n_frames, n_no_rail, seed, mounts, base_camera, n_worlds, geometry=site)
 
 
 @dataclass
