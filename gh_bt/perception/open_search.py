@@ -32,7 +32,7 @@ from gh_bt.perception.pair_search import (
     search_grid,
 )
 from gh_bt.perception.params import PerceptionParams
-from gh_bt.perception.rails import PairFit, fit_pair_rays
+from gh_bt.perception.rails import PairFit, fit_pair_rays, pipe_checks
 from gh_bt.perception.windows import PipeWindows
 
 if TYPE_CHECKING:
@@ -297,15 +297,9 @@ def _clip(g: RailGeometry) -> RailGeometry:
 def _check(seen: GeometryFit, p: PerceptionParams) -> str:
     """Perception's checks of a fitted pair, and the geometry within the accepted ranges."""
 
-    for name, st in zip(("left", "right"), seen.pipes, strict=True):
-        if st.inliers < p.min_pipe_inliers:
-            return f"{name} pipe not found ({st.inliers} supporting points)"
-        if st.extent_m < p.min_pipe_extent_m:
-            return f"{name} pipe seen over only {st.extent_m:.2f} m"
-        if st.agreement < p.min_pipe_agreement:
-            return f"{name} pipe model disagrees with the depth"
-        if st.raised_fraction > 0.35:
-            return f"{name} pipe candidate is not a ridge"
+    why = pipe_checks(seen.pipes, p)
+    if why:
+        return why
     g = seen.geometry
     slack = _RANGE_SLACK_M
     if not GAUGE_RANGE_M[0] - slack <= g.gauge_m <= GAUGE_RANGE_M[1] + slack:

@@ -41,7 +41,7 @@ from gh_bt.perception.geometry_fit import fit_pair_geometry
 from gh_bt.perception.open_search import find_pair, remeasure
 from gh_bt.perception.pair_search import PairGuess, search_grid, search_pair
 from gh_bt.perception.params import PerceptionParams
-from gh_bt.perception.rails import PairFit, fit_pair_rays
+from gh_bt.perception.rails import MAX_RAISED_FRACTION, PairFit, fit_pair_rays, pipe_checks
 from gh_bt.perception.tables import CameraTables
 from gh_bt.perception.windows import PipeWindows
 
@@ -335,7 +335,7 @@ class RailPerception:
             st.inliers >= p.min_pipe_inliers
             and st.extent_m >= p.min_pipe_extent_m
             and st.agreement >= _GEOMETRY_AGREEMENT
-            and st.raised_fraction <= 0.35
+            and st.raised_fraction <= MAX_RAISED_FRACTION
             for st in fit.pipes
         )
         # Does the frame show the site's geometry? Asked of every pair that passes, and of one
@@ -361,18 +361,9 @@ class RailPerception:
         """Why the fitted pair is not the rail (support, extent, agreement, ridge, range)."""
 
         p = self.params
-        for name, st in zip(("left", "right"), fit.pipes, strict=True):
-            if st.inliers < p.min_pipe_inliers:
-                return f"{name} pipe not found ({st.inliers} supporting points)"
-            if st.extent_m < p.min_pipe_extent_m:
-                return f"{name} pipe seen over only {st.extent_m:.2f} m"
-            if st.agreement < p.min_pipe_agreement:
-                return (
-                    f"{name} pipe model disagrees with the depth "
-                    f"({100 * st.agreement:.0f} % of its pixels agree)"
-                )
-            if st.raised_fraction > 0.35:
-                return f"{name} pipe candidate is not a ridge (something tall stands on it)"
+        why = pipe_checks(fit.pipes, p)
+        if why:
+            return why
         if abs(fit.c) > p.max_lateral_m + 0.05 or abs(fit.m) > math.tan(p.max_yaw) + 0.02:
             return "rail pair outside the search range"
         return ""

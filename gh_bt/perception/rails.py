@@ -72,6 +72,28 @@ class PipeStats:
     agreement: float = 1.0  # inliers / (inliers + pixels that see through the model pipe)
 
 
+#: A pipe candidate with more than this share of its points raised above it is not a ridge.
+MAX_RAISED_FRACTION = 0.35
+
+
+def pipe_checks(pipes: tuple[PipeStats, PipeStats], p: PerceptionParams) -> str:
+    """Why a fitted pair's pipes are not a rail's (support, extent, agreement, ridge), or ""."""
+
+    for name, st in zip(("left", "right"), pipes, strict=True):
+        if st.inliers < p.min_pipe_inliers:
+            return f"{name} pipe not found ({st.inliers} supporting points)"
+        if st.extent_m < p.min_pipe_extent_m:
+            return f"{name} pipe seen over only {st.extent_m:.2f} m"
+        if st.agreement < p.min_pipe_agreement:
+            return (
+                f"{name} pipe model disagrees with the depth "
+                f"({100 * st.agreement:.0f} % of its pixels agree)"
+            )
+        if st.raised_fraction > MAX_RAISED_FRACTION:
+            return f"{name} pipe candidate is not a ridge (something tall stands on it)"
+    return ""
+
+
 @dataclass(frozen=True)
 class PairFit:
     """Refined pair in the floor frame and per-pipe support (index 0 left, 1 right)."""
