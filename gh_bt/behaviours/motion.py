@@ -40,8 +40,19 @@ __all__ = [
 ]
 
 
+#: a gap between two ticks longer than this (s) is a stall of the executive: the drives'
+#: watchdog (0.3 s on the CANopen drives by default, 0.5 s in the simulator) may have stopped the
+#: robot meanwhile, so what it drove is no longer known from the commands
+STALL_S = 0.25
+
+
 class Ramp:
-    """Dead-reckoned 1-D motion with an acceleration limit (for shift, move and escape)."""
+    """Dead-reckoned 1-D motion with an acceleration limit (for shift, move and escape).
+
+    After a stall (a step more than :data:`STALL_S` after the last) it starts again from rest, as
+    the drives may have: the distance of the gap is counted at the last speed (an upper bound, so
+    a move ends short rather than long) and the speed ramps up again from zero.
+    """
 
     def __init__(self, accel: float):
         self.accel = accel
@@ -54,12 +65,20 @@ class Ramp:
         self.travelled = 0.0
         self.last_t = now
 
+    def stalled(self, now: float) -> bool:
+        """Whether a step at ``now`` would follow a stall (see the class)."""
+
+        return self.last_t is not None and now - self.last_t > STALL_S
+
     def step(self, now: float, target_speed: float, remaining: float | None = None) -> float:
         """Advance to ``now``; returns the new speed magnitude (m/s)."""
 
         dt = 0.0 if self.last_t is None else max(0.0, now - self.last_t)
         self.last_t = now
         self.travelled += self.v * dt
+        if dt > STALL_S:
+            self.v = 0.0
+            return 0.0
         v = min(target_speed, self.v + self.accel * dt) if dt > 0 else self.v
         if remaining is not None:
             left = remaining - self.travelled

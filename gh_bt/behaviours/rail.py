@@ -252,7 +252,8 @@ class TraverseRail(Action):
     dead-reckoned distance driven; a rail longer than the layout says is then finished at creep
     speed), and after every 0.5 m driven the range must have shrunk by at least half of that
     (less what the drive lag keeps it behind, less 10 cm of noise), else it fails (a stuck or
-    wrong reading). Speed and that check use the median of the last five ranges, so a stray
+    wrong reading); a stall of the executive (a tick gap over 0.25 s, after which the drives'
+    watchdog may have stopped the robot) starts that check again and the speed from rest. Speed and that check use the median of the last five ranges, so a stray
     garbage reading changes neither. SUCCESS: front range <= ``end_distance_m`` on two
     ticks in a row (one stray short reading does not end the rail); emits ``rail_end``.
     FAILURE: not on the inner wheels; off the rail for ``off_rail_s`` (derailed); no LiDAR range
@@ -327,6 +328,11 @@ class TraverseRail(Action):
         # a stray reading (garbage on the wire, a leaf in the beam) does not move the median of
         # the last five (the governor still brakes on every short raw reading)
         med = statistics.median(self.recent)
+        if self.ramp.stalled(now):
+            # the executive stalled: the robot may have stopped on its watchdog, so the distance
+            # the commands say it drove is an upper bound; the check starts again from here
+            self.ramp.step(now, 0.0)
+            self.check = None
         travelled = self.ramp.travelled
         lag = self.ctx.description.drive_lag_s
         if self.check is None:
@@ -407,7 +413,7 @@ class EscapeRail(Action):
             self.ctx.marks.rail_escaped = now
             return self.succeed(f"off the rail after {self.ramp.travelled:.2f} m")
         target = self.speed if self.ramp.travelled < self.slow_after else self.slow_speed
-        if self.ramp.v > target:  # slowing down: at the deceleration the ramp allows
+        if self.ramp.v > target and not self.ramp.stalled(now):  # slowing down, as the ramp may
             dt = 0.0 if self.ramp.last_t is None else now - self.ramp.last_t
             self.ramp.step(now, self.ramp.v)
             self.ramp.v = max(target, self.ramp.v - self.ramp.accel * dt)

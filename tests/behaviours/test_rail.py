@@ -7,7 +7,7 @@ import dataclasses
 from py_trees.common import Status
 
 from gh_bt.behaviours.base import VELOCITY_COMMAND
-from gh_bt.messages import Correction, WheelSet
+from gh_bt.messages import ZERO_VELOCITY, Correction, WheelSet
 from gh_bt.testing import FakeRobot, Harness
 from gh_bt.trees.mission import Layout
 from gh_bt.trees.model import MissionParams
@@ -151,3 +151,21 @@ def test_guide_is_ignored_by_the_bang_bang_law(pid):
     robot, h = _enter(bb, guide=True)
     assert all(c.vy == 0.0 for c in robot.commands)
     assert abs(h.offset_at_pipes) > 0.012
+
+
+def test_traverse_rail_goes_on_after_the_executive_stalls_and_the_watchdog_stops_the_robot():
+    # a busy computer: no tick for 1 s while the drives' watchdog stopped the robot; the
+    # commands say it drove 0.8 m, the LiDAR that it did not, and neither is a stuck reading
+    robot = _on_rail_robot(x=1.0, length=10.0)
+    h = Harness("traverse_rail", robot=robot)
+    h.tick(40)
+    assert robot.command_v.vx > 0.5
+    robot.command(ZERO_VELOCITY)  # the watchdog
+    robot.clock.sleep_until(robot.clock.now() + 1.0)
+    assert h.tick(1) == [Status.RUNNING]
+    assert robot.command_v.is_zero  # it starts again from rest, as the drives did
+    assert h.tick(3) == [Status.RUNNING] * 3
+    assert 0 < robot.command_v.vx < 0.5
+    trace = h.tick(2000, until="done")
+    assert set(trace[:-1]) == {Status.RUNNING} and trace[-1] is Status.SUCCESS
+    assert "rail end" in h.root.feedback_message and robot.command_v.is_zero
