@@ -19,8 +19,12 @@ command that may go to the wheels, with the reasons of any intervention. In orde
    The distance is the smaller of the LiDAR's front range and the *layout bound*: the rail
    length the layout gives (``rail_length_m``, when known), minus the distance driven since the
    proximity sensor found the pipe start (dead reckoning of the commands sent), minus how far
-   the front stands ahead of the sensor, plus ``rail_end_allowance_m``. So a LiDAR that reads
-   too long (a stuck, biased or garbage reading) cannot let the robot run into the end wall.
+   the front stands ahead of the sensor, plus ``rail_end_allowance_m``; and the *aisle-edge
+   bound*: the same rail length counted from where the camera last saw the pipes start (the
+   ground boundary of a Y- or X-correction on the floor wheels, see :meth:`Governor.observe_edge`),
+   minus the distance driven since. So a LiDAR that reads too long (a stuck, biased or garbage
+   reading) cannot let the robot run into the end wall, nor can it together with a proximity
+   sensor that found the pipe start late: the three come from three different sensors.
 
 Every intervention is returned in :class:`Decision` and counted in :attr:`Governor.counts`; the
 executive logs each one with its reason.
@@ -117,6 +121,10 @@ class Governor:
         #: dead-reckoned distance (m) since the proximity sensor found the pipe start; None
         #: before a rail entry was seen or after the robot left the rail
         self.on_rail_distance_m: float | None = None
+        #: distance (m) along robot x from the robot origin to where the pipes start, from the
+        #: camera's last ground boundary on the floor wheels and dead-reckoned since; None
+        #: before the camera saw one
+        self.aisle_edge_m: float | None = None
         self._last: tuple[float, float] | None = None  # (time, vx sent) of the previous tick
         self._prev_on_rail: bool | None = None
 
@@ -135,12 +143,41 @@ class Governor:
             + self.limits.rail_end_allowance_m
         )
 
+    def edge_bound_m(self) -> float | None:
+        """Distance (m) the robot front may still travel before the rail end counted from the
+        aisle edge the camera saw, or None when unknown (no layout length or no edge seen)."""
+
+        if self.rail_length_m is None or self.aisle_edge_m is None:
+            return None
+        front_ahead = self.description.length_m / 2.0
+        return (
+            self.aisle_edge_m + self.rail_length_m - front_ahead + self.limits.rail_end_allowance_m
+        )
+
+    def observe_edge(self, distance_m: float, stamp: float, wheel_set: WheelSet) -> None:
+        """The camera saw the aisle edge (where the pipes start) ``distance_m`` ahead of the robot
+        origin in a frame captured at ``stamp`` (the executive clock). On the rail wheels the
+        camera looks along the rail, not at its start, so only a floor-wheel sighting counts;
+        the motion since the capture (at the last speed sent) is taken off."""
+
+        if wheel_set is not WheelSet.OUTER or not math.isfinite(distance_m):
+            return
+        since = 0.0
+        if self._last is not None:
+            t0, vx = self._last
+            since = vx * max(0.0, t0 - stamp)
+        self.aisle_edge_m = distance_m - since
+
     def _track(self, snapshot: SensorSnapshot, t: float) -> None:
         """Dead-reckon the distance along the rail from the commands sent (see module doc)."""
 
-        if self._last is not None and self.on_rail_distance_m is not None:
+        if self._last is not None:
             t0, vx = self._last
-            self.on_rail_distance_m += vx * max(0.0, t - t0)
+            driven = vx * max(0.0, t - t0)
+            if self.on_rail_distance_m is not None:
+                self.on_rail_distance_m += driven
+            if self.aisle_edge_m is not None:
+                self.aisle_edge_m -= driven
         on = snapshot.on_rail
         if on is True and self._prev_on_rail is False and snapshot.wheel_set is WheelSet.OUTER:
             self.on_rail_distance_m = 0.0  # the sensor just found the pipe start
@@ -241,10 +278,13 @@ class Governor:
                 vx = 0.0
                 reasons.append("no fresh front range on the rail: forward motion zeroed")
             else:
-                bound = self.rail_end_bound_m()
                 dist, what = rng, "range"
-                if bound is not None and bound < rng:
-                    dist, what = bound, "layout bound"
+                for bound, name in (
+                    (self.rail_end_bound_m(), "layout bound"),
+                    (self.edge_bound_m(), "aisle-edge bound"),
+                ):
+                    if bound is not None and bound < dist:
+                        dist, what = bound, name
                 lag = self.description.drive_lag_s + lim.latency_s
                 cap = stopping_speed(dist - lim.stop_margin_m, d.decel_m_s2, lag)
                 if vx > cap:

@@ -177,6 +177,9 @@ class Executive:
             bb.set(DEPTH_IMAGE, answer.frame)
         if answer.result is not None:
             bb.set(CORRECTION_RESULT, answer.result)
+            edge = answer.result.measurement.boundary_distance_m
+            if edge is not None:
+                self.governor.observe_edge(edge, answer.result.measurement.stamp, snap.wheel_set)
         depth_stamp = self.corrector.depth_stamp
         bb.set(VELOCITY_COMMAND, ZERO_VELOCITY)
         self.root.tick_once()

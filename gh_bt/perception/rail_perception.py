@@ -122,9 +122,10 @@ class RailPerception:
 
         Args:
             frame: the depth frame (uint16, camera.height x camera.width, 0 = invalid).
-            want: the correction asked for: ``Y`` computes the rail position, CX and the rail's
-                yaw (for the entry prediction), ``YAW`` the vanishing point and yaw, ``X`` the ground boundary and ROI depth; None computes
-                everything.
+            want: the correction asked for: ``Y`` computes the rail position, CX, the rail's
+                yaw (for the entry prediction) and, when it finds it, the ground boundary (for
+                the governor's aisle-edge bound), ``YAW`` the vanishing point and yaw, ``X``
+                the ground boundary and ROI depth; None computes everything.
 
         Returns:
             The measurement; fields that were not asked for, or whose part of the scene was not
@@ -230,6 +231,12 @@ class RailPerception:
             if why:
                 reasons.append(why if pair_ok else f"{why} (rail not found: robot axes used)")
             else:
+                fields["boundary_distance_m"] = bd
+        elif want is Correction.Y and pair_ok and pair is not None:
+            # lining up at the aisle: where the pipes start, for the governor's aisle-edge bound
+            # (not asked for, so a boundary not found gives no reason)
+            bd, why = estimate_boundary(q, sigma, pair.c, pair.m, p, aligned=True)
+            if not why:
                 fields["boundary_distance_m"] = bd
         fields["reason"] = "; ".join(reasons)
         fields.setdefault("rail_found", False)

@@ -6,7 +6,8 @@ from __future__ import annotations
 import pytest
 from py_trees.common import Status
 
-from gh_bt.executive.governor import GovernorLimits
+from gh_bt.executive.governor import Governor, GovernorLimits
+from gh_bt.messages import BodyVelocity, WheelSet
 from gh_bt.sim.faults import Fault
 from gh_bt.sim.robot import WATCHDOG_S
 from gh_bt.trees.nodes import failure_reason
@@ -24,6 +25,13 @@ RETRIED_TRAVERSE = """recovery:
   retries: 2
   child: traverse_rail
   recover: {wait: {seconds: 2.0}}"""
+
+LINE_UP_AND_TRAVERSE = """sequence:
+  children:
+    - align_y
+    - enter_rail: {max_distance_m: 2.5}
+    - set_wheels: {wheels: inner}
+    - traverse_rail"""
 
 LINE_UP = """sequence:
   children:
@@ -171,6 +179,32 @@ def test_lidar_reading_too_long_is_bounded_by_the_layout():
     assert ticks[-1].status is Status.FAILURE  # the end it waits for never comes: it stops
     _assert_safe_end(h, robot)
     assert front_gap_m(robot) < 1.0  # it got near the end, on the layout's word
+
+
+def test_a_late_pipe_start_and_a_long_lidar_are_bounded_by_the_aisle_edge_the_camera_saw():
+    # the proximity sensor stuck off while the robot climbs on, so the pipe start it reports
+    # lies far beyond the real one and the layout bound is too generous; and the LiDAR reads
+    # 1.1 m long: only the aisle edge the camera saw when lining up is left to stop the robot
+    robot = sim_robot(
+        Fault("proximity_stuck", value=False, start_s=0.0, duration_s=16.0),
+        Fault("lidar_long", offset_m=1.1, where="rail"),
+    )
+    h, ticks = run(LINE_UP_AND_TRAVERSE, robot, 120.0)
+    assert any("aisle-edge bound" in r for k in ticks for r in k.reasons)
+    assert ticks[-1].status is Status.FAILURE  # the end it waits for never comes: it stops
+    _assert_safe_end(h, robot)
+    assert front_gap_m(robot) < 0.5  # the camera's word was good to a few centimetres
+
+
+def test_the_aisle_edge_counts_only_when_seen_on_the_floor_wheels():
+    gov = Governor(DESC, rail_length_m=8.0)
+    gov.observe_edge(1.5, 0.0, WheelSet.INNER)  # on the rail the camera looks along it
+    assert gov.edge_bound_m() is None
+    gov.record_sent(BodyVelocity(0.2, 0.0, 0.0), 1.0)
+    gov.observe_edge(1.5, 0.5, WheelSet.OUTER)  # captured 0.5 s before the last command
+    assert gov.aisle_edge_m == pytest.approx(1.4)
+    front = DESC.length_m / 2.0
+    assert gov.edge_bound_m() == pytest.approx(1.4 + 8.0 - front + gov.limits.rail_end_allowance_m)
 
 
 # -- wheel commands ------------------------------------------------------------------------------

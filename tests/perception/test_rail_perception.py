@@ -197,9 +197,11 @@ def test_correction_request_computes_only_what_it_needs(perception) -> None:
     f, gt = scenes.frame(scenes.pose_for(0.04, 1.0, 1.0), seed=12)
     y = perception.measure(f, Correction.Y)
     assert y.rail_found and y.cx_px is not None and y.lateral_offset_m is not None
-    # Y reports the rail direction too (align_y predicts the offset at the pipe ends from it),
-    # but not the vanishing point
-    assert y.yaw_rad is not None and y.vx_px is None and y.boundary_distance_m is None
+    # Y reports the rail direction too (align_y predicts the offset at the pipe ends from it)
+    # and where the pipes start (the governor's aisle-edge bound), but not the vanishing point
+    assert y.yaw_rad is not None and y.vx_px is None and y.roi_depth_m is None
+    assert y.boundary_distance_m is not None
+    assert abs(y.boundary_distance_m - gt.boundary_distance_m) < 0.02
     yaw = perception.measure(f, Correction.YAW)
     assert yaw.vx_px is not None and yaw.yaw_rad is not None
     assert yaw.cx_px is None and yaw.boundary_distance_m is None
