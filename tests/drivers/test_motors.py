@@ -35,8 +35,10 @@ def make_config(**kw) -> DriveBusConfig:
     inner = tuple(WheelDrive(w, i + 11, invert=w in INVERTED) for i, w in enumerate(WHEELS))
     kw.setdefault("units", UNITS)
     # eight emulators and the master share two cores with the rest of the suite: an answer
-    # can be late on a loaded machine. Tests of unanswered SDO set canopen's 0.3 s back.
+    # can be late on a loaded machine, and so can a drive's state change (one took over 2 s
+    # there). Tests of unanswered SDO and of slow drives set their own timeouts.
     kw.setdefault("sdo_timeout_s", 2.0)
+    kw.setdefault("enable_timeout_s", 5.0)
     return DriveBusConfig(outer=outer, inner=inner, **kw)
 
 
