@@ -115,7 +115,13 @@ class PID:
         self._d = 0.0
         self._last_measurement: float | None = None
         self._last_output = 0.0
-        self.last: PIDTerms | None = None
+        self._terms: tuple[float, float, float, float, float, bool] | None = None
+
+    @property
+    def last(self) -> PIDTerms | None:
+        """What the last update computed (None before the first update after a reset)."""
+
+        return None if self._terms is None else PIDTerms(*self._terms)
 
     @staticmethod
     def _default_kaw(g: PIDGains) -> float:
@@ -165,7 +171,7 @@ class PID:
         self._last_output = max(-self.output_limit, min(self.output_limit, float(output)))
         self._integral = self._last_output
         self._last_measurement = None if measurement is None else float(measurement)
-        self.last = None
+        self._terms = None
 
     def update(
         self,
@@ -224,7 +230,7 @@ class PID:
             integral = min(max(tracked, lo), hi)
         self._integral = integral
         self._last_output = out
-        self.last = PIDTerms(p, i_now, self._d, unsat, out, saturated)
+        self._terms = (p, i_now, self._d, unsat, out, saturated)
         return out
 
     def update_error(self, error: float, dt: float, *, error_rate: float | None = None) -> float:

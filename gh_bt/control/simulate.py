@@ -74,15 +74,19 @@ def simulate(
     n_ticks = int(math.ceil(duration_s / tick))
     n = n_ticks * substeps + 1
     t = np.arange(n) * h
-    e = np.empty(n)
-    u_hist = np.empty(n)
-    v_hist = np.empty(n)
+    # plain lists and locals in the loop (tens of thousands of fine steps per run); the
+    # arithmetic is the same double precision as on numpy scalars
+    e = [0.0] * n
+    u_hist = [0.0] * n
+    v_hist = [0.0] * n
     tau = plant.lag_s
+    gain = plant.gain
     a = math.exp(-h / tau) if tau > 0.0 else 0.0
     lag_part = tau * (1.0 - a) if tau > 0.0 else 0.0
+    lagged = tau > 0.0
     delay_steps = plant.measurement_delay_s / h
     err, v, u = float(initial_error), 0.0, 0.0
-    e[0], u_hist[0], v_hist[0] = err, 0.0, 0.0
+    e[0] = err
     k = 0
     for _tick in range(n_ticks):
         # the measurement the controller sees now: the error delay_steps fine steps ago
@@ -92,18 +96,20 @@ def simulate(
         else:
             i0 = int(pos)
             frac = pos - i0
-            measured = float(e[i0] + frac * (e[min(i0 + 1, k)] - e[i0]))
+            e0 = e[i0]
+            measured = e0 + frac * (e[min(i0 + 1, k)] - e0)
         u = float(controller(measured, tick))
         for _ in range(substeps):
-            d = disturbance if (k * h) >= disturbance_time else 0.0
-            target = u + d
+            target = u + disturbance if (k * h) >= disturbance_time else u + 0.0
             # exact solution of v' = (target - v)/tau, e' = -gain v over one fine step
-            distance = target * h + (v - target) * lag_part if tau > 0.0 else target * h
+            distance = target * h + (v - target) * lag_part if lagged else target * h
             v = target + (v - target) * a
-            err -= plant.gain * distance
+            err -= gain * distance
             k += 1
-            e[k], u_hist[k], v_hist[k] = err, u, v
-    return SimResult(t, e, u_hist, v_hist)
+            e[k] = err
+            u_hist[k] = u
+            v_hist[k] = v
+    return SimResult(t, np.array(e), np.array(u_hist), np.array(v_hist))
 
 
 def step_metrics(t: np.ndarray, error: np.ndarray, band: float = 0.02) -> StepMetrics:
