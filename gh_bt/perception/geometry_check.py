@@ -30,11 +30,13 @@ __all__ = [
     "FAILED_SEARCH_MARGIN",
     "FAILED_SEARCH_SUPPORT",
     "LATERAL_TOLERANCE_M",
+    "SETTLE_FRACTION",
     "SURVEY_HINT",
     "describe",
     "differs",
     "disagreement",
     "suspect",
+    "unsettled",
 ]
 
 #: A frame's geometry differs from the site's when it is off by more than this and more than
@@ -48,17 +50,26 @@ HEIGHT_TOLERANCE_M = 0.015
 #: (:attr:`~.rails.PairFit.free_step`) moves the gauge, diameter or height by more than these
 #: (m; the height counted with the fit's own correction), or any by more than ``_SUSPECT_Z``
 #: standard errors. On the right geometry the step stays under 1.7 mm in gauge, its z under
-#: 2.5 (simulator frames of four sites); a gauge 5 mm off moves it 3-4 mm, z 4.6 or more.
-_SUSPECT_GAUGE_M = 0.0025
-_SUSPECT_DIAMETER_M = 0.0035
-_SUSPECT_HEIGHT_M = 0.012
-_SUSPECT_OFFSET_M = 0.008
-_SUSPECT_Z = 3.5
-_SUSPECT_Z_OFFSET = 5.0
-#: A pair whose lateral offset moves by more than this (m) when fitted with its geometry free
-#: is not reported even where the free geometry is within the tolerances: its position
-#: depends on a geometry the frame does not quite show.
-LATERAL_TOLERANCE_M = 0.008
+#: 2.5 (simulator frames of four sites); a gauge 5 mm off moves it 3-4 mm, z 4.6 or more. The
+#: thresholds lie well below those: a first step can fall short of where the frame's geometry
+#: lies (a diameter 10 mm off on a frame that sees the rail far away moved it by under 2 mm),
+#: and a pair fitted again that agrees costs a fit, while one reported on a wrong geometry
+#: can be centimetres off.
+_SUSPECT_GAUGE_M = 0.00125
+_SUSPECT_DIAMETER_M = 0.00175
+_SUSPECT_HEIGHT_M = 0.006
+_SUSPECT_OFFSET_M = 0.004
+_SUSPECT_Z = 1.75
+_SUSPECT_Z_OFFSET = 2.5
+#: A pair whose lateral offset moves by more than this (m) when fitted with its geometry free,
+#: while that geometry is off by more than half the tolerances, is not reported: its position
+#: depends on a geometry the frame does not quite show (on frames that see the rail only far
+#: away a gauge 5 mm off moved the offset by 15 mm while the free fit's own offset moved 4 mm).
+LATERAL_TOLERANCE_M = 0.004
+#: Where the free fit's geometry is off by more than this fraction of the tolerances and yet
+#: agrees, the pair is measured again until its geometry settles (the free fit starts from the
+#: site's geometry and can stop short of the frame's), and that measurement is asked too.
+SETTLE_FRACTION = 0.5
 #: How every reason that blames the site's geometry ends.
 SURVEY_HINT = "run gh-bt survey"
 
@@ -115,14 +126,21 @@ FAILED_SEARCH_MARGIN = 2.0
 def disagreement(seen: GeometryFit, fit: PairFit, params: PerceptionParams) -> str:
     """The reason not to report the rail of ``fit`` when ``seen`` (the same pair fitted with
     its geometry free) differs from the site's geometry (:func:`differs`), or by more than
-    half of that and puts the pair more than :data:`LATERAL_TOLERANCE_M` (and three standard
-    errors) elsewhere; "" when they agree."""
+    half of that and puts the pair more than :data:`LATERAL_TOLERANCE_M` elsewhere; "" when
+    they agree."""
 
     what, off = _worst(seen, params.geometry)
-    moved = abs(seen.c - fit.c) > max(LATERAL_TOLERANCE_M, 3.0 * seen.sd_c)
-    if off > 1.0 or (moved and off > 0.5):
+    moved = abs(seen.c - fit.c) > LATERAL_TOLERANCE_M
+    if off > 1.0 or (moved and off > SETTLE_FRACTION):
         return describe(seen.geometry, params.geometry, what)
     return ""
+
+
+def unsettled(seen: GeometryFit, params: PerceptionParams) -> bool:
+    """``seen`` agrees with the site's geometry only so far (off by more than
+    :data:`SETTLE_FRACTION` of the tolerances): worth measuring again until it settles."""
+
+    return _worst(seen, params.geometry)[1] > SETTLE_FRACTION
 
 
 def _metres(a: float, b: float) -> tuple[str, str]:

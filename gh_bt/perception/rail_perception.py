@@ -36,6 +36,7 @@ from gh_bt.perception.geometry_check import (
     differs,
     disagreement,
     suspect,
+    unsettled,
 )
 from gh_bt.perception.geometry_fit import fit_pair_geometry
 from gh_bt.perception.open_search import find_pair, remeasure
@@ -354,7 +355,13 @@ class RailPerception:
             seen = fit_pair_geometry(pix, fit, p)
             other = disagreement(seen, fit, p)
             if not other:
-                return ""
+                if not unsettled(seen, p):
+                    return ""
+                # agrees only so far: measured until the geometry settles, is it still the site's?
+                settled = remeasure(
+                    self, depth, floor, qx_min, fit, seen.geometry, (2, 2, 2, 2), settle=True
+                )
+                return "" if settled is None else disagreement(settled, fit, p)
             # say what the frame shows as well as it can be measured: the fit above started
             # from the site's geometry and may have stopped short of the frame's
             better = remeasure(

@@ -91,6 +91,34 @@ def test_a_wrong_gauge_never_gives_a_confident_wrong_offset(dg) -> None:
         assert not m.rail_found, "a rail 2 cm wider or narrower than the site's is not reported"
 
 
+# frames of the site evaluation (benchmarks/eval_sites.py --wrong) that see the rail far away,
+# turned: their offset moves centimetres with a geometry a few millimetres off, while the first
+# free step from the wrong fit hardly moves (the geometry check measures those until settled)
+HARD_WRONG = [
+    (THESIS_RAIL_GEOMETRY, 7, 6, "gauge_m", -0.005),  # was reported 16.4 mm off
+    (THESIS_RAIL_GEOMETRY, 7, 6, "gauge_m", +0.005),  # 10.8 mm
+    (RailGeometry(0.50, 0.045, 0.20), 1007, 0, "gauge_m", +0.010),  # 10.5 mm
+    (RailGeometry(0.50, 0.045, 0.20), 1007, 0, "pipe_diameter_m", -0.010),  # 10.7 mm
+]
+
+
+@pytest.mark.parametrize(("site", "seed", "index", "field", "error"), HARD_WRONG)
+def test_a_wrong_geometry_on_a_far_view_is_never_reported_10_mm_off(
+    site, seed, index, field, error
+) -> None:
+    from gh_bt.evaluation.sites import site_samples
+
+    sample = site_samples(site, index + 1, 0, seed)[index]
+    told = dataclasses.replace(site, **{field: getattr(site, field) + error})
+    right = RailPerception(sample.frame.camera, geometry=site).measure(sample.frame)
+    assert right.rail_found  # told the right geometry it finds the rail
+    m = RailPerception(sample.frame.camera, geometry=told).measure(sample.frame)
+    if m.rail_found:
+        assert abs(m.lateral_offset_m - sample.truth.lateral_offset_m) <= 0.010
+    else:
+        assert m.reason
+
+
 def test_reason_wording() -> None:
     site = THESIS_RAIL_GEOMETRY
     wide = dataclasses.replace(site, gauge_m=0.6012)
@@ -147,11 +175,16 @@ def test_free_geometry_fit_measures_the_frame_from_a_near_start() -> None:
     assert all(0.0 < sd < 0.003 for sd in seen.std_m)
 
 
-def test_free_step_is_small_on_the_right_geometry() -> None:
-    from gh_bt.perception.geometry_check import suspect
+def test_free_step_is_small_on_the_right_geometry_and_the_free_fit_agrees() -> None:
+    from gh_bt.perception.geometry_check import disagreement
+    from gh_bt.perception.geometry_fit import fit_pair_geometry
 
-    f, _ = scenes.site_frame(THESIS_RAIL_GEOMETRY, -0.03, -1.0, 0.6, "night", seed=4)
-    _, fit = _fitted(RailPerception(CAM), f)
+    f, gt = scenes.site_frame(THESIS_RAIL_GEOMETRY, -0.03, -1.0, 0.6, "night", seed=4)
+    rp = RailPerception(CAM)
+    pix, fit = _fitted(rp, f)
     st = fit.free_step()
     assert abs(st.gauge) < 0.0015 and abs(st.diameter) < 0.002 and abs(st.height) < 0.002
-    assert not suspect(fit)
+    # the cheap check may ask again (its thresholds lie low); the free fit then agrees
+    assert disagreement(fit_pair_geometry(pix, fit, rp.params), fit, rp.params) == ""
+    m = rp.measure(f)
+    assert m.rail_found and abs(m.lateral_offset_m - gt.lateral_offset_m) < 0.005
