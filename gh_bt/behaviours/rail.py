@@ -253,8 +253,9 @@ class TraverseRail(Action):
     speed), and after every 0.5 m driven the range must have shrunk by at least half of that
     (less what the drive lag keeps it behind, less 10 cm of noise), else it fails (a stuck or
     wrong reading); a stall of the executive (a tick gap over 0.25 s, after which the drives'
-    watchdog may have stopped the robot) starts that check again and the speed from rest. Speed and that check use the median of the last five ranges, so a stray
-    garbage reading changes neither. SUCCESS: front range <= ``end_distance_m`` on two
+    watchdog may have stopped the robot) starts that check again and the speed from rest.
+    Speed and that check use the median of the last five ranges, so a stray garbage reading
+    changes neither. SUCCESS: front range <= ``end_distance_m`` on two
     ticks in a row (one stray short reading does not end the rail); emits ``rail_end``.
     FAILURE: not on the inner wheels; off the rail for ``off_rail_s`` (derailed); no LiDAR range
     for ``lost_timeout_s``; a range that does not follow the motion; ``timeout_s``.
@@ -305,6 +306,11 @@ class TraverseRail(Action):
         off = self.off_rail.seconds(self.get(ON_RAIL) is False, now)
         if off is not None and off >= self.off_rail_s:
             return self.fail("the proximity sensor says off the rail (derailed?)")
+        if self.ramp.stalled(now):
+            # the executive stalled: the robot may have stopped on its watchdog, so the distance
+            # the commands say it drove is an upper bound; the check starts again from here
+            self.ramp.step(now, 0.0)
+            self.check = None
         rng = finite_or_none(self.get(FRONT_RANGE))
         if rng is None:
             if now - self.last_range_t > self.lost_timeout_s:
@@ -328,11 +334,6 @@ class TraverseRail(Action):
         # a stray reading (garbage on the wire, a leaf in the beam) does not move the median of
         # the last five (the governor still brakes on every short raw reading)
         med = statistics.median(self.recent)
-        if self.ramp.stalled(now):
-            # the executive stalled: the robot may have stopped on its watchdog, so the distance
-            # the commands say it drove is an upper bound; the check starts again from here
-            self.ramp.step(now, 0.0)
-            self.check = None
         travelled = self.ramp.travelled
         lag = self.ctx.description.drive_lag_s
         if self.check is None:

@@ -100,7 +100,8 @@ def simulate(
             measured = e0 + frac * (e[min(i0 + 1, k)] - e0)
         u = float(controller(measured, tick))
         for _ in range(substeps):
-            target = u + disturbance if (k * h) >= disturbance_time else u + 0.0
+            d = disturbance if (k * h) >= disturbance_time else 0.0
+            target = u + d
             # exact solution of v' = (target - v)/tau, e' = -gain v over one fine step
             distance = target * h + (v - target) * lag_part if lagged else target * h
             v = target + (v - target) * a

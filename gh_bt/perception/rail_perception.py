@@ -226,19 +226,15 @@ class RailPerception:
         elif pair_ok:
             assert pair is not None
             fields.update(rail_found=True, confidence=best_conf)
-        if need_x:
+        # Y lining up at the aisle measures where the pipes start too, for the governor's
+        # aisle-edge bound (not asked for, so a boundary not found gives no reason)
+        if need_x or (want is Correction.Y and pair_ok):
             c, m = (pair.c, pair.m) if pair_ok and pair is not None else (0.0, 0.0)
             bd, why = estimate_boundary(q, sigma, c, m, p, aligned=pair_ok)
-            if why:
-                reasons.append(why if pair_ok else f"{why} (rail not found: robot axes used)")
-            else:
-                fields["boundary_distance_m"] = bd
-        elif want is Correction.Y and pair_ok and pair is not None:
-            # lining up at the aisle: where the pipes start, for the governor's aisle-edge bound
-            # (not asked for, so a boundary not found gives no reason)
-            bd, why = estimate_boundary(q, sigma, pair.c, pair.m, p, aligned=True)
             if not why:
                 fields["boundary_distance_m"] = bd
+            elif need_x:
+                reasons.append(why if pair_ok else f"{why} (rail not found: robot axes used)")
         fields["reason"] = "; ".join(reasons)
         fields.setdefault("rail_found", False)
         return RailMeasurement(stamp=frame.stamp, **fields)  # type: ignore[arg-type]
@@ -354,20 +350,18 @@ class RailPerception:
         def other_geometry() -> str:
             seen = fit_pair_geometry(pix, fit, p)
             other = disagreement(seen, fit, p)
-            if not other:
-                if not unsettled(seen, p):
-                    return ""
-                # agrees only so far: measured until the geometry settles, is it still the site's?
-                settled = remeasure(
-                    self, depth, floor, qx_min, fit, seen.geometry, (2, 2, 2, 2), settle=True
-                )
-                return "" if settled is None else disagreement(settled, fit, p)
-            # say what the frame shows as well as it can be measured: the fit above started
-            # from the site's geometry and may have stopped short of the frame's
-            better = remeasure(
+            if not other and not unsettled(seen, p):
+                return ""
+            # measured until the geometry settles: the fit above started from the site's
+            # geometry and may have stopped short of the frame's. A pair that agreed only so
+            # far is asked again; one that differs says what the frame shows as well as it
+            # can be measured
+            settled = remeasure(
                 self, depth, floor, qx_min, fit, seen.geometry, (2, 2, 2, 2), settle=True
             )
-            return (better is not None and disagreement(better, fit, p)) or other
+            if not other:
+                return "" if settled is None else disagreement(settled, fit, p)
+            return (settled is not None and disagreement(settled, fit, p)) or other
 
         return fit, why, other_geometry
 
