@@ -69,7 +69,8 @@ def render_command(args: argparse.Namespace) -> int:
     import numpy as np
 
     from gh_bt.description import RobotDescription
-    from gh_bt.sim.render import DepthRenderer, colour_preview
+    from gh_bt.sim.preview import colour_preview
+    from gh_bt.sim.render import DepthRenderer
     from gh_bt.sim.truth import ground_truth
     from gh_bt.sim.world import World
 

@@ -152,7 +152,7 @@ class CameraChange:
     """
 
     def __init__(self, robot: Any, latency_s: float, depth_noise: float) -> None:
-        from gh_bt.sim.render import BASELINE_M, condition_named
+        from gh_bt.sim.depth_sensor import BASELINE_M, condition_named
 
         self._robot = robot
         self.camera = robot.camera

@@ -48,11 +48,13 @@ from gh_bt.description import RobotDescription
 from gh_bt.errors import GhBtError
 from gh_bt.messages import BodyVelocity, DepthFrame, SensorSnapshot, WheelSet
 from gh_bt.sim.clock import SimClock
+from gh_bt.sim.depth_sensor import condition_named
 from gh_bt.sim.dynamics import Drive, SlipModel
-from gh_bt.sim.faults import FaultInjector, FaultPlan
+from gh_bt.sim.fault_injector import FaultInjector
+from gh_bt.sim.faults import FaultPlan
 from gh_bt.sim.mount import MountError
 from gh_bt.sim.pose import Pose2D
-from gh_bt.sim.render import DepthRenderer, condition_named
+from gh_bt.sim.render import DepthRenderer
 from gh_bt.sim.sensors import LidarModel, LidarReading, ProximityModel, steel_distance
 from gh_bt.sim.truth import GroundTruth, ground_truth
 from gh_bt.sim.world import World

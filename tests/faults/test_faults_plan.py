@@ -18,7 +18,8 @@ from gh_bt.evaluation.faults import (
 )
 from gh_bt.messages import BodyVelocity, SensorSnapshot, WheelSet
 from gh_bt.sim import Pose2D, SimRobot, World
-from gh_bt.sim.faults import KINDS, Fault, FaultInjector, FaultPlan, parse_kinds
+from gh_bt.sim.fault_injector import FaultInjector
+from gh_bt.sim.faults import KINDS, Fault, FaultPlan, parse_kinds
 from gh_bt.sim.sensors import steel_distance
 from tests.faults.helpers import DESC, sim_robot
 

@@ -26,7 +26,8 @@ from gh_bt.evaluation.faults import (
 from gh_bt.executive.frames import camera_change
 from gh_bt.executive.governor import GovernorLimits
 from gh_bt.messages import BodyVelocity
-from gh_bt.sim.faults import KINDS, Fault, FaultPlan, reproject, swapped_camera
+from gh_bt.sim.fault_injector import reproject, swapped_camera
+from gh_bt.sim.faults import KINDS, Fault, FaultPlan
 from gh_bt.sim.robot import WATCHDOG_S
 from gh_bt.sim.world import World
 from tests.faults.helpers import front_gap_m, run, sim_robot

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from gh_bt.camera import CameraModel, Intrinsics, Mount
 from gh_bt.sim import DepthRenderer, Pose2D, World
-from gh_bt.sim.render import MIN_DEPTH_M, noise_sigma_m
+from gh_bt.sim.depth_sensor import MIN_DEPTH_M, noise_sigma_m
 
 WORLD = World.from_layout(3, 1.6, 20.0, "left")
 

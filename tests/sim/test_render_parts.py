@@ -11,8 +11,9 @@ import pytest
 
 from gh_bt.camera import CameraModel, Intrinsics, Mount
 from gh_bt.sim import DepthRenderer, Pose2D, World
+from gh_bt.sim.depth_sensor import BASELINE_M, MIN_DEPTH_M
 from gh_bt.sim.pipe_pixels import PipeView
-from gh_bt.sim.render import BASELINE_M, MIN_DEPTH_M, _View
+from gh_bt.sim.render import _View
 from gh_bt.sim.texture import FLOOR_RES_M, FLOOR_SHAPE, make_textures
 
 WORLD = World.from_layout(3, 1.6, 20.0, "left")
