@@ -4,8 +4,8 @@
 height are known, and only the pair's position (``c``, ``m``) and a small height correction
 are free. :func:`fit_pair_geometry` starts from such a fit and frees the geometry too: the
 same per-pixel model (each pixel's ray meets its pipe's cylinder; the measured optical depth is
-compared with the depth of the hit, :func:`gh_bt.perception.rails._ray_coefficients`), the same
-Tukey weights and the same support statistics, with two more unknowns. The survey measures a
+compared with the depth of the hit, :func:`gh_bt.perception.pipe_rays._ray_coefficients`), the
+same Tukey weights and the same support statistics, with two more unknowns. The survey measures a
 site's geometry with it, and perception checks with it whether a frame agrees with the
 configured geometry.
 
@@ -26,8 +26,7 @@ import numpy as np
 
 from gh_bt.geometry import RailGeometry
 from gh_bt.perception.params import PerceptionParams
-from gh_bt.perception.rails import (
-    _LOW_PIPE_M,
+from gh_bt.perception.pipe_rays import (
     AR2,
     ARG,
     BN,
@@ -48,19 +47,16 @@ from gh_bt.perception.rails import (
     U0,
     W0,
     A,
-    PairFit,
     PipePixels,
-    PipeStats,
     Z,
-    _near_pipes,
     _ray_coefficients,
-    pipe_stats,
-    raised_fractions,
 )
+from gh_bt.perception.pipe_support import PipeStats, pipe_stats, raised_fractions
+from gh_bt.perception.rails import _LOW_PIPE_M, PairFit, _near_pipes
 
 __all__ = ["GeometryFit", "fit_pair_geometry"]
 
-#: The monomials that carry the half gauge (see :data:`~.rails.PipePixels`).
+#: The monomials that carry the half gauge (see :data:`~.pipe_rays.PipePixels`).
 _HG_COLUMNS = [HG, HGDX, HGDY, HGDZ]
 
 #: Limits of the free geometry (m): a little wider than the accepted ranges, so that a value
@@ -204,7 +200,7 @@ def _coefficients(
     gauge_scale: float,
     params: PerceptionParams,
 ) -> np.ndarray:
-    """The ray-cylinder coefficients of :func:`~.rails._ray_coefficients` for pipes of radius
+    """The ray-cylinder coefficients of :func:`~.pipe_rays._ray_coefficients` for pipes of radius
     ``r`` with centres ``h`` high, on pixel data whose half-gauge rows are ``gauge_scale``
     times too small (the coefficients are linear in them: their columns are scaled instead)."""
 

@@ -32,7 +32,8 @@ from gh_bt.perception.pair_search import (
     search_grid,
 )
 from gh_bt.perception.params import PerceptionParams
-from gh_bt.perception.rails import PairFit, fit_pair_rays, pipe_checks
+from gh_bt.perception.pipe_support import pipe_checks
+from gh_bt.perception.rails import PairFit, fit_pair_rays
 from gh_bt.perception.windows import PipeWindows
 
 if TYPE_CHECKING:

@@ -42,7 +42,8 @@ from gh_bt.perception.geometry_fit import fit_pair_geometry
 from gh_bt.perception.open_search import find_pair, remeasure
 from gh_bt.perception.pair_search import PairGuess, search_grid, search_pair
 from gh_bt.perception.params import PerceptionParams
-from gh_bt.perception.rails import MAX_RAISED_FRACTION, PairFit, fit_pair_rays, pipe_checks
+from gh_bt.perception.pipe_support import MAX_RAISED_FRACTION, pipe_checks
+from gh_bt.perception.rails import PairFit, fit_pair_rays
 from gh_bt.perception.tables import CameraTables
 from gh_bt.perception.windows import PipeWindows
 

@@ -13,6 +13,9 @@ points over a fan of slopes; ``fit_pair_rays`` refines ``(c, m, dh)`` by Gauss-N
 difference between each pixel's measured depth and the depth at which its ray meets the model
 cylinder, with Tukey weights scaled by each pixel's depth noise, so leaves and stray points do
 not pull the fit.
+
+The pixels' data layout and ray-cylinder coefficients are in :mod:`gh_bt.perception.pipe_rays`,
+each pipe's support and the checks on it in :mod:`gh_bt.perception.pipe_support`.
 """
 
 from __future__ import annotations
@@ -28,8 +31,30 @@ from gh_bt.perception.geometry_step import NO_STEP, GeometryStep, linear_geometr
 from gh_bt.perception.lsq import solve3
 from gh_bt.perception.pair_search import PairGuess
 from gh_bt.perception.params import PerceptionParams
+from gh_bt.perception.pipe_rays import (
+    _TUKEY,
+    AR2,
+    CR,
+    DT,
+    DTYPE,
+    DX,
+    DZR,
+    HG,
+    HGDX,
+    HGDZ,
+    INV_TK,
+    INV_VAR,
+    N_COEF,
+    N_MONO,
+    SIGMA,
+    TC,
+    W0,
+    PipePixels,
+    Z,
+    _ray_coefficients,
+)
+from gh_bt.perception.pipe_support import PipeStats, pipe_stats, raised_fractions
 
-_TUKEY = 4.685
 #: Pipe diameters (m) between which :func:`fine_iterations` grows from 3 to 8: from the
 #: thesis's pipes down to the thinnest accepted.
 _THICK_PIPE_M = THESIS_RAIL_GEOMETRY.pipe_diameter_m
@@ -62,39 +87,6 @@ _WIDE_STRIDE = 3
 
 
 @dataclass(frozen=True)
-class PipeStats:
-    """How well one pipe of the pair is supported by the data."""
-
-    inliers: int
-    extent_m: float
-    rms_sigma: float
-    raised_fraction: float
-    agreement: float = 1.0  # inliers / (inliers + pixels that see through the model pipe)
-
-
-#: A pipe candidate with more than this share of its points raised above it is not a ridge.
-MAX_RAISED_FRACTION = 0.35
-
-
-def pipe_checks(pipes: tuple[PipeStats, PipeStats], p: PerceptionParams) -> str:
-    """Why a fitted pair's pipes are not a rail's (support, extent, agreement, ridge), or ""."""
-
-    for name, st in zip(("left", "right"), pipes, strict=True):
-        if st.inliers < p.min_pipe_inliers:
-            return f"{name} pipe not found ({st.inliers} supporting points)"
-        if st.extent_m < p.min_pipe_extent_m:
-            return f"{name} pipe seen over only {st.extent_m:.2f} m"
-        if st.agreement < p.min_pipe_agreement:
-            return (
-                f"{name} pipe model disagrees with the depth "
-                f"({100 * st.agreement:.0f} % of its pixels agree)"
-            )
-        if st.raised_fraction > MAX_RAISED_FRACTION:
-            return f"{name} pipe candidate is not a ridge (something tall stands on it)"
-    return ""
-
-
-@dataclass(frozen=True)
 class PairFit:
     """Refined pair in the floor frame and per-pipe support (index 0 left, 1 right)."""
 
@@ -115,134 +107,6 @@ class PairFit:
             return NO_STEP
         wrows, rows, sq, w, split, radius = self.last
         return linear_geometry_step(wrows, rows, sq, w, split, self.m, self.dh, radius, _PRIOR_DH)
-
-
-#: Rows of :attr:`PipePixels.data`: the first ``N_MONO`` are the monomials of the ray-cylinder
-#: equations (see :func:`_ray_coefficients`), then the measured depth, its noise, the inverse
-#: noise variance and the inverse Tukey scale of a fine step.
-ONE, HG, DX, DY, DZ, HGDX, HGDY, HGDZ, DX2, DXDY, DY2, DZ2, Z, SIGMA, INV_VAR, INV_TK = range(16)
-N_MONO = 12
-N_ROWS = 16
-#: Pixel data are single precision: the fit's quantities are formed without cancellation (see
-#: :func:`_ray_coefficients`), so float32 keeps them to well under a micrometre, and every
-#: array operation of the fit moves half the bytes.
-DTYPE = np.float32
-
-#: Rows of :func:`_ray_coefficients`' matrix: per pixel ``a``, ``a (r^2 - graze^2)``,
-#: ``a r^2``, the cross term ``cr``, ``-b``; then the directions ``dt, du, dz`` and the offsets
-#: ``tc, u0, w0`` (constant, per pixel, constant) such that ``(T, U, W) = offsets + lam *
-#: directions`` at the hit (see :func:`_gauss_newton`).
-A, ARG, AR2, CR, BN, DT, DU, DZR, TC, U0, W0 = range(11)
-N_COEF = 11
-_COEF_IDX = np.array(
-    [
-        A * N_MONO + DX2, A * N_MONO + DXDY, A * N_MONO + DY2, A * N_MONO + DZ2,
-        ARG * N_MONO + DX2, ARG * N_MONO + DXDY, ARG * N_MONO + DY2, ARG * N_MONO + DZ2,
-        AR2 * N_MONO + DX2, AR2 * N_MONO + DXDY, AR2 * N_MONO + DY2, AR2 * N_MONO + DZ2,
-        CR * N_MONO + DX, CR * N_MONO + DY, CR * N_MONO + DZ, CR * N_MONO + HGDZ,
-        BN * N_MONO + DX, BN * N_MONO + DY, BN * N_MONO + DZ, BN * N_MONO + HGDX,
-        BN * N_MONO + HGDY,
-        DT * N_MONO + DX, DT * N_MONO + DY,
-        DU * N_MONO + DX, DU * N_MONO + DY,
-        DZR * N_MONO + DZ,
-        TC * N_MONO + ONE,
-        U0 * N_MONO + ONE, U0 * N_MONO + HG,
-        W0 * N_MONO + ONE,
-    ]
-)  # fmt: skip
-#: Share of the pipe radius within which a ray counts as grazing the pipe (no hit).
-_GRAZE = 0.15
-
-
-@dataclass(frozen=True)
-class PipePixels:
-    """Depth pixels sampled along both pipes' predicted images, in the floor frame.
-
-    Attributes:
-        origin: the common origin of the pixels' rays, the camera centre (floor frame, m).
-        data: (N_ROWS, n) ``DTYPE``, one pixel per column. ``DX, DY, DZ``: its ray direction
-            per unit optical depth (floor frame); ``HG``: the signed half gauge of its pipe
-            (+gauge/2 for the left pipe, -gauge/2 for the right one, m); ``ONE, HGDX, HGDY,
-            HGDZ, DX2, DXDY, DY2, DZ2``: 1 and the products named; ``Z``: its measured optical
-            depth (m); ``SIGMA``: the depth noise there (m); ``INV_VAR``: 1 / SIGMA^2;
-            ``INV_TK``: 1 / (4.685 SIGMA), the inverse scale of the Tukey weight.
-        split: the first ``split`` columns are the left pipe's pixels, the rest the right's.
-    """
-
-    origin: np.ndarray
-    data: np.ndarray
-    split: int
-
-    @staticmethod
-    def from_rays(origin: np.ndarray, data: np.ndarray, split: int, gauge_m: float) -> PipePixels:
-        """Complete ``data`` whose rows ``DX, DY, DZ, Z, SIGMA`` are filled (in place)."""
-
-        data[ONE] = 1.0
-        data[HG, :split] = gauge_m / 2.0
-        data[HG, split:] = -gauge_m / 2.0
-        np.multiply(data[DX : DZ + 1], data[HG], out=data[HGDX : HGDZ + 1])
-        np.multiply(data[DX : DY + 1], data[DX], out=data[DX2 : DXDY + 1])  # dx^2, dx dy
-        np.multiply(data[DY : DZ + 1], data[DY : DZ + 1], out=data[DY2 : DZ2 + 1])
-        sigma = data[SIGMA]
-        np.multiply(sigma, sigma, out=data[INV_VAR])
-        np.divide(1.0, data[INV_VAR], out=data[INV_VAR])
-        np.divide(1.0 / _TUKEY, sigma, out=data[INV_TK])
-        return PipePixels(origin, data, split)
-
-    def take(self, idx: np.ndarray) -> PipePixels:
-        """The pixels at the ascending column indices ``idx`` (one gather for all rows)."""
-
-        split = int(np.searchsorted(idx, self.split))
-        return PipePixels(self.origin, np.take(self.data, idx, axis=1), split)
-
-
-def _ray_coefficients(
-    origin: np.ndarray,
-    c: float,
-    m: float,
-    dh: float,
-    radius_m: float,
-    params: PerceptionParams,
-) -> np.ndarray:
-    """Coefficients (N_COEF, N_MONO) that turn the monomial rows into, per pixel, the rows
-    ``A`` to ``W0``: ``a, a (r^2 - graze^2), a r^2, cr, -b, dt, du, dz, tc, u0, w0``.
-
-    In the cross-section of a pipe (horizontal offset from its axis ``U``, height above it
-    ``W``) a ray from ``origin`` is ``U = u0 + lam du``, ``W = w0 + lam dz``; it meets the
-    circle of radius ``r = radius_m`` where ``a lam^2 + 2 b lam + q = 0`` with
-    ``a = du^2 + dz^2``, ``b = u0 du + w0 dz``, ``q = u0^2 + w0^2 - r^2``. Its discriminant
-    ``b^2 - a q`` equals ``a r^2 - cr^2`` with the cross term ``cr = u0 dz - w0 du``
-    (Lagrange's identity): both terms are of the size of ``r^2``, so unlike ``b^2 - a q`` it
-    suffers no cancellation far away. A ray hits (does not graze) while the discriminant
-    exceeds ``a graze^2``, ``graze = 0.15 r``. ``T = tc + lam dt`` with ``dt = dx + m du / s``
-    and ``tc = ox + m k / s`` enters the Jacobian (see :func:`_gauss_newton`). Each is linear
-    in the monomials, so all of them come out of one matrix product.
-    """
-
-    ox, oy, oz = origin.tolist()
-    inv_s = 1.0 / math.sqrt(1.0 + m * m)
-    k = (oy - c - m * ox) * inv_s  # u0 = k - hg
-    w0 = oz - (params.pipe_height_m + dh)
-    i2 = inv_s * inv_s
-    mi = m * inv_s
-    r2 = radius_m * radius_m
-    rg = r2 * (1.0 - _GRAZE * _GRAZE)
-    a_x2, a_xy = m * m * i2, -2.0 * m * i2
-    coef = np.zeros((N_COEF, N_MONO), DTYPE)
-    coef.flat[_COEF_IDX] = [
-        a_x2, a_xy, i2, 1.0,
-        a_x2 * rg, a_xy * rg, i2 * rg, rg,
-        a_x2 * r2, a_xy * r2, i2 * r2, r2,
-        w0 * mi, -w0 * inv_s, k, -1.0,
-        k * mi, -k * inv_s, -w0, -mi, inv_s,
-        i2, m * i2,
-        -mi, inv_s,
-        1.0,
-        ox + mi * k,
-        k, -1.0,
-        w0,
-    ]  # fmt: skip
-    return coef
 
 
 def fine_iterations(params: PerceptionParams) -> int:
@@ -310,47 +174,6 @@ def fit_pair_rays(
     return PairFit(c, m, dh, stats, it, last)
 
 
-def pipe_stats(
-    pts: PipePixels,
-    ok: np.ndarray,
-    e: np.ndarray,
-    w: np.ndarray,
-    px: np.ndarray,
-    raised: tuple[float, float],
-) -> tuple[PipeStats, PipeStats]:
-    """Per pipe (left, right) the support of a fit from its last evaluation on ``pts``: hits
-    ``ok``, residuals ``e`` (m), weights ``w``, hit x ``px`` (m), and the raised fractions."""
-
-    sigma = pts.data[SIGMA]
-    r2 = e / sigma
-    inlier = w > 0.0
-    inlier &= np.abs(r2) < 2.5
-    # Pixels that see *through* the model pipe contradict it; nearer depth (a leaf) does not.
-    through = r2 > 2.5
-    through &= ok
-    r2 *= r2
-    stats = []
-    for k, sl in enumerate((slice(0, pts.split), slice(pts.split, None))):
-        sel = inlier[sl]
-        n = int(np.count_nonzero(sel))
-        agree = 0.0
-        if n >= 2:
-            xs = px[sl][sel]
-            lo, hi = float(np.minimum.reduce(xs)), float(np.maximum.reduce(xs))
-            extent = hi - lo
-            rms = math.sqrt(float(r2[sl] @ sel) / n)
-            # ... counted over the stretch where the pipe was seen (pipes start and end)
-            hx = px[sl]
-            seen = hx >= lo
-            seen &= hx <= hi
-            seen &= through[sl]
-            agree = n / (n + int(np.count_nonzero(seen)))
-        else:
-            extent, rms = 0.0, float("inf")
-        stats.append(PipeStats(n, extent, rms, raised[k], agree))
-    return stats[0], stats[1]
-
-
 def _near_pipes(
     pix: PipePixels,
     c: float,
@@ -392,8 +215,8 @@ def _gauss_newton(
     data's ``INV_TK`` row.
 
     The predicted depth is the nearer root ``lam = (-b - sqrt(a r^2 - cr^2)) / a`` of the
-    ray-circle equation (:func:`_ray_coefficients`). Fine steps after the first are scaled by
-    ``_OVER_RELAX``. A ray that points down from the camera
+    ray-circle equation (:func:`~.pipe_rays._ray_coefficients`). Fine steps after the first
+    are scaled by ``_OVER_RELAX``. A ray that points down from the camera
     (above the pipes) meets a pipe, if at all, in front of it; rays that do not point down are
     never counted as hits.
 
@@ -401,9 +224,9 @@ def _gauss_newton(
     ``U = u0 + lam du``, ``W = w0 + lam dz`` and ``sqrt(disc) = -(U du + W dz)``:
     ``d lam/dc = -U / (s sq)``, ``d lam/dm = -U T / (s sq)`` with
     ``T = x_hit + (U + hg) m / s = tc + lam dt``, and ``d lam/d dh = -W / sq``. ``T, U, W``
-    come from two array operations (:func:`_ray_coefficients`); the normal equations are
-    formed from ``(U, W, T U) / sq`` and the residual ``e`` with weights ``w`` in one product,
-    and the constant factors ``(-1/s, -1, -1/s)`` applied to the 3x3 result.
+    come from two array operations (:func:`~.pipe_rays._ray_coefficients`); the normal
+    equations are formed from ``(U, W, T U) / sq`` and the residual ``e`` with weights ``w`` in
+    one product, and the constant factors ``(-1/s, -1, -1/s)`` applied to the 3x3 result.
     """
 
     mono = data[:N_MONO]
@@ -487,32 +310,3 @@ def _gauss_newton(
     px = lam * dx
     px += ox
     return c, m, dh, it, (ok, e, w, px, gw, jac[1:], sq)
-
-
-def raised_fractions(
-    pix: PipePixels, c: float, m: float, dh: float, params: PerceptionParams
-) -> tuple[float, float]:
-    """Per pipe (left, right): share of the points over its footprint that stand well above it.
-
-    A pipe is a ridge: seen from above, what lies over its footprint is the pipe (or a leaf on
-    it). A wall or the canopy edge at pipe height fails this test.
-    """
-
-    r = params.pipe_radius_m
-    coef = _ray_coefficients(pix.origin, c, m, dh, r, params)
-    du, u0 = coef[[DU, U0]] @ pix.data[:N_MONO]
-    # horizontal offset of each measured point from its pipe's axis: u0 + z du
-    z, sigma = pix.data[Z], pix.data[SIGMA]
-    du *= z
-    du += u0
-    over = np.abs(du) < r
-    # height above the axis top: h = oz + z dz > pipe_height + dh + r + max(0.04, 3 sigma)
-    top = z * pix.data[DZ]
-    top -= np.maximum(0.04, 3.0 * sigma)
-    tall = top > params.pipe_height_m + dh + r - float(pix.origin[2])
-    tall &= over
-    out = []
-    for sl in (slice(0, pix.split), slice(pix.split, None)):
-        n_over = int(np.count_nonzero(over[sl]))
-        out.append(np.count_nonzero(tall[sl]) / n_over if n_over else 1.0)
-    return out[0], out[1]

@@ -19,7 +19,8 @@ from gh_bt.geometry import THESIS_RAIL_GEOMETRY
 from gh_bt.perception.floor import FloorPlane
 from gh_bt.perception.pair_search import PairGuess
 from gh_bt.perception.params import PerceptionParams
-from gh_bt.perception.rails import DTYPE, DX, DX2, DY2, DZ, N_ROWS, SIGMA, PairFit, PipePixels, Z
+from gh_bt.perception.pipe_rays import DTYPE, DX, DX2, DY2, DZ, N_ROWS, SIGMA, PipePixels, Z
+from gh_bt.perception.rails import PairFit
 from gh_bt.perception.tables import CameraTables
 
 __all__ = ["SLANT_DROP_M", "PipeWindows", "thin_factor", "window_rows"]

@@ -11,7 +11,8 @@ from gh_bt.camera import CameraModel
 from gh_bt.perception import PerceptionParams, RailPerception
 from gh_bt.perception.boundary import roi_depth
 from gh_bt.perception.floor import FloorPlane
-from gh_bt.perception.rails import (
+from gh_bt.perception.pair_search import PairGuess
+from gh_bt.perception.pipe_rays import (
     DTYPE,
     DX,
     DY,
@@ -22,12 +23,11 @@ from gh_bt.perception.rails import (
     N_MONO,
     N_ROWS,
     SIGMA,
-    PairGuess,
     PipePixels,
     Z,
-    _gauss_newton,
     _ray_coefficients,
 )
+from gh_bt.perception.rails import _gauss_newton
 from gh_bt.perception.tables import CameraTables, sample_limit
 
 CAM = CameraModel()
