@@ -43,7 +43,7 @@ from gh_bt.errors import GhBtError
 from gh_bt.executive.corrector import Corrector, Perception
 from gh_bt.executive.governor import Governor, GovernorLimits, stale_inputs
 from gh_bt.executive.log import LogObserver
-from gh_bt.executive.observer import StatusChange, Tick, TickObserver, WheelChange
+from gh_bt.executive.observer import StatusTracker, Tick, TickObserver, WheelChange
 from gh_bt.executive.record import RailBook, RunSummary, run_metadata, summarize
 from gh_bt.messages import ZERO_VELOCITY, BodyVelocity
 from gh_bt.robot import Robot
@@ -111,7 +111,7 @@ class Executive:
         self.bb.set(CAMERA_INFO, robot.camera)
         self.root = tree if tree is not None else mission.build(self.ctx)
         self.nodes = list(self.root.iterate())
-        self._last_status = {id(n): Status.INVALID for n in self.nodes}
+        self._statuses = StatusTracker(self.nodes)
         self.book = RailBook(mission.layout.rails)
         self.observers: list[TickObserver] = [self.book, *observers]
         if log is not None:
@@ -215,7 +215,7 @@ class Executive:
             frame_rejected=answer.rejected,
             correction=None if answer.result is None else (request, answer.result.measurement),
             wheels=wheels,
-            status_changes=self._status_changes(),
+            status_changes=self._statuses.changes(),
             requested=command if isinstance(command, BodyVelocity) else None,
             sent=sent,
             reasons=reasons,
@@ -240,15 +240,6 @@ class Executive:
         except GhBtError as exc:
             outcome = f"refused: {exc}"
         return WheelChange(current, wanted, outcome)
-
-    def _status_changes(self) -> tuple[StatusChange, ...]:
-        out = []
-        for node in self.nodes:
-            s = node.status
-            if self._last_status[id(node)] is not s:
-                self._last_status[id(node)] = s
-                out.append(StatusChange(node.name, s.value, node.feedback_message))
-        return tuple(out)
 
     def _hand_out_events(self) -> None:
         events = self.ctx.events
@@ -296,10 +287,8 @@ class Executive:
             status_text, reason = "error", f"{type(exc).__name__}: {exc}"
         finally:
             if self._implicit_rail:
-                if status_text == "success":
-                    self.ctx.emit(RailDone(rail=0))
-                else:
-                    self.ctx.emit(RailFailed(rail=0, reason=reason))
+                done = status_text == "success"
+                self.ctx.emit(RailDone(rail=0) if done else RailFailed(rail=0, reason=reason))
             self._shutdown()
             if status_text == "stopped" and reason == "interrupted":
                 self.book.interrupted()
@@ -348,13 +337,5 @@ def run_mission(
     the robot stopped. Bad missions are refused earlier, by :func:`gh_bt.trees.load_mission`.
     """
 
-    ex = Executive(
-        mission,
-        robot,
-        perception=perception,
-        log=log,
-        governor_limits=governor_limits,
-        on_tick=on_tick,
-        observers=observers,
-    )
-    return ex.run(time_limit_s)
+    kw = dict(perception=perception, log=log, governor_limits=governor_limits, on_tick=on_tick)
+    return Executive(mission, robot, observers=observers, **kw).run(time_limit_s)

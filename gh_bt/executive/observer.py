@@ -8,12 +8,16 @@ in the order they were given; an observer only reads (it never commands the robo
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from py_trees.behaviour import Behaviour
+from py_trees.common import Status
+
 from gh_bt.messages import BodyVelocity, Correction, RailMeasurement, SensorSnapshot, WheelSet
 
-__all__ = ["StatusChange", "Tick", "TickObserver", "WheelChange"]
+__all__ = ["StatusChange", "StatusTracker", "Tick", "TickObserver", "WheelChange"]
 
 
 @dataclass(frozen=True)
@@ -23,6 +27,23 @@ class StatusChange:
     node: str
     status: str
     message: str
+
+
+class StatusTracker:
+    """The nodes of a tree whose status changed since the last call (all start INVALID)."""
+
+    def __init__(self, nodes: Iterable[Behaviour]):
+        self.nodes = list(nodes)
+        self._last = {id(n): Status.INVALID for n in self.nodes}
+
+    def changes(self) -> tuple[StatusChange, ...]:
+        out = []
+        for node in self.nodes:
+            s = node.status
+            if self._last[id(node)] is not s:
+                self._last[id(node)] = s
+                out.append(StatusChange(node.name, s.value, node.feedback_message))
+        return tuple(out)
 
 
 @dataclass(frozen=True)

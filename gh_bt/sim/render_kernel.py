@@ -1,10 +1,11 @@
 """Compiled per-pixel loops of the depth renderer (numba), bit for bit the numpy path's results.
 
-The numpy renderer (:mod:`gh_bt.sim.render`, :mod:`gh_bt.sim.vegetation`,
-:mod:`gh_bt.sim.stereo`) makes some fifty passes over every block of pixels, each a float32
-array operation. The loops here do the same float32 operations in the same order, one pixel
-at a time, so each pixel's value is the same to the bit (IEEE float32 arithmetic is exact
-rounding in both, and numba contracts nothing into fused multiply-adds without ``fastmath``):
+The numpy renderer (:mod:`gh_bt.sim.render`, :mod:`gh_bt.sim.depth_sensor`,
+:mod:`gh_bt.sim.vegetation`, :mod:`gh_bt.sim.stereo`) makes some fifty passes over every
+block of pixels, each a float32 array operation. The loops here do the same float32 operations
+in the same order, one pixel at a time, so each pixel's value is the same to the bit (IEEE
+float32 arithmetic is exact rounding in both, and numba contracts nothing into fused
+multiply-adds without ``fastmath``):
 
 * :func:`scene_depth`: the floor, the end wall, the fallen leaves and the canopy (face, holes,
   missing plants, hanging leaves), what ``DepthRenderer._depth_rows`` computes; only the rays
