@@ -110,7 +110,7 @@ def pid_tf(g: PIDGains) -> control.TransferFunction:
 def margins(plant: AxisPlant, g: PIDGains) -> Margins:
     """Gain margin, phase margin and crossover of the loop C P (delay as Pade)."""
 
-    loop = pid_tf(g) * plant.delayed(PADE_ORDER)
+    loop = pid_tf(g) * _delayed(plant)
     gm, pm, _sm, _wpc, wgc, _wms = control.stability_margins(loop)
     return Margins(float(gm), float(pm), float(wgc))
 
@@ -149,8 +149,14 @@ def _linear_metrics(t: np.ndarray, y: np.ndarray) -> LinearMetrics:
 
 
 @functools.lru_cache(maxsize=16)
+def _delayed(plant: AxisPlant) -> control.TransferFunction:
+    # the same for every gain the optimiser tries (read only: products make new systems)
+    return plant.delayed(PADE_ORDER)
+
+
+@functools.lru_cache(maxsize=16)
 def _plant_ss(plant: AxisPlant) -> control.StateSpace:
-    return control.ss(plant.delayed(PADE_ORDER))
+    return control.ss(_delayed(plant))
 
 
 def step(sys: control.StateSpace, t: np.ndarray) -> np.ndarray:
@@ -285,7 +291,7 @@ def evaluate(plant: AxisPlant, g: PIDGains, t: np.ndarray | None = None) -> _Eva
     impl_sys, one_sys = closed_loops(plant, g)
     if np.any(np.real(impl_sys.poles()) >= -1e-9):
         return _Evaluation(1e6, None, None, None, math.inf, math.inf)
-    loop_tf = pid_tf(g) * plant.delayed(PADE_ORDER)
+    loop_tf = pid_tf(g) * _delayed(plant)
     try:
         gm, pm, _sm, _wpc, wgc, _wms = control.stability_margins(loop_tf)
     except Exception:  # noqa: BLE001 - python-control raises assorted errors on odd loops
