@@ -1,5 +1,6 @@
-"""The house's import rules: no import circle anywhere in gh_bt (imports that run; an import
-only for type checkers is not one), and the import-linter contracts of pyproject.toml hold."""
+"""The house's rules: no import circle anywhere in gh_bt (imports that run; an import only for
+type checkers is not one), the import-linter contracts of pyproject.toml hold, and no module
+grows past the size a reader can hold (500 lines; the executive's tick loop 350)."""
 
 from __future__ import annotations
 
@@ -74,3 +75,13 @@ def test_no_import_circle_in_gh_bt():
 def test_the_layer_contracts_hold():
     out = subprocess.run(["lint-imports"], cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout[-2000:]
+
+
+def test_no_module_is_over_500_lines_and_the_tick_loop_over_350():
+    sizes = {
+        p.relative_to(ROOT).as_posix(): len(p.read_text().splitlines())
+        for p in (ROOT / "gh_bt").rglob("*.py")
+    }
+    assert len(sizes) > 90
+    assert {path: n for path, n in sizes.items() if n > 500} == {}
+    assert sizes["gh_bt/executive/loop.py"] <= 350
