@@ -7,12 +7,14 @@ CLI does. Set before any test module imports numpy.
 The simulator's compiled loops (gh_bt/sim/render_kernel.py) are compiled once into numba's
 cache, which a fresh clone does not have: about 13 s of CPU. Left alone, every process that
 renders before the cache is written compiles them too (both test workers and the ``gh-bt``
-subprocesses of the first tests). So the first pytest process compiles them in the background
-while the workers collect, and every test process waits for that before its first test.
+subprocesses of the first tests). So, when the cache is cold, the first pytest process compiles
+them in the background while the workers collect, and every test process waits for that before
+its first test.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
 import subprocess
@@ -47,7 +49,7 @@ def pytest_configure(config: object) -> None:
     environment variable that names the file written when it is done)."""
 
     global _warm_up
-    if os.environ.get(_WARM_ENV):
+    if os.environ.get(_WARM_ENV) or _kernel_cache_is_warm():
         return
     done = Path(tempfile.mkdtemp(prefix="gh_bt_kernel_")) / "done"
     os.environ[_WARM_ENV] = str(done)
@@ -59,6 +61,25 @@ def pytest_configure(config: object) -> None:
         env={**os.environ, "PYTHONPATH": path},
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+    )
+
+
+def _kernel_cache_is_warm() -> bool:
+    """No warm-up needed: numba is absent or switched off, or each loop has a cache index
+    newer than the source (numba's own test; a changed source is compiled again)."""
+
+    if os.environ.get("GH_BT_NO_KERNEL", "") not in ("", "0"):
+        return True
+    if importlib.util.find_spec("numba") is None:
+        return True
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return False
+    source = Path(__file__).resolve().parents[1] / "gh_bt" / "sim" / "render_kernel.py"
+    stamp = source.stat().st_mtime
+    cache = source.parent / "__pycache__"
+    return all(
+        any(p.stat().st_mtime >= stamp for p in cache.glob(f"render_kernel.{name}-*.nbi"))
+        for name in ("scene_depth", "sensor_image", "pipe_hits")
     )
 
 
