@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -24,6 +25,13 @@ import time
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+# Tests send Ctrl-C (SIGINT) to the gh-bt processes they start. A suite started in the
+# background of a non-interactive shell (`nohup pytest &`) inherits SIGINT ignored, and so would
+# every process it starts: give this process Python's own handler back (its children then start
+# with the default action).
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 _WARM_ENV = "GH_BT_TEST_KERNEL_WARM"  # the warm-up's done-file, for the workers
 _WARM_TIMEOUT_S = 120.0
