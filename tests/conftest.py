@@ -14,7 +14,6 @@ its first test.
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import shutil
 import signal
@@ -38,14 +37,12 @@ _WARM_TIMEOUT_S = 120.0
 _WARM_UP = """\
 import pathlib, sys
 try:
-    from gh_bt.sim import render_kernel
-    if render_kernel.AVAILABLE:
-        from gh_bt.description import RobotDescription
-        from gh_bt.sim import DepthRenderer, Pose2D, World
-        renderer = DepthRenderer(World(), RobotDescription.load("thesis").camera)
-        for condition in ("night", "day"):
-            renderer.render(Pose2D(-1.5, 0.02, 0.01), condition)
-        renderer.render_clean(Pose2D(-1.5, 0.02, 0.01))
+    from gh_bt.description import RobotDescription
+    from gh_bt.sim import DepthRenderer, Pose2D, World
+    renderer = DepthRenderer(World(), RobotDescription.load("thesis").camera)
+    for condition in ("night", "day"):
+        renderer.render(Pose2D(-1.5, 0.02, 0.01), condition)
+    renderer.render_clean(Pose2D(-1.5, 0.02, 0.01))
 finally:
     pathlib.Path(sys.argv[1]).touch()  # done, or failed: nobody waits any longer
 """
@@ -73,12 +70,13 @@ def pytest_configure(config: object) -> None:
 
 
 def _kernel_cache_is_warm() -> bool:
-    """No warm-up needed: numba is absent or switched off, or each loop has a cache index
-    newer than the source (numba's own test; a changed source is compiled again)."""
+    """No warm-up needed: the loops are not used (no numba, or ``GH_BT_NO_KERNEL``), or each
+    loop has a cache index newer than the source (numba's own test; a changed source is
+    compiled again)."""
 
-    if os.environ.get("GH_BT_NO_KERNEL", "") not in ("", "0"):
-        return True
-    if importlib.util.find_spec("numba") is None:
+    from gh_bt.sim import render_kernel  # light: numba itself is imported at the first render
+
+    if not render_kernel.AVAILABLE:
         return True
     if os.environ.get("NUMBA_CACHE_DIR"):
         return False

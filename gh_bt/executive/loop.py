@@ -337,5 +337,13 @@ def run_mission(
     the robot stopped. Bad missions are refused earlier, by :func:`gh_bt.trees.load_mission`.
     """
 
-    kw = dict(perception=perception, log=log, governor_limits=governor_limits, on_tick=on_tick)
-    return Executive(mission, robot, observers=observers, **kw).run(time_limit_s)
+    ex = Executive(
+        mission,
+        robot,
+        perception=perception,
+        log=log,
+        governor_limits=governor_limits,
+        on_tick=on_tick,
+        observers=observers,
+    )
+    return ex.run(time_limit_s)

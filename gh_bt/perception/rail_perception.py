@@ -360,9 +360,8 @@ class RailPerception:
             settled = remeasure(
                 self, depth, floor, qx_min, fit, seen.geometry, (2, 2, 2, 2), settle=True
             )
-            if not other:
-                return "" if settled is None else disagreement(settled, fit, p)
-            return (settled is not None and disagreement(settled, fit, p)) or other
+            again = "" if settled is None else disagreement(settled, fit, p)
+            return again or other
 
         return fit, why, other_geometry
 
