@@ -19,6 +19,7 @@ scratch buffers and traced depth are the renderer's).
 
 from __future__ import annotations
 
+import functools
 from statistics import NormalDist
 from typing import Any
 
@@ -28,10 +29,41 @@ from gh_bt.sim import render_kernel
 from gh_bt.sim.conditions import CONDITIONS, Condition
 from gh_bt.sim.pose import Pose2D
 
-__all__ = ["BASELINE_M", "MIN_DEPTH_M", "DepthSensor", "condition_named", "noise_sigma_m"]
+__all__ = [
+    "BASELINE_M",
+    "MIN_DEPTH_M",
+    "DepthSensor",
+    "condition_named",
+    "noise_sigma_m",
+    "noise_table",
+]
 
 BASELINE_M = 0.050
 MIN_DEPTH_M = 0.10
+_NOISE_TABLE_SEED = 20260613
+
+
+@functools.lru_cache(maxsize=4)
+def noise_table(size: int) -> np.ndarray:
+    """The table of ``size`` standard normal values the frames' noise is read from (read only,
+    shared by every renderer of a process: drawing it costs more than the rest of a renderer's
+    set-up)."""
+
+    table = np.random.default_rng(_NOISE_TABLE_SEED).standard_normal(size, dtype=np.float32)
+    table.flags.writeable = False
+    return table
+
+
+@functools.lru_cache(maxsize=8)
+def _keep_table(size: int, dropout: float) -> np.ndarray:
+    """Entries kept by random dropout, one boolean per entry of :func:`noise_table`: an entry
+    is dropped when its value is beyond the two-sided quantile of ``dropout`` (read at another
+    offset than the noise, so the two are independent). Read only."""
+
+    threshold = np.float32(NormalDist().inv_cdf(1.0 - dropout / 2.0))
+    table = np.abs(noise_table(size)) <= threshold
+    table.flags.writeable = False
+    return table
 
 
 def condition_named(name: str) -> Condition:
@@ -53,20 +85,6 @@ class DepthSensor:
     # the renderer's state these methods read (set in DepthRenderer.__init__)
     camera: Any
     kernel: bool
-
-    def _keep_table(self, dropout: float) -> np.ndarray:
-        """Pixels kept by random dropout, one boolean per entry of the noise table.
-
-        An entry is dropped when its standard normal value is beyond the two-sided quantile
-        of ``dropout`` (read at another offset than the noise, so the two are independent).
-        """
-
-        table = self._keep.get(dropout)
-        if table is None:
-            threshold = np.float32(NormalDist().inv_cdf(1.0 - dropout / 2.0))
-            table = np.abs(self._noise) <= threshold
-            self._keep[dropout] = table
-        return table
 
     def render_clean(self, pose: Pose2D, max_range_m: float = 10.0) -> np.ndarray:
         """Noise-free depth (uint16 mm, (H, W)); 0 where nothing is hit or out of range."""
@@ -99,7 +117,7 @@ class DepthSensor:
         blobs = None
         if cond.blob_dropout > 0.0:
             blobs = self._blob_mask(np.random.default_rng(blob_seed), cond.blob_dropout)
-        drop = self._keep_table(cond.dropout) if cond.dropout > 0.0 else None
+        drop = _keep_table(self._noise.size, cond.dropout) if cond.dropout > 0.0 else None
         k = np.float32(1000.0 * cond.subpixel / (fx * BASELINE_M))  # mm per m^2 of z^2
         fxb = np.float32(fx * BASELINE_M)
         lo, hi = np.float32(MIN_DEPTH_M), np.float32(cond.max_range_m)

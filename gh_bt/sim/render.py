@@ -26,7 +26,7 @@ import numpy as np
 
 from gh_bt.camera import CameraModel
 from gh_bt.sim import render_kernel
-from gh_bt.sim.depth_sensor import DepthSensor
+from gh_bt.sim.depth_sensor import DepthSensor, noise_table
 from gh_bt.sim.pipe_pixels import (
     PipeView,
     expand_spans,
@@ -48,7 +48,6 @@ from gh_bt.sim.texture import (
 from gh_bt.sim.vegetation import FLOOR_LEAF_RANGE_M, RAIL_LEAF_LIFT_M, Vegetation
 from gh_bt.sim.world import World
 
-_NOISE_TABLE_SEED = 20260613
 _FLOOR_LEAF_HEIGHT_M = 0.015
 _RAIL_LEAF_HALF_WIDTH_M = 0.06
 _PIPE_HULL_M = 0.07  # radius around a pipe axis that holds the pipe and leaves on it
@@ -125,10 +124,7 @@ class DepthRenderer(Vegetation, StereoEffects, DepthSensor):
         self._cols = np.arange(w, dtype=np.float32)[None, :]
         self._block = max(8, _BLOCK_PIXELS // w)
         self._n = h * w
-        self._noise = np.random.default_rng(_NOISE_TABLE_SEED).standard_normal(
-            max(1 << 21, 3 * self._n), dtype=np.float32
-        )
-        self._keep: dict[float, np.ndarray] = {}
+        self._noise = noise_table(max(1 << 21, 3 * self._n))
         tex = make_textures(world)
         self._face = np.ascontiguousarray(tex.face, dtype=np.uint8).reshape(-1)
         self._leaves = np.ascontiguousarray(tex.leaves, dtype=np.uint8).reshape(-1)

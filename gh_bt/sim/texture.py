@@ -15,6 +15,7 @@ gather per pixel instead of hashing. Sizes are powers of two so that indices wra
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -84,8 +85,10 @@ def _ellipses(
         cv2.ellipse(img, centre, axes, float(angle[i]), 0, 360, float(colour[i]), -1)
 
 
+@functools.lru_cache(maxsize=8)
 def make_textures(world: World) -> Textures:
-    """The textures of ``world`` (deterministic for its seed)."""
+    """The textures of ``world`` (deterministic for its seed; read-only arrays, made once per
+    world and process: every renderer of a world shares them)."""
 
     rng = np.random.default_rng([world.seed, 4242])
     # canopy face: per-plant jitter, holes, missing plants
@@ -132,4 +135,7 @@ def make_textures(world: World) -> Textures:
                 rail[p, idx] = np.maximum(rail[p, idx], profile)
                 covered += length
     face_steps = np.clip(np.rint(face / FACE_STEP_M), 0, 255).astype(np.uint8)
-    return Textures(face_steps, leaves.astype(bool), floor.astype(bool), rail)
+    textures = Textures(face_steps, leaves.astype(bool), floor.astype(bool), rail)
+    for array in (textures.face, textures.leaves, textures.floor, textures.rail):
+        array.flags.writeable = False
+    return textures
