@@ -30,27 +30,30 @@ _loaded = False  # this process has made the first calls
 
 def rail_frame(camera: CameraModel, gauge_m: float, radius_m: float, height_m: float) -> np.ndarray:
     """The depth frame (uint16, depth units) of a level floor (z = 0) and a rail pair centred
-    on the robot's x axis (pipe centres at y = +/- gauge / 2, height ``height_m``), seen by
-    ``camera``."""
+    on the robot's x axis (pipe centres at y = +/- gauge / 2, height ``height_m``; none for a
+    radius of 0), seen by ``camera``."""
 
-    rays = camera.robot_rays.astype(np.float64)  # (H, W, 3) per unit optical depth
+    rays = camera.robot_rays.astype(np.float64).reshape(-1, 3)  # per unit optical depth
     t = camera.mount.translation.astype(np.float64)
-    rx, ry, rz = rays[..., 0], rays[..., 1], rays[..., 2]
+    rx, ry, rz = rays[:, 0], rays[:, 1], rays[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         depth = np.where(rz < 0.0, -t[2] / rz, np.inf)  # the floor
+    if radius_m > 0.0:
         a = ry * ry + rz * rz
         for yc in (-gauge_m / 2.0, gauge_m / 2.0):
             dy, dz = t[1] - yc, t[2] - height_m
             b = 2.0 * (ry * dy + rz * dz)
             c = dy * dy + dz * dz - radius_m * radius_m
             disc = b * b - 4.0 * a * c
-            z = (-b - np.sqrt(np.where(disc >= 0.0, disc, np.nan))) / (2.0 * a)
-            x = t[0] + z * rx
-            hit = (disc >= 0.0) & (z > 0.0) & (x >= RAIL_FROM_M) & (x <= RAIL_TO_M)
-            depth = np.where(hit, np.minimum(depth, z), depth)
+            near = np.flatnonzero(disc >= 0.0)  # the rays that meet the pipe's cylinder
+            z = (-b[near] - np.sqrt(disc[near])) / (2.0 * a[near])
+            x = t[0] + z * rx[near]
+            hit = (z > 0.0) & (x >= RAIL_FROM_M) & (x <= RAIL_TO_M)
+            near, z = near[hit], z[hit]
+            depth[near] = np.minimum(depth[near], z)
     valid = np.isfinite(depth) & (depth > 0.0) & (depth <= MAX_DEPTH_M)
     units = np.rint(np.where(valid, depth, 0.0) / camera.depth_scale)
-    return np.clip(units, 0, 65535).astype(np.uint16)
+    return np.clip(units, 0, 65535).astype(np.uint16).reshape(camera.height, camera.width)
 
 
 def preload(perception: RailPerception) -> None:
