@@ -96,22 +96,65 @@ class AxisResult:
     evaluations: int
 
 
-def pid_tf(g: PIDGains) -> control.TransferFunction:
-    """C(s) = kp + ki/s + kd s/(tf s + 1) as one transfer function."""
-
+def _pid_polys(g: PIDGains) -> tuple[list[float], list[float]]:
     # (kp + ki/s)(tf s + 1) + kd s, over s (tf s + 1)
     num = [g.kp * g.tf + g.kd, g.kp + g.ki * g.tf, g.ki]
     den = [g.tf, 1.0, 0.0]
     if g.tf == 0.0:
         num, den = [g.kd, g.kp, g.ki], [1.0, 0.0]
-    return control.tf(num, den)
+    return num, den
+
+
+def pid_tf(g: PIDGains) -> control.TransferFunction:
+    """C(s) = kp + ki/s + kd s/(tf s + 1) as one transfer function."""
+
+    return control.tf(*_pid_polys(g))
+
+
+def _siso_poly(coeffs: np.ndarray) -> np.ndarray:
+    out = np.empty((1, 1), dtype=object)
+    out[0, 0] = coeffs
+    return out
+
+
+# python-control's empty sum and empty product of a product of transfer functions
+_POLY_ZERO = np.array([0])
+_POLY_ONE = np.array([1])
+
+
+def _poly1d_coeffs(p: np.ndarray) -> np.ndarray:
+    # np.poly1d(p).coeffs: p without leading zeros, [0] if all are ([0] stays itself)
+    return p if p[0] != 0 or p is _POLY_ZERO else np.poly1d(p).coeffs
+
+
+def _polymul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    # np.polymul(p, q), the same numbers: np.convolve of np.poly1d(p) and np.poly1d(q)
+    return np.convolve(_poly1d_coeffs(p), _poly1d_coeffs(q))
+
+
+def _loop_tf(plant: AxisPlant, g: PIDGains) -> control.TransferFunction:
+    """The loop C P (delay as Pade): the system ``pid_tf(g) * plant.delayed(PADE_ORDER)``.
+
+    Built with the same polynomial products and sum as python-control's product of two SISO
+    transfer functions, so the coefficients are the same bit for bit, without the cost of
+    building C(s) and the product's checks (the optimiser builds thousands).
+    """
+
+    p = _delayed(plant)
+    c_num, c_den = (np.array(x) for x in _pid_polys(g))
+    if not c_num.any():  # C = 0: python-control's zero numerator rules
+        return pid_tf(g) * p
+    num_k = _polymul(c_num, p.num_array[0, 0])
+    den_k = _polymul(c_den, p.den_array[0, 0])
+    num = np.polyadd(_polymul(_POLY_ZERO, den_k), _polymul(num_k, _POLY_ONE))
+    den = _polymul(_POLY_ONE, den_k)
+    return control.TransferFunction(_siso_poly(num), _siso_poly(den), p.dt)
 
 
 def margins(plant: AxisPlant, g: PIDGains) -> Margins:
     """Gain margin, phase margin and crossover of the loop C P (delay as Pade)."""
 
-    loop = pid_tf(g) * _delayed(plant)
-    gm, pm, _sm, _wpc, wgc, _wms = control.stability_margins(loop)
+    gm, pm, _sm, _wpc, wgc, _wms = control.stability_margins(_loop_tf(plant, g))
     return Margins(float(gm), float(pm), float(wgc))
 
 
@@ -213,6 +256,15 @@ def closed_loops(plant: AxisPlant, g: PIDGains) -> tuple[control.StateSpace, con
     Both share the closed-loop poles (those of ``1 + C P = 0``).
     """
 
+    (a, b, c, d), (a1, b1, c1, d1) = _closed_loop_matrices(plant, g)
+    return control.ss(a, b, c, d), control.ss(a1, b1, c1, d1)
+
+
+_Matrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _closed_loop_matrices(plant: AxisPlant, g: PIDGains) -> tuple[_Matrices, _Matrices]:
+    # (A, B, C, D) of the two loops of closed_loops(), without building the systems
     p = _plant_ss(plant)
     ap, bp, cp = (np.asarray(m, dtype=float) for m in (p.A, p.B, p.C))
     n = ap.shape[0]
@@ -250,7 +302,7 @@ def closed_loops(plant: AxisPlant, g: PIDGains) -> tuple[control.StateSpace, con
     b1[n + 1, 0] = 1.0 / g.tf
     c1 = np.zeros((1, n + 2))
     c1[0, :n] = cy
-    return control.ss(a, b, c, d), control.ss(a1, b1, c1, np.zeros((1, 1)))
+    return (a, b, c, d), (a1, b1, c1, np.zeros((1, 1)))
 
 
 def modal_steps(sys: control.StateSpace, t: np.ndarray) -> np.ndarray:
@@ -261,24 +313,65 @@ def modal_steps(sys: control.StateSpace, t: np.ndarray) -> np.ndarray:
     """
 
     a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    p, m = d.shape
+    pairs = [(i, j) for i in range(p) for j in range(m)]
+    out = np.empty((t.size, p, m))
+    for (i, j), y in zip(pairs, _modal_pair_steps(_modes(a, b, c), d, t, pairs), strict=True):
+        out[:, i, j] = y
+    return out
+
+
+_Modes = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _modes(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> _Modes:
+    """``(A, B, C, lambda, V)`` of the balanced system: ``A = V diag(lambda) V^-1``.
+
+    The eigenvalues are the system's poles (of a diagonal similarity of A).
+    """
+
     # balance first (a diagonal similarity): companion-form Pade states are badly scaled
     a, scale = linalg.matrix_balance(a, permute=False)
     b = np.linalg.solve(scale, b)
     c = c @ scale
     lam, v = np.linalg.eig(a)
-    if np.linalg.cond(v) >= 1e8:
-        out = np.empty((t.size, c.shape[0], b.shape[1]))
-        for i in range(c.shape[0]):
-            for j in range(b.shape[1]):
-                out[:, i, j] = step(control.ss(a, b[:, [j]], c[[i]], d[i, j]), t)
-        return out
-    w = np.linalg.solve(v, b.astype(complex))  # (n, m)
-    cv = c @ v  # (p, n)
+    return a, b, c, lam, v
+
+
+def _modal_phi(t: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    # (e^(lambda t) - 1) / lambda, and t for lambda = 0
     small = np.abs(lam) < 1e-12
     safe = np.where(small, 1.0, lam)
-    phi = np.where(small[None, :], t[:, None], np.expm1(np.outer(t, lam)) / safe[None, :])
-    resp = np.einsum("tn,pn,nm->tpm", phi, cv, w)
-    return np.real(resp) + d[None, :, :]
+    return np.where(small[None, :], t[:, None], np.expm1(np.outer(t, lam)) / safe[None, :])
+
+
+def _modal_pair_steps(
+    modes: _Modes, d: np.ndarray, t: np.ndarray, pairs: list[tuple[int, int]]
+) -> list[np.ndarray]:
+    """The step responses of :func:`modal_steps` for the (output, input) ``pairs`` only.
+
+    The columns of the eigenvalues of a conjugate pair are conjugates (the eigenvalues are
+    exact conjugates and so are ``expm1`` and the division), so only one of each pair is
+    computed; each pair's sum over the modes is an einsum of its own (the same numbers as
+    the one einsum for all pairs).
+    """
+
+    a, b, c, lam, v = modes
+    if np.linalg.cond(v) >= 1e8:
+        return [step(control.ss(a, b[:, [j]], c[[i]], d[i, j]), t) for i, j in pairs]
+    w = np.linalg.solve(v, b.astype(complex))  # (n, m)
+    cv = c @ v  # (p, n)
+    lower = np.nonzero(lam.imag < 0.0)[0]
+    if lower.size and lower[0] > 0 and np.array_equal(lam[lower - 1], np.conj(lam[lower])):
+        # LAPACK's order: each conjugate pair as (upper, lower), next to each other
+        keep = np.ones(lam.size, dtype=bool)
+        keep[lower] = False
+        phi = np.empty((t.size, lam.size), dtype=complex)
+        phi[:, keep] = _modal_phi(t, lam[keep])
+        phi[:, lower] = np.conj(phi[:, lower - 1])
+    else:
+        phi = _modal_phi(t, lam)
+    return [np.real(np.einsum("tn,n,n->t", phi, cv[i], w[:, j])) + d[i, j] for i, j in pairs]
 
 
 def evaluate(plant: AxisPlant, g: PIDGains, t: np.ndarray | None = None) -> _Evaluation:
@@ -288,20 +381,20 @@ def evaluate(plant: AxisPlant, g: PIDGains, t: np.ndarray | None = None) -> _Eva
         t = time_grid(plant)
     if g.tf <= 0.0:
         raise ValueError("tuning needs a derivative filter tf > 0")
-    impl_sys, one_sys = closed_loops(plant, g)
-    if np.any(np.real(impl_sys.poles()) >= -1e-9):
+    (a, b, c, d), (a1, b1, c1, d1) = _closed_loop_matrices(plant, g)
+    impl_modes = _modes(a, b, c)
+    if np.any(np.real(impl_modes[3]) >= -1e-9):  # the closed-loop poles
         return _Evaluation(1e6, None, None, None, math.inf, math.inf)
-    loop_tf = pid_tf(g) * _delayed(plant)
     try:
-        gm, pm, _sm, _wpc, wgc, _wms = control.stability_margins(loop_tf)
+        gm, pm, _sm, _wpc, wgc, _wms = control.stability_margins(_loop_tf(plant, g))
     except Exception:  # noqa: BLE001 - python-control raises assorted errors on odd loops
         return _Evaluation(1e6, None, None, None, math.inf, math.inf)
     m = Margins(float(gm), float(pm), float(wgc))
-    impl = modal_steps(impl_sys, t)
-    y1 = modal_steps(one_sys, t)[:, 0, 0]
-    y2 = impl[:, 0, 0]
-    u2 = impl[:, 1, 0] * plant.step
-    ed = -impl[:, 0, 1] * plant.disturbance
+    # only the responses used: y and u after a setpoint step, y after a slip step
+    y2, u2, ed = _modal_pair_steps(impl_modes, d, t, [(0, 0), (1, 0), (0, 1)])
+    (y1,) = _modal_pair_steps(_modes(a1, b1, c1), d1, t, [(0, 0)])
+    u2 = u2 * plant.step
+    ed = -ed * plant.disturbance
     one = _linear_metrics(t, y1)
     impl_m = _linear_metrics(t, y2)
     ts1 = _settling(t, y1, 1.0, 1.0)
@@ -427,7 +520,7 @@ def run_pid(
     pid.reset()
     return simulate(
         plant,
-        lambda e, dt: pid.update_error(e, dt),
+        pid.update_error,
         initial_error,
         duration_s,
         substeps=substeps,
