@@ -34,11 +34,12 @@ from dataclasses import dataclass
 
 import control
 import numpy as np
-from scipy import linalg, optimize
+from scipy import optimize
 
 from gh_bt.control.bangbang import BangBang, default_slow_zone
 from gh_bt.control.pid import PID, PIDGains
 from gh_bt.control.plants import AxisPlant
+from gh_bt.control.responses import modal_pair_steps, modes
 from gh_bt.control.simulate import SimResult, StepMetrics, simulate, step_metrics
 
 PM_MIN_DEG = 50.0
@@ -111,44 +112,14 @@ def pid_tf(g: PIDGains) -> control.TransferFunction:
     return control.tf(*_pid_polys(g))
 
 
-def _siso_poly(coeffs: np.ndarray) -> np.ndarray:
-    out = np.empty((1, 1), dtype=object)
-    out[0, 0] = coeffs
-    return out
-
-
-# python-control's empty sum and empty product of a product of transfer functions
-_POLY_ZERO = np.array([0])
-_POLY_ONE = np.array([1])
-
-
-def _poly1d_coeffs(p: np.ndarray) -> np.ndarray:
-    # np.poly1d(p).coeffs: p without leading zeros, [0] if all are ([0] stays itself)
-    return p if p[0] != 0 or p is _POLY_ZERO else np.poly1d(p).coeffs
-
-
-def _polymul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    # np.polymul(p, q), the same numbers: np.convolve of np.poly1d(p) and np.poly1d(q)
-    return np.convolve(_poly1d_coeffs(p), _poly1d_coeffs(q))
-
-
 def _loop_tf(plant: AxisPlant, g: PIDGains) -> control.TransferFunction:
-    """The loop C P (delay as Pade): the system ``pid_tf(g) * plant.delayed(PADE_ORDER)``.
-
-    Built with the same polynomial products and sum as python-control's product of two SISO
-    transfer functions, so the coefficients are the same bit for bit, without the cost of
-    building C(s) and the product's checks (the optimiser builds thousands).
-    """
+    """The loop C P (delay as Pade), ``pid_tf(g) * plant.delayed(PADE_ORDER)``: the products of
+    the two numerators and of the two denominators (the same coefficients, bit for bit, as
+    python-control's product, without building C(s) first; the optimiser builds thousands)."""
 
     p = _delayed(plant)
-    c_num, c_den = (np.array(x) for x in _pid_polys(g))
-    if not c_num.any():  # C = 0: python-control's zero numerator rules
-        return pid_tf(g) * p
-    num_k = _polymul(c_num, p.num_array[0, 0])
-    den_k = _polymul(c_den, p.den_array[0, 0])
-    num = np.polyadd(_polymul(_POLY_ZERO, den_k), _polymul(num_k, _POLY_ONE))
-    den = _polymul(_POLY_ONE, den_k)
-    return control.TransferFunction(_siso_poly(num), _siso_poly(den), p.dt)
+    c_num, c_den = _pid_polys(g)
+    return control.tf(np.polymul(c_num, p.num_array[0, 0]), np.polymul(c_den, p.den_array[0, 0]))
 
 
 def margins(plant: AxisPlant, g: PIDGains) -> Margins:
@@ -200,43 +171,6 @@ def _delayed(plant: AxisPlant) -> control.TransferFunction:
 @functools.lru_cache(maxsize=16)
 def _plant_ss(plant: AxisPlant) -> control.StateSpace:
     return control.ss(_delayed(plant))
-
-
-def step(sys: control.StateSpace, t: np.ndarray) -> np.ndarray:
-    """Unit-step response of a SISO state-space system at the times ``t`` (from rest).
-
-    The same numbers as ``control.step_response(sys, t)`` (checked in the tests) without its
-    per-call overhead, which matters inside the optimiser: with the modal decomposition
-    ``A = V diag(lambda) V^-1`` the response is ``C V ((e^(lambda t) - 1) / lambda . V^-1 B) + D``
-    for all ``t`` at once. Badly conditioned (near-defective) systems fall back to the exact
-    zero-order-hold recursion with ``expm``.
-    """
-
-    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
-    n = a.shape[0]
-    if n == 0:
-        return np.full(t.shape, float(d[0, 0]))
-    lam, v = np.linalg.eig(a)
-    if np.linalg.cond(v) < 1e8:
-        w = np.linalg.solve(v, b[:, 0].astype(complex))
-        cv = c[0] @ v
-        lt = np.outer(t, lam)
-        small = np.abs(lam) < 1e-12
-        safe = np.where(small, 1.0, lam)
-        phi = np.where(small[None, :], t[:, None], np.expm1(lt) / safe[None, :])
-        return np.real(phi @ (cv * w)) + d[0, 0]
-    dt = float(t[1] - t[0])
-    big = np.zeros((n + 1, n + 1))
-    big[:n, :n] = a
-    big[:n, n:] = b
-    ph = linalg.expm(big * dt)
-    ad, bd = ph[:n, :n], ph[:n, n]
-    x = np.zeros(n)
-    states = np.empty((t.size, n))
-    for k in range(t.size):
-        states[k] = x
-        x = ad @ x + bd
-    return states @ c[0] + d[0, 0]
 
 
 def time_grid(plant: AxisPlant, points: int = TIME_POINTS) -> np.ndarray:
@@ -305,75 +239,6 @@ def _closed_loop_matrices(plant: AxisPlant, g: PIDGains) -> tuple[_Matrices, _Ma
     return (a, b, c, d), (a1, b1, c1, np.zeros((1, 1)))
 
 
-def modal_steps(sys: control.StateSpace, t: np.ndarray) -> np.ndarray:
-    """Step responses of every input-output pair, shape ``(len(t), outputs, inputs)``.
-
-    Uses the modal decomposition of A once for all pairs (see :func:`step`); falls back to
-    :func:`step` per pair for a badly conditioned eigenbasis.
-    """
-
-    a, b, c, d = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
-    p, m = d.shape
-    pairs = [(i, j) for i in range(p) for j in range(m)]
-    out = np.empty((t.size, p, m))
-    for (i, j), y in zip(pairs, _modal_pair_steps(_modes(a, b, c), d, t, pairs), strict=True):
-        out[:, i, j] = y
-    return out
-
-
-_Modes = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-
-
-def _modes(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> _Modes:
-    """``(A, B, C, lambda, V)`` of the balanced system: ``A = V diag(lambda) V^-1``.
-
-    The eigenvalues are the system's poles (of a diagonal similarity of A).
-    """
-
-    # balance first (a diagonal similarity): companion-form Pade states are badly scaled
-    a, scale = linalg.matrix_balance(a, permute=False)
-    b = np.linalg.solve(scale, b)
-    c = c @ scale
-    lam, v = np.linalg.eig(a)
-    return a, b, c, lam, v
-
-
-def _modal_phi(t: np.ndarray, lam: np.ndarray) -> np.ndarray:
-    # (e^(lambda t) - 1) / lambda, and t for lambda = 0
-    small = np.abs(lam) < 1e-12
-    safe = np.where(small, 1.0, lam)
-    return np.where(small[None, :], t[:, None], np.expm1(np.outer(t, lam)) / safe[None, :])
-
-
-def _modal_pair_steps(
-    modes: _Modes, d: np.ndarray, t: np.ndarray, pairs: list[tuple[int, int]]
-) -> list[np.ndarray]:
-    """The step responses of :func:`modal_steps` for the (output, input) ``pairs`` only.
-
-    The columns of the eigenvalues of a conjugate pair are conjugates (the eigenvalues are
-    exact conjugates and so are ``expm1`` and the division), so only one of each pair is
-    computed; each pair's sum over the modes is an einsum of its own (the same numbers as
-    the one einsum for all pairs).
-    """
-
-    a, b, c, lam, v = modes
-    if np.linalg.cond(v) >= 1e8:
-        return [step(control.ss(a, b[:, [j]], c[[i]], d[i, j]), t) for i, j in pairs]
-    w = np.linalg.solve(v, b.astype(complex))  # (n, m)
-    cv = c @ v  # (p, n)
-    lower = np.nonzero(lam.imag < 0.0)[0]
-    if lower.size and lower[0] > 0 and np.array_equal(lam[lower - 1], np.conj(lam[lower])):
-        # LAPACK's order: each conjugate pair as (upper, lower), next to each other
-        keep = np.ones(lam.size, dtype=bool)
-        keep[lower] = False
-        phi = np.empty((t.size, lam.size), dtype=complex)
-        phi[:, keep] = _modal_phi(t, lam[keep])
-        phi[:, lower] = np.conj(phi[:, lower - 1])
-    else:
-        phi = _modal_phi(t, lam)
-    return [np.real(np.einsum("tn,n,n->t", phi, cv[i], w[:, j])) + d[i, j] for i, j in pairs]
-
-
 def evaluate(plant: AxisPlant, g: PIDGains, t: np.ndarray | None = None) -> _Evaluation:
     """Cost and metrics of gains ``g`` on ``plant`` (see the module docstring)."""
 
@@ -382,7 +247,7 @@ def evaluate(plant: AxisPlant, g: PIDGains, t: np.ndarray | None = None) -> _Eva
     if g.tf <= 0.0:
         raise ValueError("tuning needs a derivative filter tf > 0")
     (a, b, c, d), (a1, b1, c1, d1) = _closed_loop_matrices(plant, g)
-    impl_modes = _modes(a, b, c)
+    impl_modes = modes(a, b, c)
     if np.any(np.real(impl_modes[3]) >= -1e-9):  # the closed-loop poles
         return _Evaluation(1e6, None, None, None, math.inf, math.inf)
     try:
@@ -391,8 +256,8 @@ def evaluate(plant: AxisPlant, g: PIDGains, t: np.ndarray | None = None) -> _Eva
         return _Evaluation(1e6, None, None, None, math.inf, math.inf)
     m = Margins(float(gm), float(pm), float(wgc))
     # only the responses used: y and u after a setpoint step, y after a slip step
-    y2, u2, ed = _modal_pair_steps(impl_modes, d, t, [(0, 0), (1, 0), (0, 1)])
-    (y1,) = _modal_pair_steps(_modes(a1, b1, c1), d1, t, [(0, 0)])
+    y2, u2, ed = modal_pair_steps(impl_modes, d, t, [(0, 0), (1, 0), (0, 1)])
+    (y1,) = modal_pair_steps(modes(a1, b1, c1), d1, t, [(0, 0)])
     u2 = u2 * plant.step
     ed = -ed * plant.disturbance
     one = _linear_metrics(t, y1)

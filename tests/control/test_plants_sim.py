@@ -11,8 +11,9 @@ import pytest
 from gh_bt.control.gains import load_gains
 from gh_bt.control.pid import PID
 from gh_bt.control.plants import Timing, axis_plant, axis_plants
+from gh_bt.control.responses import step
 from gh_bt.control.simulate import simulate, step_metrics
-from gh_bt.control.tuning import run_pid, step
+from gh_bt.control.tuning import run_pid
 from gh_bt.description import RobotDescription
 from gh_bt.errors import ConfigError
 
