@@ -1,4 +1,6 @@
-"""``gh-bt calibrate camera`` as a user runs it (subprocess)."""
+"""``gh-bt calibrate camera``: its output in the simulator (in this process, through the CLI's
+``main``) and its refusals of bad input as a user meets them (a subprocess: one line, no
+traceback)."""
 
 from __future__ import annotations
 
@@ -10,6 +12,7 @@ import sys
 import pytest
 
 from gh_bt.camera import CameraModel
+from gh_bt.cli import main
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -21,12 +24,20 @@ def _run(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-def test_sim_calibration_prints_json_and_writes_the_corrected_camera(tmp_path):
+def _main(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    code = main(["calibrate", "camera", *args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_sim_calibration_prints_json_and_writes_the_corrected_camera(tmp_path, capsys):
     out = tmp_path / "camera.yaml"
-    p = _run("--frames", "10", "--mount-yaw-error-deg", "1.2", "--write", str(out), "--json")
-    assert p.returncode == 0, p.stderr
-    doc = json.loads(p.stdout)
-    assert p.stdout.count("\n") == 1
+    code, stdout, err = _main(
+        capsys, "--frames", "10", "--mount-yaw-error-deg", "1.2", "--write", str(out), "--json"
+    )
+    assert code == 0, err
+    doc = json.loads(stdout)
+    assert stdout.count("\n") == 1
     assert set(doc) >= {
         "robot",
         "yaw_error_deg",
@@ -44,10 +55,10 @@ def test_sim_calibration_prints_json_and_writes_the_corrected_camera(tmp_path):
     assert cam.intrinsics == CameraModel().intrinsics
 
 
-def test_text_output_names_the_true_error_beside_the_estimate():
-    p = _run("--frames", "6", "--seed", "3", "--condition", "day")
-    assert p.returncode == 0, p.stderr
-    assert "mount error estimate: yaw" in p.stdout and "true (simulator)" in p.stdout
+def test_text_output_names_the_true_error_beside_the_estimate(capsys):
+    code, out, err = _main(capsys, "--frames", "6", "--seed", "3", "--condition", "day")
+    assert code == 0, err
+    assert "mount error estimate: yaw" in out and "true (simulator)" in out
 
 
 @pytest.mark.parametrize(

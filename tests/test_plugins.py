@@ -74,13 +74,33 @@ def test_pause_for_spraying_halted(spraying: None) -> None:
 
 
 # -- registration both ways, and a mission that uses it ------------------------------------------
-def test_plugin_option_runs_a_mission_that_uses_it() -> None:
+@pytest.fixture
+def forget_spraying() -> Iterator[None]:
+    """Whatever a test registers of the example plugin is gone afterwards."""
+
+    try:
+        yield
+    finally:
+        REGISTRY.pop("pause_for_spraying", None)
+        for name in [m for m in sys.modules if m.startswith("greenhouse_spraying")]:
+            del sys.modules[name]
+        while str(EXAMPLE) in sys.path:
+            sys.path.remove(str(EXAMPLE))
+
+
+def test_plugin_option_runs_a_mission_that_uses_it(
+    forget_spraying: None, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from gh_bt.cli import main
+
     mission = str(EXAMPLE / "mission.yaml")
-    bare = _gh_bt("validate", mission)
-    assert bare.returncode == 2 and "pause_for_spraying" in bare.stderr
-    run = _gh_bt("--plugin", MODULE, "run", mission, "--json", "--seed", "1", path=str(EXAMPLE))
-    assert run.returncode == 0, run.stderr
-    summary = json.loads(run.stdout)
+    assert main(["validate", mission]) == 2
+    assert "pause_for_spraying" in capsys.readouterr().err
+    sys.path.insert(0, str(EXAMPLE))  # where the module is, as PYTHONPATH would say
+    code = main(["--plugin", MODULE, "run", mission, "--json", "--seed", "1"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    summary = json.loads(out)
     assert summary["status"] == "success" and summary["rails_done"] == 1
 
 

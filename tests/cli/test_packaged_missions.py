@@ -77,11 +77,17 @@ def test_bench_and_eval_refuse_bad_arguments_at_once(tmp_path: Path) -> None:
     assert ev.returncode == 2 and "nowhere" in ev.stderr
 
 
-def test_eval_runs_its_default_mission_from_any_directory(tmp_path: Path) -> None:
-    ev = _gh_bt(
-        "eval", "--trials", "1", "--conditions", "night", "--controllers", "bangbang",
-        "--rails", "1", "--rail-length", "8", "--jobs", "1", "--json", cwd=tmp_path,
+def test_eval_runs_its_default_mission_from_any_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from gh_bt.cli import main
+
+    monkeypatch.chdir(tmp_path)  # no missions/ here
+    code = main(
+        ["eval", "--trials", "1", "--conditions", "night", "--controllers", "bangbang",
+         "--rails", "1", "--rail-length", "3", "--jobs", "1", "--json"]
     )  # fmt: skip
-    assert ev.returncode in (0, 1), ev.stderr
-    doc = json.loads(ev.stdout)
+    out, err = capsys.readouterr()
+    assert code in (0, 1), err
+    doc = json.loads(out)
     assert doc["mission"] == "thesis"

@@ -1,4 +1,5 @@
-"""Shared fixtures: one short simulated run recorded with ``gh-bt run --record --log``.
+"""Shared fixtures: one short simulated run recorded with ``gh-bt run --record --log``, and
+``gh-bt`` as a subprocess.
 
 The mission looks at every correction in about two seconds of robot time: the X-correction
 (stopped by its timeout, so the yaw correction runs after it), the yaw and the Y correction.
@@ -6,6 +7,8 @@ The mission looks at every correction in about two seconds of robot time: the X-
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
@@ -68,12 +71,20 @@ def look_mission(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="session")
 def recorded(tmp_path_factory: pytest.TempPathFactory, look_mission: Path) -> Recorded:
+    """The look mission run with ``--record --log --json`` through the CLI's ``main`` in this
+    process (the recording tests read its files; the subprocess runs are the ones about how a
+    process ends)."""
+
+    from gh_bt.cli import main
+
     out = tmp_path_factory.mktemp("recorded")
     mcap, log = out / "run.mcap", out / "run.jsonl"
-    done = gh_bt(
-        "run", str(look_mission), "--record", str(mcap), "--log", str(log), "--json",
-        "--time-limit", "6",
-    )  # fmt: skip
-    assert done.returncode == 0, done.stderr
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(
+            ["run", str(look_mission), "--record", str(mcap), "--log", str(log), "--json",
+             "--time-limit", "6"]
+        )  # fmt: skip
+    assert code == 0, printed.getvalue()
     records = [json.loads(line) for line in log.read_text().splitlines()]
-    return Recorded(mcap, records, json.loads(done.stdout.splitlines()[-1]), look_mission)
+    return Recorded(mcap, records, json.loads(printed.getvalue().splitlines()[-1]), look_mission)

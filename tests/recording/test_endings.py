@@ -142,13 +142,15 @@ def test_a_disk_that_fails_is_one_warning_and_the_mission_goes_on(
     assert '"status": "success"' in done.stdout
 
 
-def test_recording_without_the_overlay(tmp_path: Path, recorded: Recorded) -> None:
+def test_recording_without_the_overlay(
+    tmp_path: Path, recorded: Recorded, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = tmp_path / "plain.mcap"
-    done = gh_bt(
-        "run", str(recorded.mission), "--record", str(path), "--record-overlay", "off",
-        "--json", "--time-limit", "6",
+    code = main(
+        ["run", str(recorded.mission), "--record", str(path), "--record-overlay", "off",
+         "--json", "--time-limit", "6"]
     )  # fmt: skip
-    assert done.returncode == 0, done.stderr
+    assert code == 0, capsys.readouterr().err
     counts = _valid(path)
     assert topics.PERCEPTION_OVERLAY not in counts
     assert counts[topics.DEPTH_IMAGE] == recorded.summary["corrections"]
