@@ -12,6 +12,10 @@ different processes at once. Later calls go straight to numba.
 
 Where the directory cannot be written (numba then caches elsewhere) or there is no ``fcntl``
 (Windows), the first calls take no lock and each process compiles for itself, as numba does.
+
+A Ctrl-C that arrives while numba's C dispatcher runs a call (compiling, loading or calling a
+loop) reaches the caller as a ``SystemError`` whose cause is the ``KeyboardInterrupt``:
+:func:`is_interrupt` says it is still a Ctrl-C.
 """
 
 from __future__ import annotations
@@ -27,10 +31,19 @@ try:
 except ImportError:  # pragma: no cover - Windows
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["LOCK_NAME", "cache_directory", "compile_lock", "locked_first_calls"]
+__all__ = ["LOCK_NAME", "cache_directory", "compile_lock", "is_interrupt", "locked_first_calls"]
 
 #: the lock files' names, in the cache's directory: ``LOCK_NAME.format(module=..., loop=...)``
 LOCK_NAME = "gh_bt_compile-{module}.{loop}.lock"
+
+
+def is_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` is a Ctrl-C: a ``KeyboardInterrupt``, or the ``SystemError`` numba's
+    dispatcher raises for one that arrived during a compiled loop's call (its cause)."""
+
+    while isinstance(exc, SystemError) and exc.__cause__ is not None:
+        exc = exc.__cause__
+    return isinstance(exc, KeyboardInterrupt)
 
 
 def cache_directory(source: str) -> str:
@@ -83,9 +96,7 @@ class _FirstCall:
             try:
                 result = self._dispatcher(*args)
             except SystemError as exc:
-                # Ctrl-C while numba compiles or loads the loop: its C dispatcher reports the
-                # KeyboardInterrupt as the cause of a SystemError; it is still a Ctrl-C
-                if isinstance(exc.__cause__, KeyboardInterrupt):
+                if is_interrupt(exc):  # Ctrl-C while numba compiles or loads the loop
                     raise KeyboardInterrupt from None
                 raise
         setattr(self._namespace, self._name, self._dispatcher)

@@ -109,3 +109,53 @@ def test_ctrl_c_during_a_first_call_is_a_ctrl_c(tmp_path: Path) -> None:
         loops.a()
     with pytest.raises(SystemError, match="something else"):
         loops.b()
+
+
+def _numba_interrupt() -> SystemError:
+    """What numba's C dispatcher raises when Ctrl-C lands during a compiled loop's call."""
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("CPUDispatcher returned a result with an exception set") from exc
+    except SystemError as err:
+        return err
+
+
+def test_a_ctrl_c_during_any_compiled_call_ends_the_run_as_interrupted() -> None:
+    # not only a loop's first call: every later call goes straight to numba's dispatcher
+    from gh_bt.executive import Executive
+    from gh_bt.jit import is_interrupt
+    from gh_bt.testing import FakePerception, FakeRobot
+    from gh_bt.trees import load_mission
+
+    assert is_interrupt(KeyboardInterrupt()) and is_interrupt(_numba_interrupt())
+    assert not is_interrupt(SystemError("something else")) and not is_interrupt(ValueError())
+    mission = load_mission(Path(__file__).resolve().parents[1] / "missions" / "thesis.yaml")
+    robot = FakeRobot(mission.layout)
+
+    class Interrupted(FakePerception):
+        def measure(self, frame: object, want: object = None) -> object:
+            raise _numba_interrupt()
+
+    summary = Executive(mission, robot, perception=Interrupted(robot)).run()
+    assert (summary.status, summary.reason) == ("stopped", "interrupted")
+    assert {r.result for r in summary.rails} <= {"interrupted", "not reached"}  # no "failed"
+    assert robot.command_v.is_zero
+
+
+def test_the_cli_reads_a_ctrl_c_during_a_compiled_call_as_one(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import gh_bt.cli as cli
+
+    def interrupted(argv: list[str]) -> int:
+        raise _numba_interrupt()
+
+    monkeypatch.setattr(cli, "_main", interrupted)
+    assert cli.main(["perceive", "x.png"]) == 130
+    assert capsys.readouterr().err == "gh-bt: interrupted\n"
+    monkeypatch.setattr(cli, "_main", lambda argv: (_ for _ in ()).throw(SystemError("other")))
+    with pytest.raises(SystemError, match="other"):
+        cli.main(["perceive", "x.png"])

@@ -77,7 +77,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         return _main(argv)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, SystemError) as exc:
+        from gh_bt.jit import is_interrupt  # (light: no numba)
+
+        if not is_interrupt(exc):  # a SystemError of something else
+            raise
         print("gh-bt: interrupted", file=sys.stderr)
         return 130
 

@@ -45,6 +45,7 @@ from gh_bt.executive.governor import Governor, GovernorLimits, stale_inputs
 from gh_bt.executive.log import LogObserver
 from gh_bt.executive.observer import StatusTracker, Tick, TickObserver, WheelChange
 from gh_bt.executive.record import RailBook, RunSummary, run_metadata, summarize
+from gh_bt.jit import is_interrupt
 from gh_bt.messages import ZERO_VELOCITY, BodyVelocity
 from gh_bt.robot import Robot
 from gh_bt.trees.mission import Mission
@@ -280,11 +281,12 @@ class Executive:
                     break
                 next_t = max(next_t + period, self.clock.now())
                 self.clock.sleep_until(next_t)
-        except KeyboardInterrupt:
-            status_text, reason = "stopped", "interrupted"
-        except Exception as exc:  # any fault ends with the robot stopped and a summary
-            log.exception("the executive stopped on an exception")
-            status_text, reason = "error", f"{type(exc).__name__}: {exc}"
+        except (KeyboardInterrupt, Exception) as exc:  # the robot stopped and a summary
+            if is_interrupt(exc):  # Ctrl-C, also during a compiled loop's call (gh_bt.jit)
+                status_text, reason = "stopped", "interrupted"
+            else:
+                log.exception("the executive stopped on an exception")
+                status_text, reason = "error", f"{type(exc).__name__}: {exc}"
         finally:
             if self._implicit_rail:
                 done = status_text == "success"
@@ -301,8 +303,7 @@ class Executive:
         return summary
 
     def close(self) -> None:
-        """Take the run's keys off the process's blackboard (:meth:`run` does it at the end;
-        after it the executive cannot tick again)."""
+        """Take the run's keys off the blackboard (:meth:`run` does it; no tick after it)."""
 
         self.ctx.release(self.nodes, self.bb)
 
