@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from gh_bt.errors import ConfigError, InputError, Location
+from gh_bt.jit import is_interrupt
 
 __all__ = ["register"]
 
@@ -131,8 +132,9 @@ def cmd_perceive(args: argparse.Namespace) -> int:
         try:
             with _sigterm_interrupts():
                 session.spin()
-        except KeyboardInterrupt:
-            pass
+        except (KeyboardInterrupt, SystemError) as exc:
+            if not is_interrupt(exc):  # (a Ctrl-C during a compiled call: gh_bt.jit)
+                raise
         print(f"{node.node.get_name()}: {node.frames} frames answered", file=sys.stderr)
     return 0
 
@@ -180,8 +182,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
             try:
                 with _sigterm_interrupts():
                     bridge.run()
-            except KeyboardInterrupt:
-                pass
+            except (KeyboardInterrupt, SystemError) as exc:
+                if not is_interrupt(exc):  # (a Ctrl-C during a compiled call: gh_bt.jit)
+                    raise
             finally:
                 robot.stop()
             print("\n".join(bridge.summary_lines()), flush=True)
