@@ -209,8 +209,10 @@ def test_pty_reader_stream_with_corruption_and_staleness():
         lidar.send(tf03.cmd_output(False))
         time.sleep(0.3)
         assert lidar.is_stale(0.2)
+        while lidar.get(0.0) is not None:  # what arrived before the output stopped
+            pass
         lidar.send(tf03.cmd_output(True))
-        assert lidar.get(1.0) is not None
+        assert lidar.get(1.0) is not None  # a reading that came after the output resumed
         assert not lidar.is_stale(0.2)
 
 
