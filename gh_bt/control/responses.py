@@ -34,11 +34,7 @@ def step(sys: control.StateSpace, t: np.ndarray) -> np.ndarray:
     if np.linalg.cond(v) < 1e8:
         w = np.linalg.solve(v, b[:, 0].astype(complex))
         cv = c[0] @ v
-        lt = np.outer(t, lam)
-        small = np.abs(lam) < 1e-12
-        safe = np.where(small, 1.0, lam)
-        phi = np.where(small[None, :], t[:, None], np.expm1(lt) / safe[None, :])
-        return np.real(phi @ (cv * w)) + d[0, 0]
+        return np.real(_modal_phi(t, lam) @ (cv * w)) + d[0, 0]
     dt = float(t[1] - t[0])
     big = np.zeros((n + 1, n + 1))
     big[:n, :n] = a
