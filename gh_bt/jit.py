@@ -15,7 +15,8 @@ Where the directory cannot be written (numba then caches elsewhere) or there is 
 
 A Ctrl-C that arrives while numba's C dispatcher runs a call (compiling, loading or calling a
 loop) reaches the caller as a ``SystemError`` whose cause is the ``KeyboardInterrupt``:
-:func:`is_interrupt` says it is still a Ctrl-C.
+:func:`is_interrupt` says it is still a Ctrl-C, and :func:`compiled_calls_interruptible` raises
+it as the ``KeyboardInterrupt`` it is.
 """
 
 from __future__ import annotations
@@ -31,7 +32,14 @@ try:
 except ImportError:  # pragma: no cover - Windows
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["LOCK_NAME", "cache_directory", "compile_lock", "is_interrupt", "locked_first_calls"]
+__all__ = [
+    "LOCK_NAME",
+    "cache_directory",
+    "compile_lock",
+    "compiled_calls_interruptible",
+    "is_interrupt",
+    "locked_first_calls",
+]
 
 #: the lock files' names, in the cache's directory: ``LOCK_NAME.format(module=..., loop=...)``
 LOCK_NAME = "gh_bt_compile-{module}.{loop}.lock"
@@ -44,6 +52,19 @@ def is_interrupt(exc: BaseException) -> bool:
     while isinstance(exc, SystemError) and exc.__cause__ is not None:
         exc = exc.__cause__
     return isinstance(exc, KeyboardInterrupt)
+
+
+@contextlib.contextmanager
+def compiled_calls_interruptible() -> Iterator[None]:
+    """In the block, a Ctrl-C during a compiled loop's call is raised as ``KeyboardInterrupt``
+    (:func:`is_interrupt`); any other ``SystemError`` propagates as it is."""
+
+    try:
+        yield
+    except SystemError as exc:
+        if is_interrupt(exc):
+            raise KeyboardInterrupt from None
+        raise
 
 
 def cache_directory(source: str) -> str:
@@ -92,13 +113,8 @@ class _FirstCall:
         self._source = source
 
     def __call__(self, *args: Any) -> Any:
-        with compile_lock(self._source, self._name):
-            try:
-                result = self._dispatcher(*args)
-            except SystemError as exc:
-                if is_interrupt(exc):  # Ctrl-C while numba compiles or loads the loop
-                    raise KeyboardInterrupt from None
-                raise
+        with compile_lock(self._source, self._name), compiled_calls_interruptible():
+            result = self._dispatcher(*args)
         setattr(self._namespace, self._name, self._dispatcher)
         return result
 

@@ -76,12 +76,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        return _main(argv)
-    except (KeyboardInterrupt, SystemError) as exc:
-        from gh_bt.jit import is_interrupt  # (light: no numba)
+        from gh_bt.jit import compiled_calls_interruptible  # (light: no numba)
 
-        if not is_interrupt(exc):  # a SystemError of something else
-            raise
+        with compiled_calls_interruptible():
+            return _main(argv)
+    except KeyboardInterrupt:
         print("gh-bt: interrupted", file=sys.stderr)
         return 130
 

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from gh_bt.errors import ConfigError, InputError, Location
-from gh_bt.jit import is_interrupt
+from gh_bt.jit import compiled_calls_interruptible
 
 __all__ = ["register"]
 
@@ -130,11 +130,10 @@ def cmd_perceive(args: argparse.Namespace) -> int:
             flush=True,
         )
         try:
-            with _sigterm_interrupts():
+            with _sigterm_interrupts(), compiled_calls_interruptible():
                 session.spin()
-        except (KeyboardInterrupt, SystemError) as exc:
-            if not is_interrupt(exc):  # (a Ctrl-C during a compiled call: gh_bt.jit)
-                raise
+        except KeyboardInterrupt:
+            pass
         print(f"{node.node.get_name()}: {node.frames} frames answered", file=sys.stderr)
     return 0
 
@@ -180,11 +179,10 @@ def cmd_sim(args: argparse.Namespace) -> int:
                 flush=True,
             )
             try:
-                with _sigterm_interrupts():
+                with _sigterm_interrupts(), compiled_calls_interruptible():
                     bridge.run()
-            except (KeyboardInterrupt, SystemError) as exc:
-                if not is_interrupt(exc):  # (a Ctrl-C during a compiled call: gh_bt.jit)
-                    raise
+            except KeyboardInterrupt:
+                pass
             finally:
                 robot.stop()
             print("\n".join(bridge.summary_lines()), flush=True)
