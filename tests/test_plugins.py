@@ -31,19 +31,26 @@ def _gh_bt(*args: str, cwd: Path = ROOT, path: str = "") -> subprocess.Completed
 
 
 @pytest.fixture
-def spraying() -> Iterator[None]:
-    """The example plugin imported in this process, and taken out of the registry afterwards
-    (the other tests see only the built-in behaviours)."""
+def forget_spraying() -> Iterator[None]:
+    """Whatever a test registers of the example plugin is gone afterwards (the other tests see
+    only the built-in behaviours)."""
 
-    sys.path.insert(0, str(EXAMPLE))
     try:
-        load_plugins([Plugin(MODULE)])
         yield
     finally:
         REGISTRY.pop("pause_for_spraying", None)
         for name in [m for m in sys.modules if m.startswith("greenhouse_spraying")]:
             del sys.modules[name]
-        sys.path.remove(str(EXAMPLE))
+        while str(EXAMPLE) in sys.path:
+            sys.path.remove(str(EXAMPLE))
+
+
+@pytest.fixture
+def spraying(forget_spraying: None) -> None:
+    """The example plugin imported in this process (and forgotten afterwards)."""
+
+    sys.path.insert(0, str(EXAMPLE))
+    load_plugins([Plugin(MODULE)])
 
 
 # -- the worked example, tick by tick (docs/extending.md shows this test) ------------------------
@@ -74,20 +81,6 @@ def test_pause_for_spraying_halted(spraying: None) -> None:
 
 
 # -- registration both ways, and a mission that uses it ------------------------------------------
-@pytest.fixture
-def forget_spraying() -> Iterator[None]:
-    """Whatever a test registers of the example plugin is gone afterwards."""
-
-    try:
-        yield
-    finally:
-        REGISTRY.pop("pause_for_spraying", None)
-        for name in [m for m in sys.modules if m.startswith("greenhouse_spraying")]:
-            del sys.modules[name]
-        while str(EXAMPLE) in sys.path:
-            sys.path.remove(str(EXAMPLE))
-
-
 def test_plugin_option_runs_a_mission_that_uses_it(
     forget_spraying: None, capsys: pytest.CaptureFixture[str]
 ) -> None:
