@@ -93,11 +93,7 @@ def test_ctrl_c_during_a_first_call_is_a_ctrl_c(tmp_path: Path) -> None:
     from gh_bt.jit import locked_first_calls
 
     def interrupted(*args: object) -> None:
-        # what numba's C dispatcher raises when Ctrl-C lands while it compiles or loads
-        try:
-            raise KeyboardInterrupt
-        except KeyboardInterrupt as exc:
-            raise SystemError("CPUDispatcher returned a result with an exception set") from exc
+        raise _numba_interrupt()  # Ctrl-C while numba compiles or loads the loop
 
     def broken(*args: object) -> None:
         raise SystemError("something else")
