@@ -10,6 +10,11 @@ its own in the cache's directory: the first process to call a loop compiles it a
 cache, the others wait for it and then load what it wrote, while different loops compile in
 different processes at once. Later calls go straight to numba.
 
+Each loop declares the types of its arguments (:func:`argument_types`), so that
+:func:`compile_ahead` can compile or load a set of loops before any call: processes that run it
+at once share the work, each taking the loops nobody is compiling yet and then loading the
+rest, instead of all waiting in turn for the one that got to the first loop first.
+
 Where the directory cannot be written (numba then caches elsewhere) or there is no ``fcntl``
 (Windows), the first calls take no lock and each process compiles for itself, as numba does.
 
@@ -23,9 +28,9 @@ from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, NamedTuple
 
 try:
     import fcntl
@@ -34,7 +39,11 @@ except ImportError:  # pragma: no cover - Windows
 
 __all__ = [
     "LOCK_NAME",
+    "Ahead",
+    "Loops",
+    "argument_types",
     "cache_directory",
+    "compile_ahead",
     "compile_lock",
     "compiled_calls_interruptible",
     "is_interrupt",
@@ -77,9 +86,12 @@ def cache_directory(source: str) -> str:
 
 
 @contextlib.contextmanager
-def compile_lock(source: str, loop: str) -> Iterator[None]:
+def compile_lock(source: str, loop: str, wait: bool = True) -> Iterator[bool]:
     """Hold the compile lock of loop ``loop`` of module file ``source`` (blocks while another
-    process holds it; released when the block ends, or by the system if the process dies)."""
+    process holds it; released when the block ends, or by the system if the process dies).
+
+    With ``wait=False`` a lock that another process holds is not waited for: the block gets
+    False and runs without it. Otherwise (and where there is no lock to take) it gets True."""
 
     fd = None
     if fcntl is not None:
@@ -92,12 +104,61 @@ def compile_lock(source: str, loop: str) -> Iterator[None]:
         except OSError:
             fd = None
     try:
+        held = True
         if fd is not None:
-            fcntl.flock(fd, fcntl.LOCK_EX)
-        yield
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                held = False
+        yield held
     finally:
         if fd is not None:
             os.close(fd)  # releases the lock
+
+
+def argument_types(text: str) -> tuple[Any, ...]:
+    """The numba types of a loop's arguments from their declaration ``text``, written as in
+    numba's signatures: ``"float32[:, ::1], int64, boolean"`` (a 2-D C-contiguous float32
+    array, an integer, a flag), with ``readonly(uint8[::1])`` for an array that is not
+    writeable (numba compiles a separate loop for those)."""
+
+    from numba.core import types
+
+    names = dict(vars(types))
+    names["readonly"] = lambda array: array.copy(readonly=True)
+    value = eval(f"({text},)", {"__builtins__": {}}, names)  # noqa: S307 - our own declarations
+    if not all(isinstance(v, types.Type) for v in value):
+        raise ValueError(f"not a list of numba types: {text!r}")
+    return tuple(value)
+
+
+class Ahead(NamedTuple):
+    """One loop for :func:`compile_ahead`: its module file, its name, its numba dispatcher and
+    the declaration of its argument types (:func:`argument_types`)."""
+
+    source: str
+    name: str
+    dispatcher: Any
+    arguments: str
+
+
+def compile_ahead(loops: Iterable[Ahead]) -> None:
+    """Compile, or load from numba's cache, each loop of ``loops`` for its declared argument
+    types, each under its compile lock. The loops another process is compiling are left for a
+    second pass, by when that process has cached them; so processes that start together on a
+    cold cache compile different loops at once. A later call with the declared types runs at
+    once; a call with other types compiles those, as it would without this."""
+
+    later = []
+    for loop in loops:
+        with compile_lock(loop.source, loop.name, wait=False) as held:
+            if held:
+                loop.dispatcher.compile(argument_types(loop.arguments))
+            else:
+                later.append(loop)
+    for loop in later:
+        with compile_lock(loop.source, loop.name):
+            loop.dispatcher.compile(argument_types(loop.arguments))
 
 
 class _FirstCall:
@@ -126,3 +187,64 @@ def locked_first_calls(loops: SimpleNamespace, source: str) -> SimpleNamespace:
     for name, dispatcher in list(vars(loops).items()):
         setattr(loops, name, _FirstCall(loops, name, dispatcher, source))
     return loops
+
+
+class Loops:
+    """The compiled loops of one module, compiled or loaded on first use (numba is imported
+    then), each loop's first call in a process under its compile lock
+    (:func:`locked_first_calls`).
+
+    Args:
+        namespace: the module's globals (the loops find their compiled helpers there).
+        helpers: names of functions inlined into the loops.
+        loops: the loops' names, each with the declaration of its argument types (as
+            :func:`argument_types` reads it): what the callers pass.
+        sums: names of functions the loops call (not inlined) that only sum: compiled with
+            floating-point reassociation allowed (LLVM's ``reassoc``, nothing else of
+            ``fastmath``), so that their sums vectorise. Their order of summation then differs
+            from a plain loop's, by rounding (as numpy's own differs, by BLAS and pairwise
+            summation).
+    """
+
+    def __init__(
+        self,
+        namespace: dict[str, Any],
+        helpers: tuple[str, ...],
+        loops: dict[str, str],
+        sums: tuple[str, ...] = (),
+    ):
+        self._ns = namespace
+        self._helpers = helpers
+        self._loops = loops
+        self._sums = sums
+        self._compiled: SimpleNamespace | None = None
+        self._dispatchers: dict[str, Any] = {}
+
+    @property
+    def names(self) -> list[str]:
+        """The loops' names."""
+
+        return list(self._loops)
+
+    def get(self) -> SimpleNamespace:
+        """The compiled loops as a namespace of the loops' names."""
+
+        if self._compiled is None:
+            from numba import njit
+
+            g = self._ns
+            for name in self._sums:
+                g[name] = njit(cache=True, fastmath={"reassoc"}, error_model="numpy")(g[name])
+            for name in self._helpers:
+                g[name] = njit(cache=True, inline="always", error_model="numpy")(g[name])
+            jit: Callable[[Any], Any] = njit(cache=True, nogil=True, error_model="numpy")
+            self._dispatchers = {name: jit(g[name]) for name in self._loops}
+            self._compiled = locked_first_calls(SimpleNamespace(**self._dispatchers), g["__file__"])
+        return self._compiled
+
+    def ahead(self) -> Iterator[Ahead]:
+        """The loops for :func:`compile_ahead`."""
+
+        self.get()
+        for name, arguments in self._loops.items():
+            yield Ahead(self._ns["__file__"], name, self._dispatchers[name], arguments)

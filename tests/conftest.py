@@ -6,12 +6,12 @@ CLI does. Set before any test module imports numpy.
 
 The compiled loops of the simulator (gh_bt/sim/render_kernel.py) and of perception
 (gh_bt/perception/*_kernel.py) are compiled once into numba's cache, which a fresh clone does
-not have: some 30 s of CPU. Left alone, every process that renders or perceives before the
-cache is written compiles them too (both test workers and the ``gh-bt`` subprocesses of the
-first tests). So, when the cache is cold, the first pytest process starts compiling them in the
-background while the workers collect. The workers do not wait for it: a process's first call of
-a loop waits only while another process compiles that loop (gh_bt/jit.py), then loads it from
-the cache, so the tests that need no loop run meanwhile.
+not have: some 90 s of CPU. A process's first call of a loop waits while another process
+compiles that loop (gh_bt/jit.py), then loads it from the cache. So, when the cache is cold,
+the first pytest process starts two processes that compile them all in the background
+(``gh_bt.jit.compile_ahead``, one from each end of the list, so that they share the work) while
+the workers collect. The workers do not wait for them: the tests that need no loop run
+meanwhile, and a test that needs a loop nobody has compiled yet compiles it itself.
 """
 
 from __future__ import annotations
@@ -34,36 +34,35 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 
 _WARM_ENV = "GH_BT_TEST_KERNEL_WARM"  # set by the first process: the workers start no warm-up
 _WARM_UP = """\
-from gh_bt.description import RobotDescription
-from gh_bt.perception import RailPerception
-from gh_bt.sim import DepthRenderer, Pose2D, World
-camera = RobotDescription.load("thesis").camera
-renderer = DepthRenderer(World(), camera)
-for condition in ("night", "day"):
-    renderer.render(Pose2D(-1.5, 0.02, 0.01), condition)
-renderer.render_clean(Pose2D(-1.5, 0.02, 0.01))
-RailPerception(camera).preload()  # every loop of perception, as the executive does
+import sys
+from gh_bt.jit import compile_ahead
+from gh_bt.perception import kernel
+from gh_bt.sim import render_kernel
+loops = [*render_kernel.ahead(), *kernel.ahead()]
+compile_ahead(loops[::-1] if sys.argv[1] == "from-the-end" else loops)
 """
-_warm_up: subprocess.Popen[bytes] | None = None
+_warm_ups: list[subprocess.Popen[bytes]] = []
 
 
 def pytest_configure(config: object) -> None:
     """In the first pytest process only: start compiling the loops (the workers inherit the
     environment variable that says it is started)."""
 
-    global _warm_up
     if os.environ.get(_WARM_ENV) or _kernel_cache_is_warm():
         return
     os.environ[_WARM_ENV] = "1"
     root = str(Path(__file__).resolve().parents[1])
     path = os.pathsep.join(filter(None, (root, os.environ.get("PYTHONPATH"))))
-    _warm_up = subprocess.Popen(
-        [sys.executable, "-c", _WARM_UP],
-        cwd=root,
-        env={**os.environ, "PYTHONPATH": path},
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    for end in ("from-the-start", "from-the-end"):
+        _warm_ups.append(
+            subprocess.Popen(
+                [sys.executable, "-c", _WARM_UP, end],
+                cwd=root,
+                env={**os.environ, "PYTHONPATH": path},
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+        )
 
 
 def kernel_loops() -> list[tuple[Path, list[str]]]:
@@ -73,10 +72,10 @@ def kernel_loops() -> list[tuple[Path, list[str]]]:
     from gh_bt.perception import kernel
     from gh_bt.sim import render_kernel
 
-    out = [(Path(render_kernel.__file__), list(render_kernel._LOOPS))]
+    out = [(Path(render_kernel.__file__), render_kernel._LOOPS.names)]
     for source in sorted(Path(kernel.__file__).parent.glob("*_kernel.py")):
         module = importlib.import_module(f"gh_bt.perception.{source.stem}")
-        out.append((source, list(module._LOOPS._loops)))
+        out.append((source, module._LOOPS.names))
     return out
 
 
@@ -108,7 +107,7 @@ def _kernel_cache_is_warm() -> bool:
 
 
 def pytest_unconfigure(config: object) -> None:
-    if _warm_up is not None:
-        if _warm_up.poll() is None:
-            _warm_up.kill()
-        _warm_up.wait()
+    for warm_up in _warm_ups:
+        if warm_up.poll() is None:
+            warm_up.kill()
+        warm_up.wait()

@@ -1,9 +1,11 @@
-"""Compiled loops on a cold cache: one process compiles a loop, the others wait and load it."""
+"""Compiled loops on a cold cache: one process compiles a loop, the others wait and load it;
+compiling ahead takes the loops nobody else is compiling first."""
 
 from __future__ import annotations
 
 import json
 import os
+import select
 import subprocess
 import sys
 import textwrap
@@ -12,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from gh_bt.jit import compile_lock
+from gh_bt.jit import argument_types, compile_lock
 
 pytest.importorskip("numba")
 
@@ -85,6 +87,87 @@ def test_a_first_call_waits_while_another_process_compiles(
     result = _result(proc)
     assert result["done"] >= released  # its first call ended only after the lock was released
     assert result["value"] == 14.0 and result["misses"] == 1
+
+
+AHEAD = """
+import json, sys, time
+sys.path.insert(0, sys.argv[1])
+from numba import njit
+from gh_bt.jit import Ahead, compile_ahead
+import loops_module as m
+
+class Reported:  # a dispatcher that says when each of its compiles ends
+    def __init__(self, name, dispatcher):
+        self.name, self.dispatcher = name, dispatcher
+    def compile(self, types):
+        self.dispatcher.compile(types)
+        misses = sum(self.dispatcher.stats.cache_misses.values())
+        print(json.dumps({"loop": self.name, "done": time.time(), "compiled": misses}), flush=True)
+
+loops = [Ahead(m.__file__, name, Reported(name, njit(cache=True)(getattr(m, name))), types)
+         for name, types in (("total", "float64[::1]"), ("count", "int64[:, ::1], int64"))]
+compile_ahead(loops)
+print(json.dumps({"signatures": [str(s) for s in loops[1].dispatcher.dispatcher.signatures]}))
+"""
+
+COUNT = """
+def count(a, v):
+    n = 0
+    for x in a.flat:
+        n += x == v
+    return n
+"""
+
+
+def _line(proc: subprocess.Popen[str], timeout_s: float = 120.0) -> dict[str, object]:
+    ready, _, _ = select.select([proc.stdout], [], [], timeout_s)
+    assert ready, "no line from the compiling process"
+    assert proc.stdout is not None
+    line = proc.stdout.readline()
+    assert line, proc.stderr.read() if proc.stderr else ""
+    return json.loads(line)
+
+
+def test_compiling_ahead_takes_the_loops_nobody_is_compiling_first(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    module = tmp_path / "loops_module.py"
+    module.write_text(textwrap.dedent(LOOPS) + COUNT)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    with compile_lock(str(module), "total"):  # another process is compiling "total"
+        proc = subprocess.Popen(
+            [sys.executable, "-c", AHEAD, str(tmp_path)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            first = _line(proc)  # while "total" is still locked
+            assert first["loop"] == "count" and first["compiled"] == 1
+            released = time.time()
+        except BaseException:
+            proc.kill()
+            raise
+    second = _line(proc)
+    assert second["loop"] == "total" and float(second["done"]) >= released  # type: ignore[arg-type]
+    assert _line(proc)["signatures"] == ["(Array(int64, 2, 'C', False, aligned=True), int64)"]
+    assert proc.wait(timeout=60) == 0
+
+
+def test_argument_types_read_numba_s_notation_with_read_only_arrays() -> None:
+    from numba import types
+
+    assert argument_types("float32[:, ::1], int64, boolean, readonly(uint8[::1])") == (
+        types.Array(types.float32, 2, "C"),
+        types.int64,
+        types.boolean,
+        types.Array(types.uint8, 1, "C", readonly=True),
+    )
+    assert argument_types("float64[::1, :]") == (types.Array(types.float64, 2, "F"),)
+    with pytest.raises(ValueError, match="not a list of numba types"):
+        argument_types("int64, 3")
+    with pytest.raises(NameError):
+        argument_types("open('x')")
 
 
 def test_ctrl_c_during_a_first_call_is_a_ctrl_c(tmp_path: Path) -> None:

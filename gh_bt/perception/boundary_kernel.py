@@ -245,7 +245,16 @@ def _select(vals, n, k):  # type: ignore[no-untyped-def]
     return b * 256 + c
 
 
-_LOOPS = Loops(globals(), ("_front", "_select"), ("estimate", "roi_median"), sums=("_window_sums",))
+_LOOPS = Loops(
+    globals(),
+    ("_front", "_select"),
+    {
+        "estimate": "float32[:, ::1], float32[::1], float64, float64, float64[::1], boolean, "
+        "float64[::1]",
+        "roi_median": "uint16[:, ::1], int64, int64, boolean[:, ::1]",
+    },
+    sums=("_window_sums",),
+)
 
 
 def loops() -> Any:

@@ -355,7 +355,10 @@ def _free_step(out, m, dh, r, prior_dh):  # type: ignore[no-untyped-def]
 _LOOPS = Loops(
     globals(),
     ("_solve3", "_compact", "_gauss_newton", "_support", "_raised", "_free_step"),
-    ("fit_pair",),
+    {
+        "fit_pair": "float32[:, ::1], int64, float64[::1], float64, float64, float64, "
+        "float64[::1], float64[::1]"
+    },
     sums=("_gn_sums",),
 )
 

@@ -175,7 +175,16 @@ def to_floor(z, rays, rt, off, coeff, least):  # type: ignore[no-untyped-def]
 
 
 _LOOPS = Loops(
-    globals(), ("_solve3", "_fit_floor"), ("gather_floor", "to_floor"), sums=("_floor_sums",)
+    globals(),
+    ("_solve3", "_fit_floor"),
+    {
+        "gather_floor": "uint16[:, ::1], int64[::1], int64, uint16[::1], float32[:, ::1], "
+        "float64[::1], float64[::1], float64[::1]",
+        # rt: the camera's rotation, transposed (Fortran order)
+        "to_floor": "float32[::1], float32[:, ::1], float64[::1, :], float64[::1], float64, "
+        "float64",
+    },
+    sums=("_floor_sums",),
 )
 
 

@@ -261,7 +261,10 @@ def _raised(data, split, origin, c, m, h, r, gs, out):  # type: ignore[no-untype
 _LOOPS = Loops(
     globals(),
     ("_compact_rows", "_pipe_support", "_evaluate", "_normal", "_gauss_jordan", "_raised"),
-    ("fit_geometry",),
+    {
+        "fit_geometry": "float32[:, ::1], int64, float64[::1], float64, float64, float64, "
+        "float64, float64, float64[::1], float64[::1]"
+    },
 )
 
 

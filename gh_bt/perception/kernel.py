@@ -18,15 +18,25 @@ loop's own source file: after a change to a helper another module defines, such 
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
 import os
-from collections.abc import Callable
-from types import SimpleNamespace
-from typing import Any
+from collections.abc import Iterator
 
-from gh_bt.jit import locked_first_calls
+from gh_bt.jit import Ahead, Loops
 
-__all__ = ["AVAILABLE", "Loops", "solve3", "use_kernel"]
+__all__ = ["AVAILABLE", "MODULES", "Loops", "ahead", "solve3", "use_kernel"]
+
+#: the modules (of this package) that define compiled loops
+MODULES = (
+    "frame_kernel",
+    "boundary_kernel",
+    "windows_kernel",
+    "pair_kernel",
+    "fit_kernel",
+    "geometry_kernel",
+    "open_kernel",
+)
 
 #: numba is installed and not switched off (``GH_BT_NO_KERNEL=1``); numba itself is imported
 #: only when the first compiled loop is asked for
@@ -42,49 +52,11 @@ def use_kernel(kernel: bool | None) -> bool:
     return AVAILABLE if kernel is None else bool(kernel) and AVAILABLE
 
 
-class Loops:
-    """The compiled loops of one kernel module, compiled or loaded on first use.
+def ahead() -> Iterator[Ahead]:
+    """Every compiled loop of perception, for :func:`gh_bt.jit.compile_ahead`."""
 
-    Args:
-        namespace: the module's globals (the loops find their compiled helpers there).
-        helpers: names of functions inlined into the loops.
-        loops: names of the loops.
-        sums: names of functions the loops call (not inlined) that only sum: compiled with
-            floating-point reassociation allowed (LLVM's ``reassoc``, nothing else of
-            ``fastmath``), so that their sums vectorise. Their order of summation then differs
-            from a plain loop's, by rounding (as numpy's own differs, by BLAS and pairwise
-            summation).
-    """
-
-    def __init__(
-        self,
-        namespace: dict[str, Any],
-        helpers: tuple[str, ...],
-        loops: tuple[str, ...],
-        sums: tuple[str, ...] = (),
-    ):
-        self._ns = namespace
-        self._helpers = helpers
-        self._loops = loops
-        self._sums = sums
-        self._compiled: SimpleNamespace | None = None
-
-    def get(self) -> SimpleNamespace:
-        """The compiled loops as a namespace of the loops' names."""
-
-        if self._compiled is None:
-            from numba import njit
-
-            g = self._ns
-            for name in self._sums:
-                g[name] = njit(cache=True, fastmath={"reassoc"}, error_model="numpy")(g[name])
-            for name in self._helpers:
-                g[name] = njit(cache=True, inline="always", error_model="numpy")(g[name])
-            jit: Callable[[Any], Any] = njit(cache=True, nogil=True, error_model="numpy")
-            compiled = SimpleNamespace(**{name: jit(g[name]) for name in self._loops})
-            # one process compiles a loop, the others wait for its cache (gh_bt.jit)
-            self._compiled = locked_first_calls(compiled, g["__file__"])
-        return self._compiled
+    for name in MODULES:
+        yield from importlib.import_module(f"{__package__}.{name}")._LOOPS.ahead()
 
 
 def solve3(a00, a01, a02, a10, a11, a12, a20, a21, a22, b0, b1, b2):  # type: ignore[no-untyped-def]

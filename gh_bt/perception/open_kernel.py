@@ -141,7 +141,15 @@ def candidates(  # type: ignore[no-untyped-def]
     return out[:found]
 
 
-_LOOPS = Loops(globals(), (), ("candidates",))
+_LOOPS = Loops(
+    globals(),
+    (),
+    {
+        "candidates": "float32[::1], float32[::1], float32[::1], float32[::1], float32[::1], "
+        "int64, int64[::1], int64[::1], int64[:, ::1], int64[:, ::1], float64[:, ::1], "
+        "float64[::1], int64[::1]"
+    },
+)
 
 
 def loops() -> Any:

@@ -109,7 +109,14 @@ def pair_scores(qx, qy, h, sigma, fp, slopes_bins, n_bins, wb, partner_flat, all
     return plain, ridge, nb
 
 
-_LOOPS = Loops(globals(), ("_counts", "_pair"), ("pair_scores",))
+_LOOPS = Loops(
+    globals(),
+    ("_counts", "_pair"),
+    {
+        "pair_scores": "float32[::1], float32[::1], float32[::1], float32[::1], float64[::1], "
+        "float32[::1], int64, int64, int64[:, ::1], int64[:, ::1]"
+    },
+)
 
 
 def loops() -> Any:

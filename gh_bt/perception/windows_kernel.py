@@ -199,7 +199,15 @@ def sample_pair(  # type: ignore[no-untyped-def]
     return sample(depth, rows, spans, yn, sides, kk, fp, slant, separable, xn32, rays3, mat)
 
 
-_LOOPS = Loops(globals(), ("_row_cols", "sample"), ("sample_pair",))
+_LOOPS = Loops(
+    globals(),
+    ("_row_cols", "sample"),
+    {
+        "sample_pair": "uint16[:, ::1], float64[:, ::1], float64[::1], float64, float64, "
+        "float64[::1], int64[::1], float64[::1], float64, boolean, boolean, float32[::1], "
+        "float32[:, ::1], float64[:, ::1]"
+    },
+)
 
 
 def loops() -> Any:

@@ -24,7 +24,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["AVAILABLE", "loops"]
+from gh_bt.jit import Loops
+
+__all__ = ["AVAILABLE", "ahead", "loops"]
 
 #: numba is installed and not switched off (``GH_BT_NO_KERNEL=1``); numba itself is imported
 #: only when :func:`loops` is first called (its import and the first call cost about a second)
@@ -34,8 +36,7 @@ AVAILABLE = (
 )
 
 _INLINE: list[str] = []  # helpers inlined into the loops
-_LOOPS: list[str] = []
-_compiled: Any = None
+_DECLARED: dict[str, str] = {}  # the loops and their argument types (gh_bt.jit.argument_types)
 
 
 def _helper(f: Any) -> Any:
@@ -43,29 +44,25 @@ def _helper(f: Any) -> Any:
     return f
 
 
-def _loop(f: Any) -> Any:
-    _LOOPS.append(f.__name__)
-    return f
+def _loop(arguments: str) -> Any:
+    def declare(f: Any) -> Any:
+        _DECLARED[f.__name__] = arguments
+        return f
+
+    return declare
 
 
 def loops() -> Any:
-    """The compiled loops as a namespace (``scene_depth``, ``sensor_image``), compiled or
-    loaded from numba's cache on the first call of a process."""
+    """The compiled loops as a namespace (``scene_depth``, ``sensor_image``, ``pipe_hits``),
+    compiled or loaded from numba's cache on the first call of a process."""
 
-    global _compiled
-    if _compiled is None:
-        from types import SimpleNamespace
+    return _LOOPS.get()
 
-        from numba import njit
 
-        from gh_bt.jit import locked_first_calls  # one process compiles, the others wait
+def ahead() -> Any:
+    """The loops for :func:`gh_bt.jit.compile_ahead`."""
 
-        g = globals()
-        for name in _INLINE:  # the loops find the compiled helpers as this module's globals
-            g[name] = njit(cache=True, inline="always", error_model="numpy")(g[name])
-        jit = njit(cache=True, nogil=True, error_model="numpy")
-        _compiled = locked_first_calls(SimpleNamespace(**{n: jit(g[n]) for n in _LOOPS}), __file__)
-    return _compiled
+    return _LOOPS.ahead()
 
 
 @_helper
@@ -223,7 +220,11 @@ def _geometry(
         wif_r[u] = wf * step
 
 
-@_loop
+@_loop(
+    "float32[:, ::1], float32[:, ::1], float32[:, ::1], float32[:, ::1], float32[:, ::1], "
+    "float32[:, ::1], int64, boolean, uint8[:, ::1], float32[::1], float32[::1], float32[:, ::1], "
+    "float32[:, ::1], float32[:, ::1], uint8[::1], readonly(uint8[::1]), float32[::1], int64[::1]"
+)
 def scene_depth(
     z: Any, rx: Any, ry: Any, t_floor: Any, t_wall_top: Any, t_canopy_top: Any,
     fl_row0: int, fl_on: bool, fl_leaf: Any, fl_cu: Any, fl_cv: Any, t_floor_leaf: Any,
@@ -322,7 +323,10 @@ def scene_depth(
     return 1 if some_nan else 0
 
 
-@_loop
+@_loop(
+    "uint16[:, ::1], float32[:, ::1], float32, float32, float32, float32, readonly(float32[::1]), "
+    "int64, readonly(boolean[::1]), int64, boolean[:, ::1]"
+)
 def sensor_image(
     out: Any, z: Any, fxb: Any, lo: Any, hi: Any, k: Any, noise: Any, o1: int,
     keep: Any, o2: int, blobs: Any,
@@ -391,7 +395,10 @@ def _span(lw: Any, i: int, row: int) -> Any:
     return max(b - n8, np.int64(c0)), b
 
 
-@_loop
+@_loop(
+    "float32[:, ::1], float32[:, ::1], float64[:, ::1], float32[::1], float32[::1], "
+    "float64[:, ::1], float32[::1], readonly(float32[:, ::1]), float32[::1]"
+)
 def pipe_hits(
     z: Any, ray_coeffs: Any, wins: Any, dyc_table: Any, fparams: Any,
     leaf_wins: Any, dyp_table: Any, rail_tex: Any, lparams: Any,
@@ -488,3 +495,6 @@ def pipe_hits(
                 off = off_r[j]
                 if hw > zero and off < hw:
                     zr[j] = _minimum(zr[j], t_r[j])
+
+
+_LOOPS = Loops(globals(), tuple(_INLINE), _DECLARED)
