@@ -38,6 +38,7 @@ drives:
   units: 0.1rpm
   gear_ratio: 15
   sdo_timeout_s: 2.0
+  enable_timeout_s: 10.0  # five emulated drives answer slowly on a loaded 2-core machine
   outer: {{fl: {{node: 1}}, fr: {{node: 2, invert: true}}, rl: {{node: 3}}, rr: {{node: 4, invert: true}}}}
   inner: {{fl: {{node: 5}}}}
 lidar: {{port: {lidar}}}
