@@ -11,11 +11,6 @@ time, in steps of 10 ms of simulated time. After every step it publishes:
   but only while someone subscribes (rendering is what costs: the simulated clock waits for it);
 * ``/ground_truth/pose`` (``geometry_msgs/PoseStamped``, frame ``world``) at 50 Hz.
 
-The node's callbacks run in the session's background thread and only queue what arrived; the
-loop applies it between two steps, the simulated clock standing still, so that waiting for the
-next step costs no CPU (an executor's wait set is rebuilt at each of its waits, milliseconds
-each, and a step lasts 2 ms of wall time at 5x real time).
-
 It obeys ``/velocity_command`` (``geometry_msgs/Twist``, robot frame) and ``/wheel_set``
 (``std_msgs/String``, ``inner`` or ``outer``) as the embedded simulator obeys
 :meth:`SimRobot.command` and :meth:`SimRobot.set_wheel_set`; a wheel-set change that arrives
@@ -32,7 +27,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import queue
 import time
 from collections.abc import Callable
 from typing import IO, Any
@@ -116,13 +110,8 @@ class SimBridge:
         self.pub_range = node.create_publisher(Range, FRONT_RANGE, SENSOR_QOS)
         self.pub_on_rail = node.create_publisher(Bool, ON_RAIL, SENSOR_QOS)
         self.pub_truth = node.create_publisher(PoseStamped, GROUND_TRUTH_POSE, STATUS_QOS)
-        # (handler, message) as they arrive, handled by the loop between steps
-        self._inbox: queue.SimpleQueue[tuple[Callable[[Any], None], Any]] = queue.SimpleQueue()
-        for kind, topic, handler in (
-            (Twist, VELOCITY_COMMAND, self._on_velocity),
-            (String, WHEEL_SET, self._on_wheel_set),
-        ):
-            node.create_subscription(kind, topic, self._queued(handler), COMMAND_QOS)
+        node.create_subscription(Twist, VELOCITY_COMMAND, self._on_velocity, COMMAND_QOS)
+        node.create_subscription(String, WHEEL_SET, self._on_wheel_set, COMMAND_QOS)
         self.pending_wheels: WheelSet | None = None
         self.refused = 0
         self.steps = 0
@@ -143,22 +132,6 @@ class SimBridge:
         robot.read(depth=True)
 
     # -- commands ------------------------------------------------------------------------
-    def _queued(self, handler: Callable[[Any], None]) -> Callable[[Any], None]:
-        def arrived(msg: Any) -> None:
-            self._inbox.put((handler, msg))
-
-        return arrived
-
-    def handle_arrived(self) -> None:
-        """Apply the commands that arrived since the last call, in their order."""
-
-        while True:
-            try:
-                handler, msg = self._inbox.get_nowait()
-            except queue.Empty:
-                return
-            handler(msg)
-
     def _on_velocity(self, msg: Twist) -> None:
         if self.pending_wheels is not None:
             self.robot.stop()  # a wheel-set change is under way: at rest until it is made
@@ -200,18 +173,20 @@ class SimBridge:
         the context shuts down, or Ctrl-C (KeyboardInterrupt propagates)."""
 
         clock = self.robot.clock
-        self.session.spin_in_background()
         t0 = clock.now()
         wall0 = time.perf_counter()
         self._publish(t0)
         while self.session.ok and keep_going():
             t_next = clock.now() + STEP_S
-            remaining = wall0 + (t_next - t0) / self.rtf - time.perf_counter()
-            if remaining > 0.0:
-                time.sleep(remaining)
-            elif -remaining > _BEHIND_S:  # rendering or a busy machine: no sprint to catch up
+            due = wall0 + (t_next - t0) / self.rtf
+            while True:
+                remaining = due - time.perf_counter()
+                if remaining <= 0.0:
+                    break
+                self.session.spin_once(remaining)
+            if -remaining > _BEHIND_S:  # rendering or a busy machine: no sprint to catch up
                 t0, wall0 = clock.now(), time.perf_counter() - STEP_S / self.rtf
-            self.handle_arrived()
+            self.session.spin_once(0.0)
             clock.sleep_until(t_next)
             self.steps += 1
             self._apply_wheels()

@@ -21,7 +21,6 @@ import contextlib
 import logging
 import os
 import queue
-import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -30,8 +29,7 @@ from typing import Any
 import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException
-from rclpy.experimental import EventsExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
@@ -173,7 +171,7 @@ def _stderr_held() -> Iterator[_Held]:
 
 
 class Session:
-    """A private rclpy context with its nodes and one executor (rclpy's events executor).
+    """A private rclpy context with its nodes and one executor.
 
     Args:
         ros_args: what followed ``--ros-args`` on the command line (remaps, parameters).
@@ -193,12 +191,7 @@ class Session:
             except Exception as exc:  # rcl's parse errors come as several types
                 said.drop()  # rcl's own log line says it again: one line is enough
                 raise Ros2Error(f"--ros-args {' '.join(ros_args)}: {_rcl_reason(exc)}") from None
-        # rclpy's events executor: each callback runs on the middleware's own event, where the
-        # single-threaded executor rebuilds a wait set of every entity at each wait (with a
-        # /clock and sensors at 5x real time, that was half a core). It enables faulthandler
-        # on sys.stderr, which has to be a real file for that (not a test's capture).
-        with contextlib.redirect_stderr(sys.__stderr__ or sys.stderr):
-            self.executor = EventsExecutor(context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.nodes: list[Node] = []
         self._thread: threading.Thread | None = None
         self._calls: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
