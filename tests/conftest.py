@@ -73,9 +73,9 @@ def kernel_loops() -> list[tuple[Path, list[str]]]:
     from gh_bt.sim import render_kernel
 
     out = [(Path(render_kernel.__file__), render_kernel._LOOPS.names)]
-    for source in sorted(Path(kernel.__file__).parent.glob("*_kernel.py")):
-        module = importlib.import_module(f"gh_bt.perception.{source.stem}")
-        out.append((source, module._LOOPS.names))
+    for name in kernel.MODULES:
+        module = importlib.import_module(f"gh_bt.perception.{name}")
+        out.append((Path(module.__file__), module._LOOPS.names))
     return out
 
 

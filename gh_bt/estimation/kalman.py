@@ -34,7 +34,7 @@ def _real_logpdf(*args: Any, **kwargs: Any) -> Any:
     return importlib.import_module("filterpy.stats").logpdf(*args, **kwargs)
 
 
-#: the subpackages imported as stand-ins (and what their stand-ins hold)
+#: the subpackages of filterpy that get a stand-in while filterpy is imported
 _STAND_INS = ("filterpy.stats", "filterpy.discrete_bayes")
 
 
