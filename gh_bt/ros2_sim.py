@@ -38,7 +38,15 @@ from std_msgs.msg import Bool, String
 
 from gh_bt.errors import GhBtError
 from gh_bt.messages import WheelSet
-from gh_bt.ros2.session import CLOCK_QOS, COMMAND_QOS, SENSOR_QOS, STATUS_QOS, Session, stamp_msg
+from gh_bt.ros2.session import (
+    CLOCK_QOS,
+    COMMAND_QOS,
+    SENSOR_QOS,
+    STATUS_QOS,
+    Session,
+    interrupts_kept,
+    stamp_msg,
+)
 from gh_bt.ros2.wire import camera_info_msg, image_msg, quaternion_z, range_msg, velocity_of
 from gh_bt.topics import (
     BASE_LINK,
@@ -175,7 +183,8 @@ class SimBridge:
         clock = self.robot.clock
         t0 = clock.now()
         wall0 = time.perf_counter()
-        self._publish(t0)
+        with interrupts_kept():
+            self._publish(t0)
         while self.session.ok and keep_going():
             t_next = clock.now() + STEP_S
             due = wall0 + (t_next - t0) / self.rtf
@@ -190,7 +199,8 @@ class SimBridge:
             clock.sleep_until(t_next)
             self.steps += 1
             self._apply_wheels()
-            self._publish(t_next)
+            with interrupts_kept():
+                self._publish(t_next)
 
     def _publish(self, t: float) -> None:
         robot = self.robot

@@ -95,12 +95,12 @@ def register(subparsers: Any) -> None:
 
 @contextlib.contextmanager
 def _sigterm_interrupts() -> Iterator[None]:
-    """SIGTERM (a supervisor stopping the node) ends it like Ctrl-C."""
+    """SIGTERM (a supervisor stopping the node) ends it like Ctrl-C (and is counted as one:
+    :func:`gh_bt.ros2.session.counted`)."""
 
-    def interrupt(*_: object) -> None:
-        raise KeyboardInterrupt
+    from gh_bt.ros2.session import counted
 
-    previous = signal.signal(signal.SIGTERM, interrupt)
+    previous = signal.signal(signal.SIGTERM, counted(signal.SIG_DFL))
     try:
         yield
     finally:

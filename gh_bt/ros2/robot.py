@@ -42,7 +42,7 @@ from gh_bt.errors import ImageError
 from gh_bt.messages import ZERO_VELOCITY, BodyVelocity, DepthFrame, SensorSnapshot, WheelSet
 from gh_bt.ros2 import Ros2Error
 from gh_bt.ros2.images import depth_from_image, intrinsics_difference, intrinsics_from_camera_info
-from gh_bt.ros2.session import COMMAND_QOS, SENSOR_QOS, Session, stamp_s
+from gh_bt.ros2.session import COMMAND_QOS, SENSOR_QOS, Session, interrupts_kept, stamp_s
 from gh_bt.ros2.wire import twist_msg
 from gh_bt.topics import CAMERA_INFO, DEPTH_IMAGE, FRONT_RANGE, ON_RAIL, VELOCITY_COMMAND, WHEEL_SET
 
@@ -303,7 +303,8 @@ class Ros2Robot:
 
         if not self.session.ok:
             raise Ros2Error("the ROS 2 context was shut down")
-        self.pub_velocity.publish(twist_msg(velocity))
+        with interrupts_kept():
+            self.pub_velocity.publish(twist_msg(velocity))
 
     def set_wheel_set(self, wheel_set: WheelSet) -> None:
         """Stop (a zero Twist), then publish the wheel set; the robot changes once at rest."""

@@ -21,6 +21,7 @@ import contextlib
 import logging
 import os
 import queue
+import signal
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -51,12 +52,56 @@ __all__ = [
     "SENSOR_QOS",
     "STATUS_QOS",
     "Session",
+    "counted",
+    "interrupts_kept",
     "stamp_msg",
     "stamp_s",
     "use_fastdds_profile",
 ]
 
 log = logging.getLogger(__name__)
+
+#: How many interrupts (Ctrl-C, and the SIGTERM that gh-bt's ROS 2 commands take as one) have
+#: been raised through :func:`counted` handlers. A ``KeyboardInterrupt`` raised while rclpy's
+#: C++ side converts a message (taking one in the executor's wait, publishing one) is swallowed
+#: by pybind11, which raises ``RuntimeError("Unable to convert call argument ...")`` instead:
+#: :func:`interrupts_kept` tells such an error from a real one by this count.
+_interrupts = [0]
+
+
+def counted(handler: Any) -> Callable[[int, Any], None]:
+    """The signal handler ``handler`` (a function, ``SIG_DFL`` or ``SIG_IGN``), counting for
+    :func:`interrupts_kept` each signal on which it raises. ``SIG_DFL`` (and a handler set
+    outside Python) raises ``KeyboardInterrupt``; ``SIG_IGN`` still ignores the signal."""
+
+    def handle(signum: int, frame: Any) -> None:
+        if handler == signal.SIG_IGN:
+            return
+        if not callable(handler):
+            _interrupts[0] += 1
+            raise KeyboardInterrupt
+        try:
+            handler(signum, frame)
+        except BaseException:
+            _interrupts[0] += 1
+            raise
+
+    return handle
+
+
+@contextlib.contextmanager
+def interrupts_kept() -> Iterator[None]:
+    """A ``RuntimeError`` out of the block, when an interrupt was counted (:func:`counted`)
+    while it ran, is raised as the ``KeyboardInterrupt`` it replaced."""
+
+    seen = _interrupts[0]
+    try:
+        yield
+    except RuntimeError as exc:
+        if _interrupts[0] == seen:
+            raise
+        raise KeyboardInterrupt from exc
+
 
 #: images, camera info, range and on-rail readings: best effort, the newest 5, volatile (a
 #: best-effort subscriber also takes a reliable publisher's messages)
@@ -192,6 +237,14 @@ class Session:
                 said.drop()  # rcl's own log line says it again: one line is enough
                 raise Ros2Error(f"--ros-args {' '.join(ros_args)}: {_rcl_reason(exc)}") from None
         self.executor = SingleThreadedExecutor(context=self.context)
+        # Ctrl-C in the main thread is counted, so that one pybind11 swallowed while the
+        # executor took a message still ends the command as an interrupt (interrupts_kept)
+        self._sigint: tuple[Any, Any] | None = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.getsignal(signal.SIGINT)
+            ours = counted(previous)
+            signal.signal(signal.SIGINT, ours)
+            self._sigint = (previous, ours)
         self.nodes: list[Node] = []
         self._thread: threading.Thread | None = None
         self._calls: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
@@ -215,7 +268,7 @@ class Session:
     def spin_once(self, timeout_s: float) -> None:
         """Run the callbacks that are ready, waiting up to ``timeout_s`` for one."""
 
-        with contextlib.suppress(ExternalShutdownException):
+        with contextlib.suppress(ExternalShutdownException), interrupts_kept():
             self.executor.spin_once(timeout_sec=max(0.0, timeout_s))
 
     def spin(self) -> None:
@@ -252,6 +305,8 @@ class Session:
         self._closed = True
         if self._thread is not None:
             self._thread.join(timeout=2.0)
+        if self._sigint is not None and signal.getsignal(signal.SIGINT) is self._sigint[1]:
+            signal.signal(signal.SIGINT, self._sigint[0])
         try:
             self.executor.shutdown(timeout_sec=1.0)
         except Exception:  # noqa: BLE001 - tearing down must go on
