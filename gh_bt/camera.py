@@ -66,6 +66,9 @@ DISTORTION_MODELS = (
 #: Models whose rays come from librealsense's inverse Brown-Conrady iteration.
 _RS_BROWN = ("modified_brown_conrady", "inverse_brown_conrady")
 _FIXED_POINT_STEPS = 50  # librealsense takes 10; more only tightens the same fixed point
+#: the fixed-point iteration stops for a point once its ray moves by no more than this in a
+#: step (far below the float32 the rays are kept in)
+_SETTLED = 1e-15
 
 #: Optical frame (x right, y down, z forward) to a level forward camera in the robot frame.
 _R_ROBOT_FROM_OPTICAL = ((0.0, 0.0, 1.0), (-1.0, 0.0, 0.0), (0.0, -1.0, 0.0))
@@ -178,15 +181,24 @@ def undistort(
         x, y = und[:, 0, 0].reshape(xd.shape), und[:, 0, 1].reshape(xd.shape)
     elif model in _RS_BROWN:  # librealsense's inverse Brown-Conrady deprojection
         k1, k2, p1, p2, k3 = coeffs
-        x, y = xd.copy(), yd.copy()
+        xf, yf = xd.ravel(), yd.ravel()
+        x, y = xf.copy(), yf.copy()
+        active = np.arange(x.size)  # the points still moving
         with np.errstate(all="ignore"):
             for _ in range(_FIXED_POINT_STEPS):
-                r2 = x * x + y * y
+                xa, ya = x[active], y[active]
+                r2 = xa * xa + ya * ya
                 icdist = 1.0 / (1.0 + ((k3 * r2 + k2) * r2 + k1) * r2)
-                xq, yq = x / icdist, y / icdist
+                xq, yq = xa / icdist, ya / icdist
                 dx = 2.0 * p1 * xq * yq + p2 * (r2 + 2.0 * xq * xq)
                 dy = 2.0 * p2 * xq * yq + p1 * (r2 + 2.0 * yq * yq)
-                x, y = (xd - dx) * icdist, (yd - dy) * icdist
+                xn, yn = (xf[active] - dx) * icdist, (yf[active] - dy) * icdist
+                x[active], y[active] = xn, yn
+                # a point that diverges never settles (NaN below); the others stop here
+                active = active[~((np.abs(xn - xa) <= _SETTLED) & (np.abs(yn - ya) <= _SETTLED))]
+                if active.size == 0:
+                    break
+        x, y = x.reshape(xd.shape), y.reshape(xd.shape)
     else:
         raise ValueError(f"distortion model {model!r} with coefficients {coeffs} is not supported")
     with np.errstate(all="ignore"):

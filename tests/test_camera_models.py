@@ -193,3 +193,14 @@ def test_pixels_the_model_cannot_invert_get_no_ray():
     rays = CameraModel(k).optical_rays
     assert np.isnan(rays[0, 0, 0]) and np.isnan(rays[479, 847, 1])
     assert np.isfinite(rays[240, 424]).all() and np.isfinite(rays[:, 300:550]).all()
+
+
+@pytest.mark.parametrize(
+    "coeffs", [COEFFS["inverse_brown_conrady"], (-0.25, 0.09, 0.01, -0.008, -0.02)]
+)
+def test_rays_stop_iterating_where_they_settle_and_come_out_the_same(monkeypatch, coeffs):
+    k = Intrinsics(848, 480, 426.0, 425.0, 421.3, 238.7, "inverse_brown_conrady", coeffs)
+    settled = CameraModel(k).optical_rays
+    monkeypatch.setattr("gh_bt.camera._SETTLED", -1.0)  # no point ever settles: every step
+    every_step = CameraModel(k).optical_rays
+    assert np.array_equal(settled, every_step, equal_nan=True)

@@ -96,27 +96,40 @@ def pipe_pixels(world: World, pose: Pose2D, camera: CameraModel, clean: np.ndarr
                 max_range_m: float) -> list[tuple[int, float]]:  # fmt: skip
     """For each pipe of rail k: (pixels on its surface, span along the rail in m)."""
 
+    return _rail_pixels(world, k, _world_points(pose, camera, clean, max_range_m))
+
+
+def any_pipe_pixels(world: World, pose: Pose2D, camera: CameraModel, clean: np.ndarray) -> bool:
+    pts = _world_points(pose, camera, clean, 1e9)  # once for every rail
+    return any(n > 0 for k in range(world.rails) for n, _ in _rail_pixels(world, k, pts))
+
+
+def _world_points(
+    pose: Pose2D, camera: CameraModel, clean: np.ndarray, max_range_m: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World x, y and height (m) of the valid pixels of ``clean`` within ``max_range_m``
+    ahead of the camera, seen from ``pose``."""
+
     pts = camera.points_robot(clean).reshape(-1, 3)
     ok = np.isfinite(pts[:, 0]) & (pts[:, 0] - camera.mount.x < max_range_m)
     pts = pts[ok]
     c, s = math.cos(pose.yaw), math.sin(pose.yaw)
     xw = pose.x + c * pts[:, 0] - s * pts[:, 1]
     yw = pose.y + s * pts[:, 0] + c * pts[:, 1]
+    return xw, yw, pts[:, 2]
+
+
+def _rail_pixels(
+    world: World, k: int, pts: tuple[np.ndarray, np.ndarray, np.ndarray]
+) -> list[tuple[int, float]]:
+    xw, yw, zw = pts
     out = []
     for yp in world.pipe_centres_y(k):
-        d = np.hypot(yw - yp, pts[:, 2] - world.pipe_height_m) - world.pipe_radius_m
+        d = np.hypot(yw - yp, zw - world.pipe_height_m) - world.pipe_radius_m
         on = (np.abs(d) < 0.004) & (xw >= 0) & (xw <= world.rail_length_m)
         n = int(on.sum())
         out.append((n, float(np.ptp(xw[on])) if n > 1 else 0.0))
     return out
-
-
-def any_pipe_pixels(world: World, pose: Pose2D, camera: CameraModel, clean: np.ndarray) -> bool:
-    return any(
-        n > 0
-        for k in range(world.rails)
-        for n, _ in pipe_pixels(world, pose, camera, clean, k, 1e9)
-    )
 
 
 def make_samples(
