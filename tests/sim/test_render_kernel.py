@@ -77,8 +77,11 @@ def test_kernel_occlusion_equals_numpy_on_steep_rows() -> None:
     out = np.empty((h, w), np.uint16)
     zeros = np.zeros(h * w, np.float32)
     ones = np.ones(h * w, bool)
+    # read-only, as the renderer's noise and keep tables are: the loop's declared types, so
+    # the test runs the machine code a render runs (and compiles no second version of it)
+    zeros.flags.writeable = ones.flags.writeable = False
     render_kernel.loops().sensor_image(
-        out, z, fxb, lo, hi, np.float32(0.0), zeros, 0, ones, 0, ones.reshape(h, w)
+        out, z, fxb, lo, hi, np.float32(0.0), zeros, 0, ones, 0, np.ones((h, w), bool)
     )
     valid = (z >= lo) & (z <= hi)
     for r0 in range(0, h, 16):  # the numpy path's blocks of rows
