@@ -38,6 +38,7 @@ import json, sys, time, numpy as np
 sys.path.insert(0, sys.argv[1])
 import loops_module as m
 dispatcher = m.loops.total._dispatcher
+print("calling", flush=True)
 value = m.loops.total(np.arange(4.0))
 done = time.time()
 again = m.loops.total(np.arange(4.0))
@@ -82,7 +83,9 @@ def test_a_first_call_waits_while_another_process_compiles(
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))  # where the lock file is
     with compile_lock(str(module), "total"):
         proc = _start(tmp_path)
-        time.sleep(6.0)  # the child imports numba and compiles in 1-3 s, were it not waiting
+        assert proc.stdout is not None
+        assert proc.stdout.readline().strip() == "calling"  # numba imported: the call is next
+        time.sleep(3.0)  # it would compile the loop in about a second, were it not waiting
         released = time.time()
     result = _result(proc)
     assert result["done"] >= released  # its first call ended only after the lock was released
