@@ -180,11 +180,14 @@ class SimBridge:
         """Step and publish, paced at the real-time factor, until ``keep_going()`` is false,
         the context shuts down, or Ctrl-C (KeyboardInterrupt propagates)."""
 
+        with interrupts_kept():  # a Ctrl-C that rclpy's conversions swallowed, as one
+            self._run(keep_going)
+
+    def _run(self, keep_going: Callable[[], bool]) -> None:
         clock = self.robot.clock
         t0 = clock.now()
         wall0 = time.perf_counter()
-        with interrupts_kept():
-            self._publish(t0)
+        self._publish(t0)
         while self.session.ok and keep_going():
             t_next = clock.now() + STEP_S
             due = wall0 + (t_next - t0) / self.rtf
@@ -199,8 +202,7 @@ class SimBridge:
             clock.sleep_until(t_next)
             self.steps += 1
             self._apply_wheels()
-            with interrupts_kept():
-                self._publish(t_next)
+            self._publish(t_next)
 
     def _publish(self, t: float) -> None:
         robot = self.robot

@@ -314,7 +314,8 @@ class Ros2Robot:
         self.stop()
         if not self.session.ok:
             raise Ros2Error("the ROS 2 context was shut down")
-        self.pub_wheels.publish(String(data=wheel_set.value))
+        with interrupts_kept():
+            self.pub_wheels.publish(String(data=wheel_set.value))
         self.wheel_set = wheel_set
 
     def stop(self) -> None:
