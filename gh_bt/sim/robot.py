@@ -246,6 +246,8 @@ class SimRobot:
         self._lidar_period = 1.0 / description.lidar.rate_hz
         self._lidar_next = 0.0
         self._lidar_reading: LidarReading | None = None
+        # the newest LiDAR sample not yet cast: (pose, stamp, noise); see _sample_sensors
+        self._lidar_sample: tuple[Pose2D, float, float] | None = None
         self._frame: DepthFrame | None = None
         self._hist_t: list[float] = [0.0]
         self._hist_pose: list[Pose2D] = [self._pose]
@@ -257,7 +259,7 @@ class SimRobot:
 
         now = self.clock.now()
         frame = self._depth_frame(now) if depth else None
-        lidar = self._lidar_reading
+        lidar = self._lidar_now()
         snap = SensorSnapshot(
             stamp=now,
             depth=frame,
@@ -462,11 +464,24 @@ class SimRobot:
             self._prox_state = self._prox.update(steel_distance(self.world, sx, sy, p.z))
             self._prox_stamp = self._prox_next
             self._prox_next += self._prox_period
+        # A LiDAR sample draws its range noise when it is taken (the robot's generator draws in
+        # the same order as if each were measured at once), but its beam is cast only if it is
+        # read: four of five samples are replaced, unread, by the next one.
         while self._lidar_next <= t + eps:
-            m = self.description.lidar.mount
-            raw = self._lidar.measure(self.world, self._pose, (m.x, m.y, m.z, m.yaw), self._rng)
-            self._lidar_reading = LidarReading(raw, self._lidar_next)
+            self._lidar_sample = (self._pose, self._lidar_next, float(self._rng.standard_normal()))
             self._lidar_next += self._lidar_period
+
+    def _lidar_now(self) -> LidarReading | None:
+        """The newest LiDAR reading (its beam cast now if it was not yet)."""
+
+        sample = self._lidar_sample
+        if sample is not None:
+            pose, stamp, noise = sample
+            m = self.description.lidar.mount
+            raw = self._lidar.reading(self.world, pose, (m.x, m.y, m.z, m.yaw), noise)
+            self._lidar_reading = LidarReading(raw, stamp)
+            self._lidar_sample = None
+        return self._lidar_reading
 
     def _pose_at(self, t: float) -> Pose2D:
         i = bisect.bisect_right(self._hist_t, t + 1e-9) - 1

@@ -175,7 +175,20 @@ class LidarModel:
         mount: tuple[float, float, float, float],
         rng: np.random.Generator,
     ) -> int:
-        """A raw reading (cm) for the robot at ``pose``; mount = (x, y, z, yaw) robot frame."""
+        """A raw reading (cm) for the robot at ``pose``; mount = (x, y, z, yaw) robot frame.
+        Draws one standard normal from ``rng`` (the range noise), whatever the beam hits."""
+
+        return self.reading(world, pose, mount, float(rng.standard_normal()))
+
+    def reading(
+        self,
+        world: World,
+        pose: Pose2D,
+        mount: tuple[float, float, float, float],
+        noise: float,
+    ) -> int:
+        """:meth:`measure` with its standard normal ``noise`` already drawn (a robot draws it
+        when the sample is taken and casts the beam only if the sample is read)."""
 
         mx, my, mz, myaw = mount
         scene = self._scene
@@ -189,7 +202,6 @@ class LidarModel:
             _beam_hit(scene, ox, oy, mz, pose.yaw + (myaw + 0.0)),
             _beam_hit(scene, ox, oy, mz, pose.yaw + (myaw + half)),
         )
-        noise = float(rng.standard_normal())
         if not math.isfinite(d) or d > TF03_MAX_RANGE_M or d < TF03_MIN_RANGE_M:
             return TF03_OUT_OF_RANGE_CM
         sigma = self.sigma_m if d <= 10.0 else 0.003 * d

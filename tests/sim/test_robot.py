@@ -201,6 +201,36 @@ def script(r: SimRobot) -> tuple[object, ...]:
     return r.truth.pose, r.truth.events, frame.depth.tobytes(), r.read().front_range_m
 
 
+def test_reading_the_sensors_or_not_leaves_the_run_as_it_is() -> None:
+    """The LiDAR's beam is cast only for a sample that is read: a robot read every tick and
+    one read once, with the same seed and commands, end at the same pose with the same
+    readings; the reading is the TF-03 model's for the newest sample's pose."""
+
+    from gh_bt.sim.sensors import LidarModel
+
+    def run(read_every_tick: bool) -> tuple[object, ...]:
+        r = robot(seed=3)
+        for _ in range(150):  # 3 s: to the rail and on
+            r.command(BodyVelocity(0.3))
+            r.clock.sleep_until(r.clock.now() + 0.02)
+            if read_every_tick:
+                r.read()
+        snap = r.read()
+        return r.truth.pose, snap.front_range_m, snap.front_range_stamp, snap.on_rail
+
+    assert run(True) == run(False)
+    r = robot(seed=3)
+    r.clock.advance(0.5)
+    # the newest sample (t = 0.50 s) is the one read: the model at the pose of then, with
+    # the noise the robot drew for it
+    pose, stamp, noise = r._lidar_sample
+    m = DESC.lidar.mount
+    raw = LidarModel().reading(WORLD, pose, (m.x, m.y, m.z, m.yaw), noise)
+    snap = r.read()
+    assert snap.front_range_stamp == pytest.approx(0.5) and stamp == pytest.approx(0.5)
+    assert snap.front_range_m == (None if raw >= 18000 else raw / 100.0)
+
+
 def test_same_seed_same_run_bit_for_bit() -> None:
     a, b, c = script(robot(seed=5)), script(robot(seed=5)), script(robot(seed=6))
     assert a == b
