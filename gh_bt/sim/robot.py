@@ -246,8 +246,7 @@ class SimRobot:
         self._lidar_period = 1.0 / description.lidar.rate_hz
         self._lidar_next = 0.0
         self._lidar_reading: LidarReading | None = None
-        # the newest LiDAR sample not yet cast: (pose, stamp, noise); see _sample_sensors
-        self._lidar_sample: tuple[Pose2D, float, float] | None = None
+        self._lidar_sample: tuple[Pose2D, float, float] | None = None  # (pose, stamp, noise)
         self._frame: DepthFrame | None = None
         self._hist_t: list[float] = [0.0]
         self._hist_pose: list[Pose2D] = [self._pose]
@@ -464,23 +463,18 @@ class SimRobot:
             self._prox_state = self._prox.update(steel_distance(self.world, sx, sy, p.z))
             self._prox_stamp = self._prox_next
             self._prox_next += self._prox_period
-        # A LiDAR sample draws its range noise when it is taken (the robot's generator draws in
-        # the same order as if each were measured at once), but its beam is cast only if it is
-        # read: four of five samples are replaced, unread, by the next one.
+        # a LiDAR sample draws its noise now (the generator's order is as if it were measured
+        # now) and casts its beam only if read (_lidar_now): most are replaced unread
         while self._lidar_next <= t + eps:
             self._lidar_sample = (self._pose, self._lidar_next, float(self._rng.standard_normal()))
             self._lidar_next += self._lidar_period
 
     def _lidar_now(self) -> LidarReading | None:
-        """The newest LiDAR reading (its beam cast now if it was not yet)."""
-
-        sample = self._lidar_sample
-        if sample is not None:
-            pose, stamp, noise = sample
+        if self._lidar_sample is not None:
+            pose, stamp, noise = self._lidar_sample
             m = self.description.lidar.mount
             raw = self._lidar.reading(self.world, pose, (m.x, m.y, m.z, m.yaw), noise)
-            self._lidar_reading = LidarReading(raw, stamp)
-            self._lidar_sample = None
+            self._lidar_reading, self._lidar_sample = LidarReading(raw, stamp), None
         return self._lidar_reading
 
     def _pose_at(self, t: float) -> Pose2D:
