@@ -94,7 +94,13 @@ class Recorder(TickObserver):
         self.sinks: list[Sink] = list(sinks)
         self.true_pose = true_pose
         self.wait_when_behind = wait_when_behind
-        self._frames = threading.Semaphore(max_backlog_frames)
+        # Frames handed to the writer and frames it is done with: each count is written by one
+        # thread only and read by the other, so no lock is shared between the tick and the
+        # writer (a Ctrl-C inside the tick could leave a lock taken, and the writer waiting for
+        # it forever: a semaphore once did).
+        self._max_frames = int(max_backlog_frames)
+        self._frames_in = 0
+        self._frames_out = 0
         self._behind = False
         #: how long each ``on_tick`` took on the tick thread (s)
         self.tick_times: list[float] = []
@@ -136,14 +142,20 @@ class Recorder(TickObserver):
         if tick.correction is None:
             item = TickItem(tick, self._pose(), tree)
         else:
-            if not self._frames.acquire(blocking=self.wait_when_behind):
-                self._behind, self._active = True, False  # the writer stops all (see _run)
-                self._queue.put(None)
-                return
+            if self._frames_in - self._frames_out >= self._max_frames:
+                if not self.wait_when_behind:
+                    self._behind, self._active = True, False  # the writer stops all (see _run)
+                    self._queue.put(None)
+                    return
+                while self._frames_in - self._frames_out >= self._max_frames:
+                    if not self._thread.is_alive():
+                        return
+                    time.sleep(0.001)
             tip = ex.root.tip()
             latency = getattr(self._perception, "last_latency_s", None)
             running = "" if tip is None else tip.name
             item = TickItem(tick, self._pose(), tree, running, ex.current_rail, latency)
+            self._frames_in += 1
         self._queue.put(item)
         self.tick_times.append(time.perf_counter() - t0)
 
@@ -212,7 +224,7 @@ class Recorder(TickObserver):
                 continue
             finally:
                 if frame:
-                    self._frames.release()
+                    self._frames_out += 1
             for topic, t, msg in outs:
                 ns = max(last_ns, round(t * 1e9))  # log times never go backwards
                 last_ns = ns

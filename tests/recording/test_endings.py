@@ -155,3 +155,116 @@ def test_recording_without_the_overlay(
     assert topics.PERCEPTION_OVERLAY not in counts
     assert counts[topics.DEPTH_IMAGE] == recorded.summary["corrections"]
     assert path.stat().st_size < recorded.mcap.stat().st_size
+
+
+class _Gate:
+    """A sink that holds the writer thread at its first message until ``open`` is set, so
+    that depth frames are still waiting for the writer when the Ctrl-C comes."""
+
+    describe = "gate"
+
+    def __init__(self) -> None:
+        import threading
+
+        self.open = threading.Event()
+
+    def wants(self, topic: str) -> bool:
+        return True
+
+    def write(self, topic: str, log_ns: int, msg: object) -> None:
+        self.open.wait(10.0)
+
+    def close(self) -> None:
+        pass
+
+    def abort(self) -> None:
+        pass
+
+
+class _CtrlCInsideTheHandOff:
+    """A Ctrl-C that lands inside the recorder's hand-off of the third depth frame: a tracer
+    raises KeyboardInterrupt as the ``nth`` function called there returns (the moment a signal
+    handler runs, between two bytecodes), e.g. just after a lock was taken. The gate opens
+    then, and the writer goes on with the two frames before it."""
+
+    def __init__(self, rec: object, gate: _Gate, nth: int) -> None:
+        self.rec, self.gate, self.nth, self.returns = rec, gate, nth, 0
+        self.inner = rec.on_tick  # type: ignore[attr-defined]
+        self.frames = 0
+
+    def __call__(self, ex: object, tick: object) -> None:
+        if tick.correction is None:  # type: ignore[attr-defined]
+            self.inner(ex, tick)
+            return
+        self.frames += 1
+        if self.frames != 3:
+            self.inner(ex, tick)
+            return
+
+        def trace(frame: object, event: str, arg: object) -> object:
+            return local
+
+        def local(frame: object, event: str, arg: object) -> object:
+            if event == "return":
+                self.returns += 1
+                if self.returns == self.nth:
+                    sys.settrace(None)
+                    raise KeyboardInterrupt
+            return local
+
+        sys.settrace(trace)
+        try:
+            self.inner(ex, tick)
+        finally:
+            sys.settrace(None)
+            self.gate.open.set()
+
+
+def _interrupted_run(mission: object, path: Path, nth: int) -> tuple[object, int]:
+    """A recorded run with a Ctrl-C at return ``nth`` of the third frame's hand-off: its
+    summary and how many returns that hand-off had (fewer than ``nth``: no Ctrl-C came)."""
+
+    import threading
+
+    from gh_bt.executive import run_mission
+    from gh_bt.recording.mcap_file import McapFile
+    from gh_bt.recording.recorder import Recorder
+    from gh_bt.robots import RobotOptions, build_robot
+
+    robot = build_robot(RobotOptions("sim", mission=mission))  # type: ignore[arg-type]
+    gate = _Gate()
+    rec = Recorder([gate, McapFile(path)], true_pose=lambda: robot.truth.pose)
+    rec.on_tick = hand_off = _CtrlCInsideTheHandOff(rec, gate, nth)  # type: ignore[method-assign]
+    out: list[object] = []
+    run = threading.Thread(
+        target=lambda: out.append(run_mission(mission, robot, observers=[rec])),  # type: ignore[arg-type]
+        daemon=True,
+    )
+    run.start()
+    run.join(30.0)
+    assert not run.is_alive(), f"the run hung after a Ctrl-C at return {nth} of the tick"
+    (summary,) = out
+    return summary, hand_off.returns
+
+
+def test_ctrl_c_anywhere_in_the_recorders_tick_ends_the_run_with_a_valid_file(
+    tmp_path: Path, look_mission: Path
+) -> None:
+    """However the Ctrl-C falls in the hand-off between the tick and the writer thread, with
+    frames still waiting for the writer, the run ends "interrupted" and closing the recording
+    returns (it once waited forever: the interrupted tick had taken the lock of the writer's
+    backlog count and never gave it back)."""
+
+    from gh_bt.trees import load_mission
+
+    mission = load_mission(look_mission)
+    nth = 1
+    while True:
+        path = tmp_path / f"ctrl_c_{nth}.mcap"
+        summary, returns = _interrupted_run(mission, path, nth)
+        if returns < nth:  # the hand-off returned before its nth return: all were tried
+            break
+        assert summary.status == "stopped" and summary.reason == "interrupted", nth  # type: ignore[attr-defined]
+        _valid(path)
+        nth += 1
+    assert nth > 3  # the hand-off has that many places a signal can land
