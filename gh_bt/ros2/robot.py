@@ -84,15 +84,20 @@ class NodeClock:
         self._clock = node.get_clock()
         self._session = session
         self.stall_timeout_s = float(stall_timeout_s)
-        self._moved = threading.Condition()
+        # the wake-up: held while nobody woke the sleeper; the jump callback releases it. A
+        # plain lock, not a Condition: a Ctrl-C inside a Condition's Python-level __enter__
+        # could leave its lock taken, and the spinning thread's next jump waiting for it
+        # forever. A lock that a Ctrl-C leaves taken is just a wake-up not yet given.
+        self._moved = threading.Lock()
+        self._moved.acquire()
         threshold = JumpThreshold(
             min_forward=Duration(nanoseconds=1), min_backward=None, on_clock_change=True
         )
         self._jump = self._clock.create_jump_callback(threshold, post_callback=self._on_jump)
 
     def _on_jump(self, _jump: Any) -> None:
-        with self._moved:
-            self._moved.notify_all()
+        with contextlib.suppress(RuntimeError):  # already released: a wake-up is pending
+            self._moved.release()
 
     @property
     def sim_time(self) -> bool:
@@ -119,8 +124,7 @@ class NodeClock:
                         f"the clock stopped: no /clock for {self.stall_timeout_s:g} s "
                         f"(at {now:.2f} s); is the simulator still running?"
                     )
-                with self._moved:
-                    self._moved.wait(timeout=0.05)
+                self._moved.acquire(timeout=0.05)  # until the clock moves (taken again)
             else:
                 time.sleep(min(t - now, 0.05))
 
