@@ -31,6 +31,8 @@ from gh_bt.errors import DriverError
 from gh_bt.messages import DepthFrame
 
 RECORDING_SUFFIXES = (".bag", ".db3")
+#: depth frames playback keeps for read() (the newest, in real time; else playback waits)
+_KEPT_FRAMES = 4
 
 
 def available() -> tuple[bool, str]:
@@ -115,7 +117,10 @@ class RealSenseCamera:
         self.pipeline = None
         self._sensor = None
         self._closing = threading.Event()
-        self._frames: queue.Queue[object] = queue.Queue(maxsize=4)
+        # frames from playback's callback thread, at most _KEPT_FRAMES: a SimpleQueue takes no
+        # Python-level lock, which a Ctrl-C in read() could leave taken and the callback (and
+        # with it librealsense's close) waiting forever, as a queue.Queue's could
+        self._frames: queue.SimpleQueue[object] = queue.SimpleQueue()
         if recording is not None:
             device, stream, scale = self._open_recording(Path(recording))
         else:
@@ -175,13 +180,14 @@ class RealSenseCamera:
 
         frame.keep()  # type: ignore[attr-defined]
         while not self._closing.is_set():
-            try:
-                self._frames.put(frame, timeout=0.05)
+            if self._frames.qsize() < _KEPT_FRAMES:
+                self._frames.put(frame)
                 return
-            except queue.Full:
-                if self.real_time:
-                    with contextlib.suppress(queue.Empty):
-                        self._frames.get_nowait()
+            if self.real_time:
+                with contextlib.suppress(queue.Empty):
+                    self._frames.get_nowait()
+            else:
+                time.sleep(0.002)  # until read() takes one
 
     def read(self, timeout_s: float = 1.0) -> DepthFrame | None:
         """The next depth frame, or None when none came within ``timeout_s`` (or playback ended).

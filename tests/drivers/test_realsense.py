@@ -55,6 +55,75 @@ def test_record_and_play_back_depth_frames(tmp_path, camera_model):
     assert all(b.stamp >= a.stamp for a, b in zip(frames, frames[1:], strict=False))
 
 
+def _read_interrupted_at(cam: realsense.RealSenseCamera, nth: int) -> tuple[object, int]:
+    """``cam.read()`` with a tracer that raises KeyboardInterrupt (a Ctrl-C's handler, between
+    two bytecodes) as the ``nth`` function called in it returns: the frame (or "interrupted")
+    and how many returns the read had."""
+
+    import sys
+
+    returns = 0
+
+    def trace(frame: object, event: str, arg: object) -> object:
+        return local
+
+    def local(frame: object, event: str, arg: object) -> object:
+        nonlocal returns
+        if event == "return":
+            returns += 1
+            if returns == nth:
+                sys.settrace(None)
+                raise KeyboardInterrupt
+        return local
+
+    sys.settrace(trace)
+    try:
+        return cam.read(timeout_s=1.0), returns
+    except KeyboardInterrupt:
+        return "interrupted", returns
+    finally:
+        sys.settrace(None)
+
+
+def test_a_ctrl_c_anywhere_in_read_leaves_playback_going(tmp_path, camera_model):
+    """Playback's callback thread and read() share no lock a Ctrl-C can leave taken (a
+    queue.Queue's did: the callback, and librealsense's close after it, then waited forever):
+    after a Ctrl-C at each return in read(), the next reads get the frames that follow."""
+
+    import threading
+
+    path = tmp_path / "synthetic.db3"
+    assert realsense.record_synthetic(path, synthetic_images(24), camera_model, fps=30) == 24
+    out: dict[str, int] = {}
+
+    def play() -> None:
+        with realsense.RealSenseCamera(
+            recording=path, mount=camera_model.mount, real_time=False
+        ) as cam:
+            got = interrupted = 0
+            nth = 1
+            while True:
+                frame, returns = _read_interrupted_at(cam, nth)
+                if frame is None:
+                    break
+                if frame == "interrupted":
+                    interrupted += 1
+                    nth += 1
+                else:
+                    got += 1
+                    if returns < nth:  # a read without a Ctrl-C: the rest are plain reads
+                        nth = 10**9
+        out.update(got=got, interrupted=interrupted)
+
+    player = threading.Thread(target=play, daemon=True)
+    player.start()
+    player.join(60.0)
+    assert not player.is_alive(), "playback hung after a Ctrl-C in read()"
+    assert out["interrupted"] >= 1  # a Ctrl-C did land in read()
+    # an interrupted read loses at most the frame it was taking
+    assert 24 - out["interrupted"] <= out["got"] <= 24
+
+
 def test_wrong_image_shape_is_refused(tmp_path, camera_model):
     with pytest.raises(DriverError, match="shape"):
         realsense.record_synthetic(
