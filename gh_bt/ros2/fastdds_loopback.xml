@@ -28,5 +28,13 @@
         <useBuiltinTransports>false</useBuiltinTransports>
       </rtps>
     </participant>
+    <!-- Reliable writers announce what they sent every 100 ms (Fast DDS's default is 3 s), so
+         that a subscriber's acknowledgement comes within about 0.1 s: the executive confirms
+         that its last zero velocity was delivered before it exits. -->
+    <data_writer profile_name="gh_bt_writer" is_default_profile="true">
+      <times>
+        <heartbeat_period><sec>0</sec><nanosec>100000000</nanosec></heartbeat_period>
+      </times>
+    </data_writer>
   </profiles>
 </dds>

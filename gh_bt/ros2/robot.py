@@ -337,8 +337,8 @@ class Ros2Robot:
         self._closed = True
         self.stop()
         try:
-            if self.session.ok:
-                self.pub_velocity.wait_for_all_acked(Duration(seconds=1.0))
+            if self.session.ok and not self.pub_velocity.wait_for_all_acked(Duration(seconds=1.0)):
+                log.warning("the zero velocity was not acknowledged by every subscriber in 1 s")
         except Exception:  # noqa: BLE001
             log.debug("waiting for the zero velocity's delivery failed", exc_info=True)
         self.session.close()  # stops the spinning thread, then destroys the node

@@ -109,6 +109,8 @@ def test_a_mission_on_the_ros2_simulator_succeeds_with_the_embedded_simulators_e
     assert run.wait(240) == 0, run.output()
     summary = _summary(run)
     assert (summary["status"], summary["rails_done"]) == ("success", 1), run.output()
+    # the simulator and this test's listener acknowledged the last zero Twist before it exited
+    assert "not acknowledged" not in run.output()
     sim.interrupt()
     assert sim.wait(30) == 0, sim.output()
     truth = [line for line in sim.stdout().splitlines() if line.startswith("simulator truth: ")]
