@@ -10,6 +10,7 @@ import pytest
 from gh_bt.camera import CameraModel, Intrinsics, Mount
 from gh_bt.drivers import realsense
 from gh_bt.errors import DriverError
+from tests.interrupts import CtrlCAtReturn
 
 OK, REASON = realsense.available()
 pytestmark = pytest.mark.skipif(not OK, reason=f"pyrealsense2 cannot be imported: {REASON}")
@@ -56,33 +57,15 @@ def test_record_and_play_back_depth_frames(tmp_path, camera_model):
 
 
 def _read_interrupted_at(cam: realsense.RealSenseCamera, nth: int) -> tuple[object, int]:
-    """``cam.read()`` with a tracer that raises KeyboardInterrupt (a Ctrl-C's handler, between
-    two bytecodes) as the ``nth`` function called in it returns: the frame (or "interrupted")
-    and how many returns the read had."""
+    """``cam.read()`` with a Ctrl-C as the ``nth`` function called in it returns: the frame
+    (or "interrupted") and how many returns the read had."""
 
-    import sys
-
-    returns = 0
-
-    def trace(frame: object, event: str, arg: object) -> object:
-        return local
-
-    def local(frame: object, event: str, arg: object) -> object:
-        nonlocal returns
-        if event == "return":
-            returns += 1
-            if returns == nth:
-                sys.settrace(None)
-                raise KeyboardInterrupt
-        return local
-
-    sys.settrace(trace)
-    try:
-        return cam.read(timeout_s=1.0), returns
-    except KeyboardInterrupt:
-        return "interrupted", returns
-    finally:
-        sys.settrace(None)
+    with CtrlCAtReturn(nth) as ctrl_c:
+        try:
+            frame: object = cam.read(timeout_s=1.0)
+        except KeyboardInterrupt:
+            frame = "interrupted"
+    return frame, ctrl_c.returns
 
 
 def test_a_ctrl_c_anywhere_in_read_leaves_playback_going(tmp_path, camera_model):

@@ -13,6 +13,7 @@ import pytest
 
 from gh_bt import topics
 from gh_bt.cli import main
+from tests.interrupts import CtrlCAtReturn
 
 from .conftest import REPO, Recorded, gh_bt
 
@@ -182,9 +183,8 @@ class _Gate:
 
 
 class _CtrlCInsideTheHandOff:
-    """A Ctrl-C that lands inside the recorder's hand-off of the third depth frame: a tracer
-    raises KeyboardInterrupt as the ``nth`` function called there returns (the moment a signal
-    handler runs, between two bytecodes), e.g. just after a lock was taken. The gate opens
+    """A Ctrl-C inside the recorder's hand-off of the third depth frame, as the ``nth``
+    function called there returns (:class:`~tests.interrupts.CtrlCAtReturn`). The gate opens
     then, and the writer goes on with the two frames before it."""
 
     def __init__(self, rec: object, gate: _Gate, nth: int) -> None:
@@ -201,22 +201,12 @@ class _CtrlCInsideTheHandOff:
             self.inner(ex, tick)
             return
 
-        def trace(frame: object, event: str, arg: object) -> object:
-            return local
-
-        def local(frame: object, event: str, arg: object) -> object:
-            if event == "return":
-                self.returns += 1
-                if self.returns == self.nth:
-                    sys.settrace(None)
-                    raise KeyboardInterrupt
-            return local
-
-        sys.settrace(trace)
+        ctrl_c = CtrlCAtReturn(self.nth)
         try:
-            self.inner(ex, tick)
+            with ctrl_c:
+                self.inner(ex, tick)
         finally:
-            sys.settrace(None)
+            self.returns = ctrl_c.returns
             self.gate.open.set()
 
 

@@ -3,48 +3,31 @@
 
 from __future__ import annotations
 
-import sys
 from typing import Any
 
 import pytest
 
+from tests.interrupts import CtrlCAtReturn
 from tests.ros2.conftest import eventually, needs_rclpy
 
 pytestmark = needs_rclpy
 
 
-def _sleep_counting_returns(clock: Any, nth: int | None) -> tuple[str, int]:
-    """``clock.sleep_until`` a time the clock never reaches (it stalls), with a tracer that
-    counts the returns of the functions it calls and raises KeyboardInterrupt (what a Ctrl-C's
-    handler does, between two bytecodes) as the ``nth`` returns: how it ended, and the count."""
+def _sleep_counting_returns(clock: Any, nth: int) -> tuple[str, int]:
+    """``clock.sleep_until`` a time the clock never reaches (it stalls), with a Ctrl-C as the
+    ``nth`` function called in it returns: how it ended, and how many returns it had."""
 
     from gh_bt.ros2.robot import ClockStalled
 
-    returns = 0
-
-    def trace(frame: Any, event: str, arg: Any) -> Any:
-        return local
-
-    def local(frame: Any, event: str, arg: Any) -> Any:
-        nonlocal returns
-        if event == "return":
-            returns += 1
-            if returns == nth:
-                sys.settrace(None)
-                raise KeyboardInterrupt
-        return local
-
-    sys.settrace(trace)
-    try:
-        clock.sleep_until(clock.now() + 100.0)
-        ended = "returned"
-    except KeyboardInterrupt:
-        ended = "interrupted"
-    except ClockStalled:
-        ended = "stalled"
-    finally:
-        sys.settrace(None)
-    return ended, returns
+    with CtrlCAtReturn(nth) as ctrl_c:
+        try:
+            clock.sleep_until(clock.now() + 100.0)
+            ended = "returned"
+        except KeyboardInterrupt:
+            ended = "interrupted"
+        except ClockStalled:
+            ended = "stalled"
+    return ended, ctrl_c.returns
 
 
 def test_a_ctrl_c_anywhere_in_sleep_until_leaves_the_clock_taking_clock_messages() -> None:
