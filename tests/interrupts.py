@@ -16,13 +16,12 @@ from typing import Any
 class CtrlCAtReturn:
     """In the ``with`` block, ``KeyboardInterrupt`` as the ``nth`` function returns.
 
-    ``returns`` counts the returns seen (fewer than ``nth``: no Ctrl-C came); ``fired`` says
-    whether it came. The exception propagates out of the block as a Ctrl-C's would."""
+    ``returns`` counts the returns seen (fewer than ``nth``: no Ctrl-C came). The exception
+    propagates out of the block as a Ctrl-C's would."""
 
     def __init__(self, nth: int) -> None:
         self.nth = nth
         self.returns = 0
-        self.fired = False
 
     def _trace(self, frame: FrameType, event: str, arg: Any) -> Any:
         if frame.f_code is CtrlCAtReturn.__exit__.__code__:
@@ -34,7 +33,6 @@ class CtrlCAtReturn:
             self.returns += 1
             if self.returns == self.nth:
                 sys.settrace(None)
-                self.fired = True
                 raise KeyboardInterrupt
         return self._local
 

@@ -142,15 +142,14 @@ class Recorder(TickObserver):
         if tick.correction is None:
             item = TickItem(tick, self._pose(), tree)
         else:
-            if self._frames_in - self._frames_out >= self._max_frames:
+            while self._frames_in - self._frames_out >= self._max_frames:
                 if not self.wait_when_behind:
                     self._behind, self._active = True, False  # the writer stops all (see _run)
                     self._queue.put(None)
                     return
-                while self._frames_in - self._frames_out >= self._max_frames:
-                    if not self._thread.is_alive():
-                        return
-                    time.sleep(0.001)
+                if not self._thread.is_alive():
+                    return
+                time.sleep(0.001)
             tip = ex.root.tip()
             latency = getattr(self._perception, "last_latency_s", None)
             running = "" if tip is None else tip.name

@@ -188,7 +188,7 @@ class _CtrlCInsideTheHandOff:
     then, and the writer goes on with the two frames before it."""
 
     def __init__(self, rec: object, gate: _Gate, nth: int) -> None:
-        self.rec, self.gate, self.nth, self.returns = rec, gate, nth, 0
+        self.gate, self.nth, self.returns = gate, nth, 0
         self.inner = rec.on_tick  # type: ignore[attr-defined]
         self.frames = 0
 
