@@ -65,6 +65,13 @@ def format_report(doc: dict[str, Any]) -> str:
                     else ""
                 )
                 + ")"
+                + (
+                    f"; median of {r['runs']} runs of "
+                    + ", ".join(f"{w:.1f}" for w in r["runs_wall_s"])
+                    + f" s, the fastest {r['realtime_factor_best']:.1f} x"
+                    if r.get("runs", 1) > 1
+                    else ""
+                )
                 + (f"  target >= {r['target_min']:.0f}x" if "target_min" in r else "")
             )
             continue

@@ -22,7 +22,8 @@ Measured, each as the median of many repetitions (wall time, ``time.perf_counter
   (target: at most 10 passes); and the compiled loops' load time on a warm cache in a fresh
   process (numba's import and the first call's extra time; target: at most 2 s).
 * **real-time factor** of a full mission in the simulator with perception (simulated seconds per
-  wall second; target: at least 50), against the same mission with the numpy renderer.
+  wall second; target: at least 50), the median of three runs (one with ``--quick``), against the
+  same mission with the numpy renderer (one run).
 * **recording** (:func:`~gh_bt.evaluation.recording_bench.bench_recording`): the executive
   step and the real-time factor of that mission without recording, with ``--record`` and with
   ``--foxglove`` and no client, in the same run; the recorder's own time on the tick; the
@@ -134,22 +135,33 @@ def bench_sim_step(mission_path: str, repeat: int) -> dict[str, Any]:
     return _entry("simulator step with rendering", ours, "simulator step without rendering", base)
 
 
-def bench_realtime(mission_path: str, kernel: bool = True) -> dict[str, Any]:
+def bench_realtime(mission_path: str, kernel: bool = True, runs: int = 1) -> dict[str, Any]:
     """Real-time factor of a full mission in the simulator with perception; ``kernel`` False:
-    with the numpy renderer (the same frames, see :mod:`gh_bt.sim.render_kernel`)."""
+    with the numpy renderer (the same frames, see :mod:`gh_bt.sim.render_kernel`).
+
+    The mission runs ``runs`` times (the same seed: the same work each time); the figures are
+    those of the run with the median wall time (of an even number of runs, the slower of the
+    middle two), ``runs_wall_s`` every run's wall time (in the order run) and
+    ``realtime_factor_best`` the fastest run's factor. On a shared machine one run's wall time
+    can vary by a third from the next one's with nothing changed.
+    """
 
     from gh_bt.evaluation.observer import RunTruth
     from gh_bt.executive import run_mission
     from gh_bt.sim import DepthRenderer
 
     mission = _load(mission_path)
-    robot = _sim_robot(mission, "night", 2)
-    if not kernel:  # the robot builds its renderer on the first frame: give it the numpy one
-        robot._renderer = DepthRenderer(robot.world, robot.true_camera, kernel=False)
-    try:
-        s = run_mission(mission, robot, observers=RunTruth.of(robot))
-    finally:
-        robot.close()
+    summaries = []
+    for _ in range(max(1, runs)):
+        robot = _sim_robot(mission, "night", 2)
+        if not kernel:  # the robot builds its renderer on the first frame: give it the numpy one
+            robot._renderer = DepthRenderer(robot.world, robot.true_camera, kernel=False)
+        try:
+            summaries.append(run_mission(mission, robot, observers=RunTruth.of(robot)))
+        finally:
+            robot.close()
+    by_wall = sorted(summaries, key=lambda x: x.wall_time_s)
+    s = by_wall[len(by_wall) // 2]
     return {
         "name": f"real-time factor, mission {mission.name}"
         + ("" if kernel else ", numpy renderer"),
@@ -161,6 +173,9 @@ def bench_realtime(mission_path: str, kernel: bool = True) -> dict[str, Any]:
         # simulated seconds per second on the CPU: what one core gives while other jobs share it
         "realtime_factor_cpu": round(s.sim_time_s / s.cpu_time_s, 2) if s.cpu_time_s > 0 else None,
         "corrections": s.corrections,
+        "runs": len(summaries),
+        "runs_wall_s": [round(x.wall_time_s, 2) for x in summaries],
+        "realtime_factor_best": round(by_wall[0].speedup, 2),
         **({"target_min": 50.0} if kernel else {}),
     }
 
@@ -179,7 +194,7 @@ def run_all(mission: str, *, quick: bool = False, rtf_mission: str | None = None
     results += bench_tree_tick(mission, 400 if quick else 20000)
     results.append(bench_sim_step(mission, 5 if quick else 30))
     rtf = rtf_mission or mission
-    results.append(bench_realtime(rtf))
+    results.append(bench_realtime(rtf, runs=1 if quick else 3))
     results.append(bench_realtime(rtf, kernel=False))
     results += bench_recording(rtf)
     return {"machine": info, "results": results}
