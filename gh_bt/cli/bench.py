@@ -42,17 +42,17 @@ def register(subparsers: Any) -> None:
 
 def format_report(doc: dict[str, Any]) -> str:
     m = doc["machine"]
-    w = max([44, *(len(r["name"]) for r in doc["results"])])  # the names' column
+    name_w = max([44, *(len(r["name"]) for r in doc["results"])])  # the names' column
     lines = [
         f"machine: {m['cpu']}, {m['cores']} cores ({m['usable_cores']} usable), {m['platform']}, "
         f"Python {m['python']}, numpy {m['numpy']}, load average {m['load_average']} "
         "(other jobs slow every figure down)",
-        f"  {'benchmark':<{w}} {'median':>11}  {'baseline':<36} {'median':>11}  {'ratio':>7}",
+        f"  {'benchmark':<{name_w}} {'median':>11}  {'baseline':<36} {'median':>11}  {'ratio':>7}",
     ]
     for r in doc["results"]:
         if "realtime_factor" in r:
             lines.append(
-                f"  {r['name']:<{w}} {r['realtime_factor']:>9.1f} x real time "
+                f"  {r['name']:<{name_w}} {r['realtime_factor']:>9.1f} x real time "
                 f"({r['sim_time_s']:.1f} s simulated in {r['wall_time_s']:.1f} s, {r['status']}"
                 + (f"; CPU {r['cpu_time_s']:.1f} s" if "cpu_time_s" in r else "")
                 + (
@@ -68,7 +68,7 @@ def format_report(doc: dict[str, Any]) -> str:
                 + ")"
                 + (
                     f"; median of {r['runs']} runs of "
-                    + ", ".join(f"{w:.1f}" for w in r["runs_wall_s"])
+                    + ", ".join(f"{wall:.1f}" for wall in r["runs_wall_s"])
                     + f" s, the fastest {r['realtime_factor_best']:.1f} x"
                     if r.get("runs", 1) > 1
                     else ""
@@ -78,11 +78,11 @@ def format_report(doc: dict[str, Any]) -> str:
             continue
         if "mb_per_min" in r:
             lines.append(
-                f"  {r['name']:<{w}} {r['mb_per_min']:>8.1f} MB per minute of robot time "
+                f"  {r['name']:<{name_w}} {r['mb_per_min']:>8.1f} MB per minute of robot time "
                 f"({r['file_mb']:.1f} MB for {r['sim_time_s']:.1f} s, {r['depth_frames']} depth frames)"
             )
             continue
-        line = f"  {r['name']:<{w}} {r['median_ms']:>8.3f} ms"
+        line = f"  {r['name']:<{name_w}} {r['median_ms']:>8.3f} ms"
         if "baseline" in r:
             ratio = "-" if r["ratio"] is None else f"{r['ratio']:.2f}x"
             line += f"  {r['baseline']:<36} {r['baseline_median_ms']:>8.3f} ms  {ratio:>7}"
