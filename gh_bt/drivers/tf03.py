@@ -138,10 +138,16 @@ class TF03Reader(LatestReading[LidarReading], abc.ABC):
         super().__init__(clock)
         self.over_range_cm = over_range_cm
         self.min_strength = min_strength
-        self._readings: queue.Queue[LidarReading] = queue.Queue(maxsize=history)
-        self._replies: queue.Queue[bytes] = queue.Queue()
-        self._pending = threading.Event()
-        self._stop = threading.Event()
+        # The device thread and the caller share no lock that a Ctrl-C can leave taken: a
+        # KeyboardInterrupt can rise as Python code returns, and a queue.Queue's or an
+        # Event's lock is taken in Python code (then the device thread waits forever). The
+        # queues are SimpleQueues (C code; the readings' is kept at ``history`` by the device
+        # thread, its only writer) and the flags plain attributes.
+        self._history = history
+        self._readings: queue.SimpleQueue[LidarReading] = queue.SimpleQueue()
+        self._replies: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self._pending = False  # a command waits for its reply
+        self._stopping = False
         self._thread: threading.Thread | None = None
         self.error: str | None = None
 
@@ -160,9 +166,10 @@ class TF03Reader(LatestReading[LidarReading], abc.ABC):
     def send(self, command: Command, timeout: float = 1.0) -> bytes:
         """Send ``command``, wait for its reply and check it; returns the reply frame."""
 
-        while not self._replies.empty():
-            self._replies.get_nowait()
-        self._pending.set()
+        with contextlib.suppress(queue.Empty):
+            while True:  # replies nobody waited for
+                self._replies.get_nowait()
+        self._pending = True
         try:
             self._write(command.frame)
             if command.reply == "data":
@@ -187,7 +194,7 @@ class TF03Reader(LatestReading[LidarReading], abc.ABC):
                         self.set_over_range(struct.unpack_from("<H", command.frame, 3)[0])
                     return reply
         finally:
-            self._pending.clear()
+            self._pending = False
 
     def set_over_range(self, cm: int) -> None:
         """Tell the reader the sensor's over-range value (cm), read as "no valid range"."""
@@ -198,19 +205,17 @@ class TF03Reader(LatestReading[LidarReading], abc.ABC):
     def _publish(self, reading: LidarReading) -> None:
         with self._lock:
             self._latest = reading
-        try:
-            self._readings.put_nowait(reading)
-        except queue.Full:
-            with contextlib.suppress(queue.Empty):
+        self._readings.put(reading)
+        with contextlib.suppress(queue.Empty):
+            while self._readings.qsize() > self._history:  # the oldest go
                 self._readings.get_nowait()
-            self._readings.put_nowait(reading)
 
     @abc.abstractmethod
     def _write(self, frame: bytes) -> None:
         """Put a command frame on the wire."""
 
     def close(self) -> None:
-        self._stop.set()
+        self._stopping = True
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
@@ -261,7 +266,7 @@ class TF03Serial(TF03Reader):
             return ParserStats(**vars(self.parser.stats))
 
     def _run(self) -> None:
-        while not self._stop.is_set():
+        while not self._stopping:
             try:
                 data = self.port.read(max(1, self.port.in_waiting))
             except (serial.SerialException, OSError, TypeError) as exc:
@@ -332,7 +337,7 @@ class TF03Can(TF03Reader):
     def on_frame(self, can_id: int, data: bytes | bytearray, timestamp: float) -> None:
         data = bytes(data)
         if (
-            self._pending.is_set()
+            self._pending
             and len(data) >= 4
             and data[0] == COMMAND_HEADER
             and data[1] == len(data)

@@ -100,6 +100,10 @@ def pipe_pixels(world: World, pose: Pose2D, camera: CameraModel, clean: np.ndarr
 
 
 def any_pipe_pixels(world: World, pose: Pose2D, camera: CameraModel, clean: np.ndarray) -> bool:
+    """Whether any valid pixel of the noise-free frame ``clean`` (uint16 mm), seen from
+    ``pose``, lies on a pipe of any rail (within 4 mm of its surface, at any range): a
+    sample's ``has_rails``."""
+
     pts = _world_points(pose, camera, clean, 1e9)  # once for every rail
     return any(n > 0 for k in range(world.rails) for n, _ in _rail_pixels(world, k, pts))
 

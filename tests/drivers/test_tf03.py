@@ -216,6 +216,56 @@ def test_pty_reader_stream_with_corruption_and_staleness():
         assert not lidar.is_stale(0.2)
 
 
+def _get_interrupted_at(lidar: tf03.TF03Reader, nth: int) -> tuple[object, int]:
+    """``lidar.get`` with a Ctrl-C as the ``nth`` function in it returns: the reading, or
+    "interrupted", and how many returns the call saw."""
+
+    from tests.interrupts import CtrlCAtReturn
+
+    with CtrlCAtReturn(nth) as ctrl_c:
+        try:
+            reading: object = lidar.get(1.0)
+        except KeyboardInterrupt:
+            reading = "interrupted"
+    return reading, ctrl_c.returns
+
+
+def test_a_ctrl_c_anywhere_in_get_leaves_the_readings_coming():
+    """The device thread and get() share no lock a Ctrl-C can leave taken (a queue.Queue's
+    did: the device thread, and the next get(), then waited forever): after a Ctrl-C at each
+    return in get(), the next get() has a reading and close() ends the device thread."""
+
+    import threading
+
+    out: dict[str, object] = {}
+
+    def read() -> None:
+        with FakeTF03(700, rate_hz=200) as fake:
+            lidar = tf03.TF03Serial(fake.path)
+            interrupted, nth = 0, 1
+            while True:
+                reading, returns = _get_interrupted_at(lidar, nth)
+                if reading == "interrupted":
+                    interrupted += 1
+                    nth += 1
+                    assert lidar.get(1.0) is not None, (
+                        f"no reading after a Ctrl-C at return {nth - 1}"
+                    )
+                elif returns < nth:  # get() ran through: every place in it was tried
+                    break
+            thread, t = lidar._thread, time.monotonic()
+            lidar.close()
+            out.update(interrupted=interrupted, close_s=time.monotonic() - t)
+            out["alive"] = thread is not None and thread.is_alive()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    reader.join(30.0)
+    assert not reader.is_alive(), "get() hung after a Ctrl-C in get()"
+    assert out["interrupted"] >= 1  # a Ctrl-C did land in get()
+    assert out["close_s"] < 1.0 and not out["alive"]
+
+
 def test_loop_url_reader():
     port = serial.serial_for_url("loop://", timeout=0.05)
     with tf03.TF03Serial(port) as lidar:
