@@ -8,7 +8,7 @@
                [--sites mission|random]
 
 Prints the thesis's tables with its figures beside this project's (RMSE and max per condition
-and controller) and the issue's checks; ``--json`` prints one JSON object instead. ``--out DIR``
+and controller) and the target checks; ``--json`` prints one JSON object instead. ``--out DIR``
 writes ``trials.csv`` (every rail of every trial), ``results.json``, ``eval_<measure>.png``
 (bar charts like the thesis's Fig. 3-6) and ``eval_paths.png``. ``--rails`` / ``--rail-length``
 run the mission on a smaller layout (the same tree and parameters). A progress bar goes to

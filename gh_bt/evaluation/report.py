@@ -3,7 +3,7 @@
 ``format_tables(groups)`` prints, per measure, the thesis's figure (per test run, and pooled per
 condition) and this project's RMSE and max per condition and controller, then rail entries,
 derailments, rail-end contacts and rail-change times. ``checks(groups)`` compares PID + Kalman
-with the issue's targets and bang-bang with the thesis (calibration). ``to_json`` builds the one
+with the evaluation's targets (docs/evaluation.md) and bang-bang with the thesis (calibration). ``to_json`` builds the one
 JSON object of ``gh-bt eval --json``.
 """
 
@@ -95,7 +95,7 @@ def format_tables(groups: Sequence[GroupResult]) -> str:
 
 
 def checks(groups: Sequence[GroupResult]) -> list[dict[str, Any]]:
-    """The issue's pass/fail checks that the groups allow.
+    """The evaluation's pass/fail checks that the groups allow.
 
     Per condition with a ``pid`` group: every measure's target, 100 % entries, no derailment,
     no rail-end contact and (with a ``bangbang`` group) rail-change time <= 0.8 x bang-bang's.

@@ -12,7 +12,9 @@ from gh_bt.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 FILES = sorted([ROOT / "README.md", *(ROOT / "docs").glob("*.md"), *(ROOT / "gh_bt").rglob("*.py")])
-FORBIDDEN = re.compile(r"THESIS\.md|\bissue \d|, item \d|other engineers")
+FORBIDDEN = re.compile(
+    r"THESIS\.md|\bissue \d|\b[Tt]he issue\b|\bissue's\b|, item \d|other engineers"
+)
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: str(p.relative_to(ROOT)))
