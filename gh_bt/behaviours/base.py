@@ -119,6 +119,11 @@ class Board:
 
     ``register_key``, ``get`` and ``set`` take a topic name (``/on_rail``) and act on that key
     inside the client's namespace (``/gh_bt_<id>/on_rail``).
+
+    A topic is one key, read and written as the client's attribute (py_trees's
+    ``client.on_rail``): the same access checks as ``client.get`` / ``client.set``, without
+    their parsing of nested names (``a.b``, which no topic has); a thesis mission reads and
+    writes some 60 000 times.
     """
 
     def __init__(self, client: py_trees.blackboard.Client):
@@ -132,10 +137,10 @@ class Board:
         self.client.register_key(self._key(topic), access=access)
 
     def get(self, topic: str) -> Any:
-        return self.client.get(self._key(topic))
+        return getattr(self.client, self._key(topic))
 
     def set(self, topic: str, value: Any) -> None:
-        self.client.set(self._key(topic), value)
+        setattr(self.client, self._key(topic), value)
 
 
 @dataclass

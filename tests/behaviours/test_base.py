@@ -80,3 +80,23 @@ def test_every_run_of_a_guided_entry_needs_depth_again(pid):
     h.halt()  # the next rail: the node starts again
     h.tick()
     assert h.root.guide.guiding and h.ctx.needs() == {"on_rail", "depth"}
+
+
+def test_a_board_reads_and_writes_its_run_namespace_with_py_trees_access_checks():
+    from py_trees.common import Access
+
+    ctx, other = context(FakeRobot()), context(FakeRobot())
+    writer, reader = ctx.board(None, "writer"), ctx.board(None, "reader")
+    writer.register_key("/on_rail", Access.WRITE)
+    reader.register_key("/on_rail", Access.READ)
+    writer.set("/on_rail", True)
+    assert reader.get("/on_rail") is True and writer.get("/on_rail") is True
+    with pytest.raises(AttributeError, match="does not have write access"):
+        reader.set("/on_rail", False)
+    with pytest.raises(AttributeError, match="does not have read/write access"):
+        reader.get("/front_range")  # not registered
+    # another run's board has its own namespace: it does not see this run's value
+    stranger = other.board(None, "stranger")
+    stranger.register_key("/on_rail", Access.READ)
+    with pytest.raises(KeyError):
+        stranger.get("/on_rail")
