@@ -243,6 +243,8 @@ def test_sigterm_or_ctrl_c_on_the_parent_ends_it_and_its_workers_promptly(
         if parent.poll() is None:
             parent.kill()
             parent.wait()
+        if parent.stderr is not None:
+            parent.stderr.close()
     assert rc == (128 + signal.SIGTERM if sig == signal.SIGTERM else -signal.SIGINT)
     deadline = time.monotonic() + 5.0
     while not all(_gone(pid) for pid in workers) and time.monotonic() < deadline:
