@@ -18,6 +18,17 @@ rest, instead of all waiting in turn for the one that got to the first loop firs
 Where the directory cannot be written (numba then caches elsewhere) or there is no ``fcntl``
 (Windows), the first calls take no lock and each process compiles for itself, as numba does.
 
+numba's CPU target, set up on a process's first compile or cache load, imports
+``numba.np.arraymath``, which probes for BLAS by importing ``scipy.linalg.cython_blas``, and
+with it all of scipy.linalg (0.3-0.5 s of CPU, a fifth of loading gh-bt's loops), only to
+decide whether np.correlate and np.convolve in compiled code call BLAS's dot. gh-bt's loops call
+neither, so :func:`import_numba` imports numba's array implementations without the probe where
+scipy.linalg is not imported yet: np.correlate and np.convolve in numba code then take numba's
+own loop (the same sums), and np.dot and np.linalg in numba code work as ever (they import
+scipy.linalg when they are first compiled). A process that imports scipy.linalg anyway (filterpy
+does, for the Kalman filters of a mission) gains nothing; one that only renders or measures
+frames (``gh-bt ros2 sim``, ``gh-bt perceive``) starts that much sooner.
+
 A Ctrl-C that arrives while numba's C dispatcher runs a call (compiling, loading or calling a
 loop) reaches the caller as a ``SystemError`` whose cause is the ``KeyboardInterrupt``:
 :func:`is_interrupt` says it is still a Ctrl-C, and :func:`compiled_calls_interruptible` raises
@@ -28,6 +39,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from types import SimpleNamespace
 from typing import Any, NamedTuple
@@ -46,12 +59,42 @@ __all__ = [
     "compile_ahead",
     "compile_lock",
     "compiled_calls_interruptible",
+    "import_numba",
     "is_interrupt",
     "locked_first_calls",
 ]
 
 #: the lock files' names, in the cache's directory: ``LOCK_NAME.format(module=..., loop=...)``
 LOCK_NAME = "gh_bt_compile-{module}.{loop}.lock"
+
+
+_numba_lock = threading.Lock()
+
+
+def import_numba() -> None:
+    """Import numba and its array implementations, the latter without their BLAS probe where
+    scipy.linalg is not imported yet (see the module docstring)."""
+
+    with _numba_lock:
+        import numba  # noqa: F401
+
+        if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+            return
+        import numba.np.linalg as linalg
+
+        probe = linalg.ensure_blas
+
+        def no_probe() -> None:
+            raise ImportError("BLAS probe skipped by gh-bt")
+
+        # numba.np.arraymath calls the ensure_blas it imports once, at its own import
+        linalg.ensure_blas = no_probe
+        try:
+            import numba.np.arraymath as arraymath
+        finally:
+            linalg.ensure_blas = probe
+        if getattr(arraymath, "ensure_blas", None) is no_probe:
+            arraymath.ensure_blas = probe
 
 
 def is_interrupt(exc: BaseException) -> bool:
@@ -230,6 +273,7 @@ class Loops:
         """The compiled loops as a namespace of the loops' names."""
 
         if self._compiled is None:
+            import_numba()
             from numba import njit
 
             g = self._ns

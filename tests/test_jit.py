@@ -241,3 +241,50 @@ def test_the_cli_reads_a_ctrl_c_during_a_compiled_call_as_one(
     monkeypatch.setattr(cli, "_main", lambda argv: (_ for _ in ()).throw(SystemError("other")))
     with pytest.raises(SystemError, match="other"):
         cli.main(["perceive", "x.png"])
+
+
+PROBE_LOOPS = """
+from gh_bt.jit import Loops
+
+def total(x):
+    s = 0.0
+    for i in range(x.size):
+        s += x[i] * x[i]
+    return s
+
+LOOPS = Loops(globals(), (), {"total": "float64[::1]"})
+"""
+
+PROBE = """
+import json, sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+import probe_loops as m
+x = np.arange(5.0)
+total = m.LOOPS.get().total(x)
+after_loops = "scipy.linalg" in sys.modules
+from numba import njit
+conv = njit(lambda a, b: np.convolve(a, b))(x, np.ones(3))
+dot = njit(lambda a, b: np.dot(a, b))(x, x)
+print(json.dumps({"total": total, "after_loops": after_loops, "conv": conv.tolist(), "dot": dot,
+                  "after_dot": "scipy.linalg" in sys.modules}))
+"""
+
+
+def test_loading_loops_imports_no_scipy_and_numba_s_dot_and_convolve_still_work(
+    tmp_path: Path,
+) -> None:
+    """numba's BLAS probe (all of scipy.linalg, 0.3-0.5 s) is skipped when gh-bt's loops load;
+    np.convolve in numba code still gives numpy's values and np.dot still uses BLAS."""
+
+    (tmp_path / "probe_loops.py").write_text(PROBE_LOOPS)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE, str(tmp_path)], capture_output=True, text=True, env=env
+    )
+    assert done.returncode == 0, done.stderr
+    out = json.loads(done.stdout)
+    assert out["total"] == 30.0
+    assert out["after_loops"] is False  # loading the loops imported no scipy.linalg
+    assert out["conv"] == [0.0, 1.0, 3.0, 6.0, 9.0, 7.0, 4.0]  # np.convolve(arange(5), ones(3))
+    assert out["dot"] == 30.0 and out["after_dot"] is True  # np.dot imports scipy's BLAS
