@@ -13,11 +13,20 @@ chosen (``RMW_IMPLEMENTATION``), :func:`use_fastdds_profile` gives gh-bt's parti
 profile :data:`LARGE_FRAMES_PROFILE` (16 MB segment, 4 MB socket buffers), or with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` :data:`LOOPBACK_PROFILE` (the same, and UDP only on
 127.0.0.1).
+
+Executor: rclpy's events executor (``rclpy.experimental``, C++), where rclpy has it. The
+single-threaded executor builds its wait set again in Python for every wait, about half a
+millisecond here with a node's publishers, subscriptions and their QoS events; with ``/clock``
+at 100 Hz of simulated time that was half the CPU of both ``gh-bt run --robot ros2`` and
+``gh-bt ros2 sim``. ``GH_BT_ROS2_EXECUTOR=single`` asks for the single-threaded one; it is also
+used where the events executor is missing or cannot start (it turns on ``faulthandler`` on
+``sys.stderr``, which a host that embeds gh-bt may have replaced by an object without a file).
 """
 
 from __future__ import annotations
 
 import contextlib
+import io
 import logging
 import os
 import queue
@@ -30,7 +39,7 @@ from typing import Any
 import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
@@ -51,9 +60,11 @@ __all__ = [
     "LOOPBACK_PROFILE",
     "SENSOR_QOS",
     "STATUS_QOS",
+    "EXECUTOR_ENV",
     "Session",
     "counted",
     "interrupts_kept",
+    "make_executor",
     "stamp_msg",
     "stamp_s",
     "use_fastdds_profile",
@@ -215,8 +226,28 @@ def _stderr_held() -> Iterator[_Held]:
                 os.write(2, text)
 
 
+#: the environment variable that chooses the executor: ``events`` (the default) or ``single``
+EXECUTOR_ENV = "GH_BT_ROS2_EXECUTOR"
+
+
+def make_executor(context: Context) -> Executor:
+    """The executor of a session's ``context`` (see the module docstring)."""
+
+    choice = os.environ.get(EXECUTOR_ENV, "events").strip().lower() or "events"
+    if choice not in ("events", "single"):
+        raise Ros2Error(f"{EXECUTOR_ENV}={choice!r}: expected events or single")
+    if choice == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+
+            return EventsExecutor(context=context)
+        except (ImportError, io.UnsupportedOperation, AttributeError, ValueError) as exc:
+            log.debug("the events executor is not available (%s): the single-threaded one", exc)
+    return SingleThreadedExecutor(context=context)
+
+
 class Session:
-    """A private rclpy context with its nodes and one executor.
+    """A private rclpy context with its nodes and one executor (:func:`make_executor`).
 
     Args:
         ros_args: what followed ``--ros-args`` on the command line (remaps, parameters).
@@ -236,7 +267,11 @@ class Session:
             except Exception as exc:  # rcl's parse errors come as several types
                 said.drop()  # rcl's own log line says it again: one line is enough
                 raise Ros2Error(f"--ros-args {' '.join(ros_args)}: {_rcl_reason(exc)}") from None
-        self.executor = SingleThreadedExecutor(context=self.context)
+        try:
+            self.executor = make_executor(self.context)
+        except Ros2Error:
+            rclpy.shutdown(context=self.context)
+            raise
         # Ctrl-C in the main thread is counted, so that one pybind11 swallowed while the
         # executor took a message still ends the command as an interrupt (interrupts_kept)
         self._sigint: tuple[Any, Any] | None = None
