@@ -78,7 +78,10 @@ class Bench:
 
 @pytest.fixture
 def bench():
-    b = Bench(make_config())
+    # the drives watch the master's heartbeat for 1 s here, not the default 3 x 100 ms: on a
+    # loaded machine the heartbeat thread of this process can stall for longer than 300 ms
+    # (all eight drives then stopped on 0x8130 in a CI run); the tests of that watch set theirs
+    b = Bench(make_config(consumer_heartbeat_ms=1000))
     b.drives.start()
     yield b
     b.close()
