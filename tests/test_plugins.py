@@ -101,13 +101,15 @@ def _install(site: Path) -> None:
     """pip-install the example package into ``site``; where pip cannot build it (no package
     index for its build requirements), write what pip would: the module and its dist-info."""
 
-    done = subprocess.run(
-        [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site),
-         str(EXAMPLE)],
-        capture_output=True, text=True, cwd=site.parent,
-    )  # fmt: skip
-    if done.returncode == 0:
-        return
+    # with the environment's setuptools (the test extra has it), else in pip's isolated build
+    for isolation in (["--no-build-isolation"], []):
+        done = subprocess.run(
+            [sys.executable, "-m", "pip", "install", "-q", "--no-deps", *isolation,
+             "--target", str(site), str(EXAMPLE)],
+            capture_output=True, text=True, cwd=site.parent,
+        )  # fmt: skip
+        if done.returncode == 0:
+            return
     shutil.copytree(EXAMPLE / "greenhouse_spraying", site / "greenhouse_spraying")
     info = site / "greenhouse_spraying-0.1.0.dist-info"
     info.mkdir()
