@@ -50,14 +50,24 @@ def _run(mission: str, patient: bool = False) -> tuple[str, ...]:
 def _listen(session: Any) -> dict[str, Inbox]:
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Twist
+    from rclpy.qos import HistoryPolicy, QoSProfile
     from std_msgs.msg import String
 
     from gh_bt.ros2.session import COMMAND_QOS, LATCHED_QOS, STATUS_QOS
 
+    # the listener counts every status the executive published: its own queue holds 1000, so
+    # that a test process busy with the embedded mission loses none (with STATUS_QOS's 10 it
+    # lost 5 of 96 in a CI replica); reliability and durability as the publisher's
+    every_status = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1000,
+        reliability=STATUS_QOS.reliability,
+        durability=STATUS_QOS.durability,
+    )
     node = session.node("test_listener")
     inboxes = {"twist": Inbox(), "diagnostics": Inbox(), "tree": Inbox()}
     node.create_subscription(Twist, "/velocity_command", inboxes["twist"], COMMAND_QOS)
-    node.create_subscription(DiagnosticArray, "/diagnostics", inboxes["diagnostics"], STATUS_QOS)
+    node.create_subscription(DiagnosticArray, "/diagnostics", inboxes["diagnostics"], every_status)
     node.create_subscription(String, "/gh_bt/tree", inboxes["tree"], LATCHED_QOS)
     session.spin_in_background()
     return inboxes
