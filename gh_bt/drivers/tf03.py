@@ -143,6 +143,8 @@ class TF03Reader(LatestReading[LidarReading], abc.ABC):
         # Event's lock is taken in Python code (then the device thread waits forever). The
         # queues are SimpleQueues (C code; the readings' is kept at ``history`` by the device
         # thread, its only writer) and the flags plain attributes.
+        if history < 1:
+            raise ValueError(f"history must keep at least one reading, got {history}")
         self._history = history
         self._readings: queue.SimpleQueue[LidarReading] = queue.SimpleQueue()
         self._replies: queue.SimpleQueue[bytes] = queue.SimpleQueue()

@@ -212,7 +212,8 @@ class GroupResult:
         return self.entries / self.entry_attempts if self.entry_attempts else None
 
     def to_json(self) -> dict[str, Any]:
-        """The group's result object (its documented keys first), with max values and counts added."""
+        """The group's result object (its documented keys first), with max values and counts
+        added."""
 
         def r(v: float | None, d: int = 3) -> float | None:
             return None if v is None else round(v, d)

@@ -3,8 +3,8 @@
 ``format_tables(groups)`` prints, per measure, the thesis's figure (per test run, and pooled per
 condition) and this project's RMSE and max per condition and controller, then rail entries,
 derailments, rail-end contacts and rail-change times. ``checks(groups)`` compares PID + Kalman
-with the evaluation's targets (docs/evaluation.md) and bang-bang with the thesis (calibration). ``to_json`` builds the one
-JSON object of ``gh-bt eval --json``.
+with the evaluation's targets (docs/evaluation.md) and bang-bang with the thesis
+(calibration). ``to_json`` builds the one JSON object of ``gh-bt eval --json``.
 """
 
 from __future__ import annotations
