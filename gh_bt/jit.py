@@ -80,9 +80,13 @@ def import_numba() -> None:
 
         if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
             return
-        import numba.np.linalg as linalg
-
-        probe = linalg.ensure_blas
+        try:
+            import numba.np.linalg as linalg
+        except ImportError:  # another numba: its own import, probe or not
+            return
+        probe = getattr(linalg, "ensure_blas", None)
+        if probe is None:
+            return
 
         def no_probe() -> None:
             raise ImportError("BLAS probe skipped by gh-bt")

@@ -18,20 +18,27 @@ from gh_bt.jit import argument_types, compile_lock
 
 pytest.importorskip("numba")
 
-LOOPS = """
-import json, sys
-from types import SimpleNamespace
-from numba import njit
-from gh_bt.jit import locked_first_calls
-
+#: the loop of the test modules below
+TOTAL = """
 def total(x):
     s = 0.0
     for i in range(x.size):
         s += x[i] * x[i]
     return s
+"""
 
+LOOPS = (
+    """
+import json, sys
+from types import SimpleNamespace
+from numba import njit
+from gh_bt.jit import locked_first_calls
+"""
+    + TOTAL
+    + """
 loops = locked_first_calls(SimpleNamespace(total=njit(cache=True)(total)), __file__)
 """
+)
 
 CALLER = """
 import json, sys, time, numpy as np
@@ -243,17 +250,11 @@ def test_the_cli_reads_a_ctrl_c_during_a_compiled_call_as_one(
         cli.main(["perceive", "x.png"])
 
 
-PROBE_LOOPS = """
-from gh_bt.jit import Loops
-
-def total(x):
-    s = 0.0
-    for i in range(x.size):
-        s += x[i] * x[i]
-    return s
-
-LOOPS = Loops(globals(), (), {"total": "float64[::1]"})
-"""
+PROBE_LOOPS = (
+    "from gh_bt.jit import Loops\n"
+    + TOTAL
+    + 'LOOPS = Loops(globals(), (), {"total": "float64[::1]"})\n'
+)
 
 PROBE = """
 import json, sys
