@@ -8,12 +8,27 @@ thread stores each new reading under :attr:`LatestReading._lock` in ``_latest``;
 
 from __future__ import annotations
 
+import contextlib
+import queue
 import threading
 import time
 from collections.abc import Callable
-from typing import Generic, Protocol, TypeVar
+from typing import Any, Generic, Protocol, TypeVar
 
-__all__ = ["LatestReading", "Stamped"]
+__all__ = ["LatestReading", "Stamped", "put_keeping_newest"]
+
+
+def put_keeping_newest(q: queue.SimpleQueue[Any], item: Any, keep: int) -> None:
+    """Put ``item`` on ``q`` and drop the oldest items until at most ``keep`` are left: what a
+    device thread, the queue's only writer, does with readings nobody took in time. A
+    ``SimpleQueue`` takes no Python-level lock, which a Ctrl-C in the reader's ``get`` could
+    leave taken (a ``queue.Queue``'s can: the device thread then waits forever). A reader that
+    empties the queue meanwhile ends the trimming."""
+
+    q.put(item)
+    with contextlib.suppress(queue.Empty):
+        while q.qsize() > keep:
+            q.get_nowait()
 
 
 class Stamped(Protocol):

@@ -27,6 +27,7 @@ from types import ModuleType
 import numpy as np
 
 from gh_bt.camera import CameraModel, Intrinsics, Mount
+from gh_bt.drivers.reader import put_keeping_newest
 from gh_bt.errors import DriverError
 from gh_bt.messages import DepthFrame
 
@@ -179,15 +180,15 @@ class RealSenseCamera:
         """Playback callback: blocks when not in real time (no frame lost), else keeps newest."""
 
         frame.keep()  # type: ignore[attr-defined]
+        if self.real_time:
+            if not self._closing.is_set():
+                put_keeping_newest(self._frames, frame, _KEPT_FRAMES)
+            return
         while not self._closing.is_set():
             if self._frames.qsize() < _KEPT_FRAMES:
                 self._frames.put(frame)
                 return
-            if self.real_time:
-                with contextlib.suppress(queue.Empty):
-                    self._frames.get_nowait()
-            else:
-                time.sleep(0.002)  # until read() takes one
+            time.sleep(0.002)  # until read() takes one
 
     def read(self, timeout_s: float = 1.0) -> DepthFrame | None:
         """The next depth frame, or None when none came within ``timeout_s`` (or playback ended).

@@ -35,7 +35,7 @@ from collections.abc import Callable
 import can
 import serial
 
-from gh_bt.drivers.reader import LatestReading
+from gh_bt.drivers.reader import LatestReading, put_keeping_newest
 from gh_bt.drivers.tf03_protocol import (
     CAN_BITRATE,
     CAN_SENSOR_RX_ID,
@@ -207,10 +207,7 @@ class TF03Reader(LatestReading[LidarReading], abc.ABC):
     def _publish(self, reading: LidarReading) -> None:
         with self._lock:
             self._latest = reading
-        self._readings.put(reading)
-        with contextlib.suppress(queue.Empty):
-            while self._readings.qsize() > self._history:  # the oldest go
-                self._readings.get_nowait()
+        put_keeping_newest(self._readings, reading, self._history)
 
     @abc.abstractmethod
     def _write(self, frame: bytes) -> None:
